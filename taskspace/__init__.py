@@ -1,0 +1,55 @@
+"""taskspace: task-space control of any serial robot arm, built on Pinocchio.
+
+Load an arm from URDF (:class:`Arm`), drive it through PMDC motors (:class:`DCMotor`,
+:class:`Plant`), control the end effector with a task-space PID mapped to the joints by
+J⁻¹, a (damped) pseudo-inverse or Jᵀ (:class:`TaskSpaceController`), identify its link
+parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
+"""
+
+from . import errors
+from .errors import *  # noqa: F403
+from . import trajectories
+from .trajectories import Reference, Trajectory
+from .arm import Arm
+from .examples import available_examples
+from . import gains, stability
+from .controller import TaskSpaceController
+from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Transpose, make_mapping
+from .pid import PID
+from .controller_base import Controller, Measurement
+from .motor import DCMotor
+from .plant import Plant, PlantState
+from .result import Result
+from .sensors import Sensors
+from .simulate import simulate
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Controller",
+    "DCMotor",
+    "Measurement",
+    "Plant",
+    "PlantState",
+    "Result",
+    "Sensors",
+    "simulate",
+    "PID",
+    "DampedLeastSquares",
+    "Inverse",
+    "Mapping",
+    "PseudoInverse",
+    "TaskSpaceController",
+    "Transpose",
+    "gains",
+    "make_mapping",
+    "stability",
+    "Arm",
+    "Reference",
+    "Trajectory",
+    "__version__",
+    "available_examples",
+    "errors",
+    "trajectories",
+    *errors.__all__,
+]

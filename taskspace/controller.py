@@ -1,0 +1,229 @@
+"""Task-space PID controller mapped into joint space (section 4, Fig. 2-4).
+
+The control law, eq. after (22), with an optional joint damping term:
+
+.. math::
+
+    \\tau = T(J)\\,\\mathrm{PID}(e) + g_{model}(q) - D \\dot q,
+    \\qquad e = x_d \\ominus x, \\quad \\dot e = \\dot x_d - J \\dot q
+
+where ``J`` and ``g`` come from the *model* arm (which may differ from the true arm)
+and ``T(J)`` is the mapping (:mod:`taskspace.mappings`).
+
+How the mapping's output becomes a joint torque
+-----------------------------------------------
+The paper treats ``u`` as the motor input in both cases (eq. (18) and (22)). We apply
+``u`` as the joint torque command [N·m] for every mapping, so the *gains* carry the
+units:
+
+* ``"transpose"`` (Jᵀ, eq. (21)-(22)): ``v = PID(e)`` is a task force [N] (N·m for
+  angular rows); ``kp`` [N/m], ``ki`` [N/(m·s)], ``kd`` [N·s/m]. ``τ = Jᵀ v`` is
+  its work-conjugate torque.
+* ``"inverse"``, ``"pinv"``, ``"dls"`` (eq. (16)-(18)): ``u = J⁻¹ v`` is the joint-space
+  image of ``v``. Because ``J⁻¹ e ≈ δq`` (eq. (15)), with scalar gains the law is a
+  joint-space PID on the joint error δq: ``kp`` [N·m/rad], ``ki`` [N·m/(rad·s)], ``kd``
+  [N·m·s/rad].
+
+So the paper's K sets (KP 2000, KI 10000, KD 100) mean 2000 N/m with Jᵀ but 2000 N·m/rad
+with J⁻¹; :func:`taskspace.gains.suggest` derives matching gains for either.
+
+The measured task position ``x`` is the plant's ``meas.x`` (the camera of section 3); if
+it is missing (NaN, a dropout) the model's forward kinematics of ``q`` is used for that
+step. With a voltage-driven plant the torque is turned into motor voltages through the
+*nominal* motor models (steady state, inductance neglected), clipped to the amplifier rails;
+the clipping is fed back to the PID's anti-windup.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from .arm import Arm
+from .controller_base import Controller, Measurement
+from .errors import DimensionError, ParameterError
+from .mappings import Mapping, make_mapping
+from .motor import DCMotor, MotorArrays, stack_motors
+from .pid import PID
+
+
+def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.ndarray | float:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        d = float(arr)
+        if not np.isfinite(d) or d < 0:
+            raise ParameterError(f"joint_damping must be finite and >= 0 N·m·s/rad, got {value!r}")
+        return d
+    if arr.shape != (nv,):
+        raise DimensionError(f"joint_damping must be a scalar or shape ({nv},), got {arr.shape}")
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ParameterError(f"joint_damping must be finite and >= 0 N·m·s/rad, got {value!r}")
+    return arr
+
+
+class TaskSpaceController(Controller):
+    """PID in task space → J⁻¹ / J⁺ / DLS / Jᵀ → + g(q) → joint torques or motor voltages.
+
+    Parameters
+    ----------
+    arm :
+        The *model* arm the controller believes in (Jacobian, FK, gravity).
+    pid :
+        The task-space PID (:class:`~taskspace.PID`); its gains' units depend on the
+        mapping (module docstring).
+    mapping :
+        ``"transpose"`` (default), ``"inverse"``, ``"pinv"``, ``"dls"`` or a
+        :class:`~taskspace.mappings.Mapping`.
+    gravity :
+        Add the model's gravity torque g(q) (Fig. 4). ``False`` for the plain loops of
+        Fig. 2 / 3.
+    joint_damping :
+        ``D`` [N·m·s/rad], scalar or per joint: ``−D q̇`` damps a redundant arm's
+        self-motion (which the task PID cannot see).
+    motors :
+        Nominal motor models for the torque → voltage conversion; ``None`` uses the
+        plant's motors (exact) when the plant is voltage-driven.
+
+    Attributes
+    ----------
+    output :
+        ``"torque"`` [N·m] or ``"voltage"`` [V], decided in :meth:`reset`.
+    last_info :
+        After each step: ``det_j`` (det J for a square J, NaN otherwise),
+        ``manipulability`` (sqrt(det(J Jᵀ))), ``saturated`` (any voltage clipped),
+        ``saturation_ratio`` (delivered / commanded, ≤ 1), ``torque`` (commanded τ).
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        pid: PID,
+        mapping: str | Mapping = "transpose",
+        gravity: bool = True,
+        joint_damping: float | Sequence[float] | np.ndarray = 0.0,
+        motors: Sequence[DCMotor] | None = None,
+        *,
+        record_info: bool = True,
+    ) -> None:
+        if not isinstance(pid, PID):
+            raise ParameterError(f"pid must be a taskspace.PID, got {type(pid).__name__}")
+        self.arm = arm
+        self.pid = pid
+        self.mapping = make_mapping(mapping)
+        self.gravity = bool(gravity)
+        self.joint_damping = _joint_damping(joint_damping, arm.nv)
+        self._damped = bool(np.any(np.asarray(self.joint_damping) > 0))
+        self.motors = None if motors is None else list(motors)
+        self._nominal: MotorArrays | None = (
+            None if motors is None else stack_motors(motors, arm.nv)
+        )
+        self._motor_arrays: MotorArrays | None = None
+        self.record_info = record_info
+        self.output = "torque"
+        self.last_info: dict[str, Any] = {}
+        self._saturated = False
+        self._current_limited = False
+        self._ratio = 1.0
+        self._pose = bool((arm.task_rows >= 3).any())
+        self._e = np.zeros(arm.task_dim)
+        self._e_dot = np.zeros(arm.task_dim)
+        pid.reset(arm.task_dim)
+
+    def __repr__(self) -> str:
+        return (f"TaskSpaceController({self.arm.name!r}, {self.pid!r}, mapping={self.mapping!r}, "
+                f"gravity={self.gravity})")
+
+    def reset(self, plant: Any) -> None:
+        """Prepare a run on ``plant``: output kind, motor models, PID state."""
+        plant_motors = getattr(plant, "motors", None)
+        if plant_motors is not None:
+            self.output = "voltage"
+            self._motor_arrays = (
+                self._nominal if self._nominal is not None else stack_motors(plant_motors, self.arm.nv)
+            )
+        else:
+            self.output = "torque"
+            self._motor_arrays = None
+        self._current_limited = bool(
+            self._motor_arrays is not None and np.isfinite(self._motor_arrays.max_current).any()
+        )
+        self.pid.reset(self.arm.task_dim)
+        self._saturated = False
+        self._ratio = 1.0
+        self.last_info = {}
+
+    def joint_torque(self, q: np.ndarray, v: np.ndarray, x: np.ndarray | None,
+                     ref: Any, dt: float) -> np.ndarray:
+        """The commanded joint torque τ [N·m] (law in the module docstring).
+
+        ``x`` is the measured task position, or ``None`` to use the model FK.
+        """
+        arm = self.arm
+        x_model, J = arm.task_position_and_jacobian(q)
+        if x is None or not np.isfinite(x).all():
+            x = x_model
+        e, e_dot = self._e, self._e_dot
+        if self._pose:
+            e[:] = arm.task_difference(ref.x, x)
+        else:
+            np.subtract(ref.x, x, out=e)
+        np.subtract(ref.xd, J @ v, out=e_dot)
+        f = self.pid.update(e, e_dot, dt, saturated=self._saturated, ratio=self._ratio)
+        tau = self.mapping.task_to_joint(J, f)
+        if self.gravity:
+            tau += pin.computeGeneralizedGravity(arm.model, arm.data, q)
+        if self._damped:
+            tau -= self.joint_damping * v
+        if self.record_info:
+            self._record(J)
+        return tau
+
+    def _record(self, J: np.ndarray) -> None:
+        m, n = J.shape
+        if m == n:
+            det = float(np.linalg.det(J))
+            w = abs(det)
+        else:
+            det = float("nan")
+            w = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        self.last_info = {"det_j": det, "manipulability": w, "saturated": self._saturated,
+                          "saturation_ratio": self._ratio}
+
+    def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
+        """One control period: joint torques [N·m] or motor voltages [V], shape (nv,)."""
+        tau = self.joint_torque(meas.q, meas.v, meas.x, ref, dt)
+        motors = self._motor_arrays
+        if motors is None:
+            if self.record_info:
+                self.last_info["torque"] = tau
+            return tau
+        return self._voltage(tau, meas.v, motors)
+
+    def _voltage(self, tau: np.ndarray, v: np.ndarray, m: MotorArrays) -> np.ndarray:
+        """``i* = (τ + N² Bm q̇)/(N Km)``, ``u = R i* + Kb N q̇``, clipped to ±max_voltage."""
+        current = (tau + m.reflected_friction * v) / m.torque_gain
+        ratio = 1.0
+        if self._current_limited:
+            over_i = np.abs(current) > m.max_current
+            if over_i.any():
+                ratio = float(np.min(m.max_current[over_i] / np.abs(current[over_i])))
+                np.clip(current, -m.max_current, m.max_current, out=current)
+        u = m.resistance * current + m.back_emf_gain * v
+        mag = np.abs(u)
+        over = mag > m.max_voltage
+        if over.any():
+            ratio = min(ratio, float(np.min(m.max_voltage[over] / mag[over])))
+            np.clip(u, -m.max_voltage, m.max_voltage, out=u)
+        self._ratio = ratio
+        self._saturated = ratio < 1.0
+        if self.record_info:
+            self.last_info["saturated"] = self._saturated
+            self.last_info["saturation_ratio"] = self._ratio
+            self.last_info["torque"] = tau
+        return u
+
+
+__all__ = ["TaskSpaceController"]

@@ -1,0 +1,123 @@
+"""Errors and warnings raised by taskspace.
+
+Every error is a :class:`TaskspaceError`. Leaves also subclass the matching
+built-in exception (as python-control does), so ``except ValueError`` keeps
+working for callers that do not know about taskspace. Messages name the object,
+what was expected, what was found, and how to fix it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class TaskspaceError(Exception):
+    """Base class of every error raised by taskspace."""
+
+
+class UrdfError(TaskspaceError, ValueError):
+    """A URDF file or string cannot be loaded, or describes an invalid arm."""
+
+
+class ExampleNotFoundError(TaskspaceError, LookupError):
+    """The requested example-robot-data robot is not known."""
+
+
+class FrameNotFoundError(TaskspaceError, LookupError):
+    """A frame (link or joint) name is not in the model."""
+
+
+class DimensionError(TaskspaceError, ValueError):
+    """An array has the wrong shape or length."""
+
+
+class NonFiniteError(TaskspaceError, ValueError):
+    """An array holds NaN or Inf where finite numbers are required."""
+
+
+class ParameterError(TaskspaceError, ValueError):
+    """A physical or algorithmic parameter is out of its valid range."""
+
+
+class MappingError(TaskspaceError, ValueError):
+    """A task-to-joint mapping cannot be applied to this Jacobian (e.g. J⁻¹ of a rectangular J)."""
+
+
+class SingularJacobianError(TaskspaceError, ArithmeticError):
+    """The Jacobian is (numerically) singular where an inverse is required.
+
+    Attributes
+    ----------
+    condition_number :
+        2-norm condition number of the Jacobian when the error was raised.
+    """
+
+    def __init__(self, message: str, condition_number: float = float("inf")) -> None:
+        super().__init__(message)
+        self.condition_number = condition_number
+
+
+class TrajectoryError(TaskspaceError, ValueError):
+    """A trajectory is ill-defined or does not match the task dimension."""
+
+
+class SimulationError(TaskspaceError, RuntimeError):
+    """A simulation diverged or failed.
+
+    Attributes
+    ----------
+    time :
+        Simulated time [s] at which the failure was detected.
+    result :
+        The :class:`~taskspace.Result` up to the last good sample, or ``None``.
+    """
+
+    def __init__(self, message: str, time: float = float("nan"), result: Any = None) -> None:
+        super().__init__(message)
+        self.time = time
+        self.result = result
+
+
+class IdentificationError(TaskspaceError, ValueError):
+    """Identification data cannot determine the requested parameters."""
+
+
+class ViewerError(TaskspaceError, RuntimeError):
+    """The meshcat viewer cannot be started or reached."""
+
+
+class TaskspaceWarning(UserWarning):
+    """Base class of the warnings taskspace issues."""
+
+
+class UrdfWarning(TaskspaceWarning):
+    """A URDF loaded, but contains something odd (named in the message)."""
+
+
+class SimulationWarning(TaskspaceWarning):
+    """Something noteworthy happened during a simulation (saturation, sensor dropout, ...)."""
+
+
+class ViewerWarning(TaskspaceWarning):
+    """The viewer failed during a run; the simulation went on without it."""
+
+
+__all__ = [
+    "DimensionError",
+    "ExampleNotFoundError",
+    "FrameNotFoundError",
+    "IdentificationError",
+    "MappingError",
+    "NonFiniteError",
+    "ParameterError",
+    "SimulationError",
+    "SimulationWarning",
+    "SingularJacobianError",
+    "TaskspaceError",
+    "TaskspaceWarning",
+    "TrajectoryError",
+    "UrdfError",
+    "UrdfWarning",
+    "ViewerError",
+    "ViewerWarning",
+]

@@ -1,0 +1,206 @@
+"""PID gains that mean something on any arm and any mapping (issue 4, paper section 4).
+
+J⁻¹ and Jᵀ outputs have different units (section 4): with Jᵀ the PID output is a task
+force, ``kp`` in N/m; with J⁻¹ it becomes a joint torque through J⁻¹, ``kp`` in
+N·m/rad (see :mod:`taskspace.controller`). The same numbers cannot serve both, and a
+gain that is gentle on a 1 m arm can make a 0.15 m arm diverge. :func:`suggest` sizes
+the gains from the arm's inertia instead.
+
+Model
+-----
+Linearise the closed loop ``M q̈ = T(J) (K_P e + K_D ė + K_I ∫e)`` (gravity cancelled) at
+a configuration q. In task coordinates (``ë = −J q̈``)::
+
+    ë + A K_D ė + A K_P e + A K_I ∫e = 0,        A(q) = J M⁻¹ T(J)    (m × m)
+
+* Jᵀ:   ``A = J M⁻¹ Jᵀ = Λ⁻¹``, the inverse task-space inertia (Khatib's Λ = (J M⁻¹ Jᵀ)⁻¹).
+* J⁻¹:  ``A = J M⁻¹ J⁻¹``, similar to ``M⁻¹`` (scalar gains act on the joints' inertia).
+* J⁺, DLS: ``A = J M⁻¹ J⁺`` (resp. the DLS matrix).
+
+With scalar gains (per block of rows: position rows, orientation rows) each eigenvalue
+``λ_i`` of ``A`` gives a mode ``s³ + λ_i k_d s² + λ_i k_p s + λ_i k_i``. :func:`suggest`
+takes ``λ_hi`` = the largest eigenvalue and ``λ_lo = max(λ_min, λ_hi / spread)`` and
+places the *slowest* (most inert) mode at natural frequency ω (``bandwidth``) with
+damping ratio ζ::
+
+    k_p = ω² / λ_lo,      k_d = 2 ζ ω / λ_lo,      k_i = ρ · λ_lo k_d k_p = 2 ρ ζ ω k_p
+
+Mode i then has ``ω_i = ω sqrt(λ_i/λ_lo) ≥ ω`` and ``ζ_i = ζ sqrt(λ_i/λ_lo) ≥ ζ``: every
+direction is at least as fast and as damped as the slowest. ρ (``integral_ratio`` < 1)
+is the fraction of the Routh–Hurwitz limit ``k_i < λ k_d k_p`` of the slowest mode, so
+every mode with ``λ_i > ρ λ_lo`` stays stable with the integral. The fastest damping
+pole is ``λ_hi k_d = 2 ζ ω λ_hi/λ_lo``: if a control period ``dt`` or motor electrical
+time constants ``L/R`` are given, ω is lowered until ``ω T ≤ 0.3`` and
+``λ_peak k_d T ≤ 0.5`` with ``T = max(dt, L/R)`` and λ_peak the largest λ_hi met. With motors the reflected rotor
+inertias ``N² J_m`` are added to ``M`` (the plant's armature).
+
+With ``q=None`` the eigenvalues are the medians over the neutral configuration and 15
+seeded random ones (configurations where the mapping fails, e.g. J⁻¹ at a singularity,
+are skipped), so a new URDF gets gains that do not hinge on one pose.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+from .arm import Arm
+from .errors import MappingError, ParameterError, SingularJacobianError
+from .mappings import Mapping, make_mapping
+from .motor import DCMotor, stack_motors
+from .pid import PID
+
+
+class TaskModes(NamedTuple):
+    """Eigenvalue summary of ``A = J M⁻¹ T(J)`` per block of task rows."""
+
+    blocks: list[np.ndarray]  #: row indices (into the task) of each block
+    high: np.ndarray  #: λ_hi per block [1/(kg) or 1/(kg·m²) for Jᵀ; 1/(kg·m²) for J⁻¹]
+    low: np.ndarray  #: λ_lo per block (clipped to λ_hi / spread)
+    peak: np.ndarray  #: largest λ_hi per block over the sampled configurations
+
+
+def _blocks(arm: Arm) -> list[np.ndarray]:
+    rows = np.asarray(arm.task_rows)
+    lin, ang = np.flatnonzero(rows < 3), np.flatnonzero(rows >= 3)
+    return [b for b in (lin, ang) if b.size]
+
+
+def _armature(arm: Arm, motors: Sequence[DCMotor] | None) -> np.ndarray:
+    if motors is None:
+        return np.zeros(arm.nv)
+    return stack_motors(motors, arm.nv).reflected_inertia
+
+
+def task_modes(
+    arm: Arm,
+    mapping: str | Mapping = "transpose",
+    q: np.ndarray | None = None,
+    *,
+    motors: Sequence[DCMotor] | None = None,
+    spread: float = 100.0,
+) -> TaskModes:
+    """Eigenvalues of the linearised task-space loop matrix ``A = J M⁻¹ T(J)`` (module doc).
+
+    Raises
+    ------
+    MappingError
+        If the mapping cannot be applied to the arm's Jacobian (J⁻¹ of a rectangular J),
+        or fails at every sampled configuration.
+    """
+    mapping = make_mapping(mapping)
+    blocks = _blocks(arm)
+    armature = _armature(arm, motors)
+    if q is None:
+        rng = np.random.default_rng(0)
+        configs = [arm.neutral()] + [arm.random_configuration(rng) for _ in range(15)]
+    else:
+        configs = [arm.check_q(q)]
+    highs, lows = [], []
+    last_err: Exception | None = None
+    for qc in configs:
+        J = arm.jacobian(qc)
+        if mapping.name == "inverse" and J.shape[0] != J.shape[1]:
+            mapping.task_to_joint(J, np.zeros(J.shape[0]))  # raises the MappingError
+        M = arm.mass_matrix(qc) + np.diag(armature)
+        try:
+            A = J @ np.linalg.solve(M, mapping.matrix(J))
+        except (SingularJacobianError, MappingError) as err:
+            last_err = err
+            continue
+        hi, lo = [], []
+        for b in blocks:
+            lam = np.linalg.eigvals(A[np.ix_(b, b)]).real
+            lam_hi = float(lam.max())
+            if not lam_hi > 0:
+                break
+            hi.append(lam_hi)
+            lo.append(max(float(lam.min()), lam_hi / spread))
+        else:
+            highs.append(hi)
+            lows.append(lo)
+    if not highs:
+        raise MappingError(
+            f"mapping {mapping!r} fails at every sampled configuration of {arm.name!r}; "
+            "pass a well-conditioned q"
+        ) from last_err
+    return TaskModes(
+        blocks, np.median(highs, axis=0), np.median(lows, axis=0), np.max(highs, axis=0)
+    )
+
+
+def suggest(
+    arm: Arm,
+    mapping: str | Mapping = "transpose",
+    q: np.ndarray | None = None,
+    *,
+    bandwidth: float = 10.0,
+    damping_ratio: float = 1.0,
+    integral_ratio: float = 0.1,
+    motors: Sequence[DCMotor] | None = None,
+    dt: float | None = 1e-3,
+    spread: float = 100.0,
+) -> PID:
+    """A :class:`~taskspace.PID` sized for ``arm`` and ``mapping`` (formulas in the module doc).
+
+    Parameters
+    ----------
+    arm :
+        The model arm (its mass matrix and Jacobian are used).
+    mapping :
+        The mapping the gains are for; the units follow (N/m for Jᵀ, N·m/rad for J⁻¹).
+    q :
+        Configuration to linearise at; ``None`` takes medians over 16 configurations.
+    bandwidth :
+        ω [rad/s], natural frequency of the slowest task mode (an upper bound: it is
+        lowered to respect ``dt`` and the motors' ``L/R``).
+    damping_ratio :
+        ζ [-] of the slowest mode (the others are more damped).
+    integral_ratio :
+        ρ in (0, 1): ``k_i`` as a fraction of the Routh–Hurwitz limit of the slowest mode.
+    motors :
+        The nominal motors (adds ``N² J_m`` to M; their ``L/R`` limits ω).
+    dt :
+        Control period [s] (limits ω); ``None`` for no limit.
+    spread :
+        Largest ratio λ_hi/λ_lo taken into account (near-singular directions beyond it
+        are ignored when sizing the gains).
+
+    Returns
+    -------
+    PID
+        Scalar gains for a single-block task (``"xy"``, ``"position"``), per-axis gains
+        for a task with position and orientation rows.
+    """
+    omega = _positive("bandwidth", bandwidth)
+    zeta = _positive("damping_ratio", damping_ratio)
+    rho = _positive("integral_ratio", integral_ratio)
+    if rho >= 1.0:
+        raise ParameterError(f"integral_ratio must be < 1 (Routh-Hurwitz margin), got {rho!r}")
+    modes = task_modes(arm, mapping, q, motors=motors, spread=_positive("spread", spread))
+    lag = 0.0 if dt is None else _positive("dt", dt)
+    if motors is not None:
+        lag = max(lag, float(max(m.inductance / m.resistance for m in motors)))
+    kp, kd, ki = (np.zeros(arm.task_dim) for _ in range(3))
+    for b, lo, peak in zip(modes.blocks, modes.low, modes.peak, strict=True):
+        w = omega
+        if lag > 0:
+            w = min(w, 0.3 / lag, 0.5 * lo / (2.0 * zeta * peak * lag))
+        kp[b] = w * w / lo
+        kd[b] = 2.0 * zeta * w / lo
+        ki[b] = rho * lo * kd[b] * kp[b]
+    if len(modes.blocks) == 1:
+        return PID(float(kp[0]), float(ki[0]), float(kd[0]))
+    return PID(kp, ki, kd)
+
+
+def _positive(name: str, value: float) -> float:
+    x = float(value)
+    if not np.isfinite(x) or x <= 0:
+        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
+    return x
+
+
+__all__ = ["TaskModes", "suggest", "task_modes"]

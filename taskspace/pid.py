@@ -1,0 +1,212 @@
+"""Task-space PID law, eq. (16) / (21) of the paper.
+
+.. math::
+
+    v = K_P e + K_I \\int e\\,dt + K_D \\dot e, \\qquad e = x_d - x
+
+The PID knows nothing about Jacobians or motors: :class:`~taskspace.TaskSpaceController`
+hands it the task error ``e``, its derivative ``e_dot`` and a saturation signal for
+anti-windup. The controller computes the derivative from the *measured joint velocity*,
+not by differencing the (possibly noisy, possibly dropped-out) camera position:
+
+.. math::
+
+    \\dot e = \\dot x_d - J(q)\\,\\dot q \\qquad \\text{(model Jacobian, eq. (8))}
+
+so the D term needs no filter and is exact on the model arm. The units of the gains
+depend on the mapping that follows (section 4): with Jᵀ, ``v`` is a task force and
+``kp`` is in N/m; with J⁻¹ it is turned into joint torques by J⁻¹ and ``kp`` is in
+N·m/rad (see :mod:`taskspace.controller` and :func:`taskspace.gains.suggest`).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from ._validation import as_vector
+from .errors import DimensionError, ParameterError
+
+AntiWindup = Literal["conditional", "back_calculation", "none"]
+_ANTI_WINDUP = ("conditional", "back_calculation", "none")
+
+
+def _gain(name: str, value: float | np.ndarray) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim > 1:
+        raise DimensionError(f"PID gain {name} must be a scalar or a 1-D per-axis array, "
+                             f"got shape {arr.shape}")
+    if not np.isfinite(arr).all() or (arr < 0).any():
+        raise ParameterError(f"PID gain {name} must be finite and >= 0, got {value!r}")
+    return arr
+
+
+class PID:
+    """Task-space PID controller with anti-windup, eq. (16) / (21).
+
+    Parameters
+    ----------
+    kp :
+        Proportional gain, a scalar or one value per task axis (diagonal K_P).
+    ki :
+        Integral gain (diagonal K_I).
+    kd :
+        Derivative gain (diagonal K_D).
+    anti_windup :
+        How the integral reacts when the controller reports saturated actuators:
+
+        ``"conditional"`` (default)
+            conditional integration: while saturated, an axis whose error would grow
+            ``|∫e|`` further is not integrated (integration that unwinds continues).
+        ``"back_calculation"``
+            the integral state bleeds off at rate ``(1 − ratio) / tracking_time``, where
+            ``ratio ∈ [0, 1]`` is the fraction of the command the actuators delivered
+            (1 = unsaturated), passed by the controller:
+            ``İ = e − (1 − ratio) I / T_t``.
+        ``"none"``
+            plain integration.
+    integral_limit :
+        Optional clamp on each component of the integral state ``|∫e dt| ≤ limit``
+        [task unit · s]; scalar or per axis. Applies with every ``anti_windup`` mode.
+    tracking_time :
+        Back-calculation time constant T_t [s]. Default ``sqrt(T_i T_d)`` with
+        ``T_i = kp/ki`` and ``T_d = kd/kp`` (Åström & Hägglund), or 0.1 s if undefined.
+
+    Notes
+    -----
+    Discrete update with control period ``dt`` (backward rectangle)::
+
+        I_k = I_{k-1} + e_k dt            (subject to anti-windup)
+        v_k = kp e_k + ki I_k + kd e_dot_k
+
+    Gains are stored as float64 arrays of shape ``()`` or ``(task_dim,)``; :meth:`update`
+    writes into a preallocated output and allocates nothing after the first call.
+    """
+
+    def __init__(
+        self,
+        kp: float | np.ndarray,
+        ki: float | np.ndarray = 0.0,
+        kd: float | np.ndarray = 0.0,
+        *,
+        anti_windup: AntiWindup = "conditional",
+        integral_limit: float | np.ndarray | None = None,
+        tracking_time: float | None = None,
+    ) -> None:
+        self.kp = _gain("kp", kp)
+        self.ki = _gain("ki", ki)
+        self.kd = _gain("kd", kd)
+        if anti_windup not in _ANTI_WINDUP:
+            raise ParameterError(
+                f"anti_windup must be one of {_ANTI_WINDUP}, got {anti_windup!r}"
+            )
+        self.anti_windup: AntiWindup = anti_windup
+        self.integral_limit = None if integral_limit is None else _gain(
+            "integral_limit", integral_limit
+        )
+        if tracking_time is None:
+            tracking_time = self._default_tracking_time()
+        if not np.isfinite(tracking_time) or tracking_time <= 0:
+            raise ParameterError(f"tracking_time must be finite and > 0 s, got {tracking_time!r}")
+        self.tracking_time = float(tracking_time)
+        sizes = {a.shape[0] for a in (self.kp, self.ki, self.kd) if a.ndim == 1}
+        if len(sizes) > 1:
+            raise DimensionError(f"per-axis PID gains must have equal lengths, got {sorted(sizes)}")
+        self.dim: int | None = sizes.pop() if sizes else None
+        self.integral = np.zeros(self.dim or 0)
+        self._out = np.zeros(self.dim or 0)
+        self._tmp = np.zeros(self.dim or 0)
+
+    def _default_tracking_time(self) -> float:
+        kp, ki, kd = (float(np.max(g)) for g in (self.kp, self.ki, self.kd))
+        if kp > 0 and ki > 0 and kd > 0:
+            return float(np.sqrt((kp / ki) * (kd / kp)))
+        return 0.1
+
+    def __repr__(self) -> str:
+        def fmt(a: np.ndarray) -> str:
+            return f"{float(a):g}" if a.ndim == 0 else np.array2string(a, precision=4)
+
+        return (f"PID(kp={fmt(self.kp)}, ki={fmt(self.ki)}, kd={fmt(self.kd)}, "
+                f"anti_windup={self.anti_windup!r})")
+
+    def reset(self, dim: int | None = None) -> None:
+        """Zero the integral state; ``dim`` sets the task dimension for scalar gains."""
+        if dim is not None:
+            if self.dim is not None and dim != self.dim:
+                raise DimensionError(
+                    f"PID has per-axis gains of length {self.dim}, but the task has "
+                    f"{dim} rows; give {dim} gains per axis or scalar gains"
+                )
+            n = dim
+        else:
+            n = self.dim if self.dim is not None else self.integral.shape[0]
+        self.integral = np.zeros(n)
+        self._out = np.zeros(n)
+        self._tmp = np.zeros(n)
+
+    def update(
+        self,
+        e: np.ndarray,
+        e_dot: np.ndarray,
+        dt: float,
+        *,
+        saturated: bool = False,
+        ratio: float = 1.0,
+    ) -> np.ndarray:
+        """Advance the integral by one period and return the PID output ``v``.
+
+        Parameters
+        ----------
+        e :
+            Task error ``x_d − x``, shape ``(task_dim,)`` [m, rad].
+        e_dot :
+            Task error rate ``ẋ_d − J q̇``, shape ``(task_dim,)`` [m/s, rad/s].
+        dt :
+            Control period [s].
+        saturated :
+            True if the actuators saturated on the previous command (anti-windup).
+        ratio :
+            Fraction of the previous command the actuators delivered, in [0, 1]
+            (used by ``"back_calculation"``).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``v``, shape ``(task_dim,)``, a view of an internal buffer overwritten by
+            the next call (copy it to keep it). Units: gain unit × error unit.
+        """
+        if e.shape != self.integral.shape:
+            self.reset(e.shape[0])
+        integral, tmp, out = self.integral, self._tmp, self._out
+        np.multiply(e, dt, out=tmp)
+        if saturated and self.anti_windup == "conditional":
+            # integrate only the axes where the step reduces |I| (unwinding)
+            tmp[tmp * integral > 0.0] = 0.0
+        integral += tmp
+        if self.anti_windup == "back_calculation" and ratio < 1.0:
+            integral *= max(0.0, 1.0 - (1.0 - max(ratio, 0.0)) * dt / self.tracking_time)
+        if self.integral_limit is not None:
+            np.clip(integral, -self.integral_limit, self.integral_limit, out=integral)
+        np.multiply(self.kp, e, out=out)
+        np.multiply(self.kd, e_dot, out=tmp)
+        out += tmp
+        np.multiply(self.ki, integral, out=tmp)
+        out += tmp
+        return out
+
+    def __call__(self, e: np.ndarray, e_dot: np.ndarray, dt: float) -> np.ndarray:
+        """Validated convenience form of :meth:`update` (copies the output)."""
+        e = as_vector("e", e)
+        e_dot = as_vector("e_dot", e_dot, e.shape[0])
+        return self.update(e, e_dot, dt).copy()
+
+    def scaled(self, factor: float) -> PID:
+        """A copy with all three gains multiplied by ``factor`` (same anti-windup)."""
+        return PID(self.kp * factor, self.ki * factor, self.kd * factor,
+                   anti_windup=self.anti_windup, integral_limit=self.integral_limit,
+                   tracking_time=self.tracking_time)
+
+
+__all__ = ["PID"]

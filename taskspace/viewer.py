@@ -1,0 +1,383 @@
+"""Meshcat view of an arm: meshes, target, end-effector trail, desired path, playback.
+
+:class:`MeshcatViewer` starts a meshcat server on the loopback interface (or
+attaches to a running one through its ZeroMQ url), draws the arm's visual
+geometry with Pinocchio's ``MeshcatVisualizer`` (``package://`` meshes resolved
+through ``arm.package_dirs``) or, when the arm has no visual geometry, simple
+shapes — a sphere at every joint origin and a cylinder along every link, from
+joint i to joint i+1 and from the last joint to the end-effector frame.
+
+Live use: ``simulate(..., viewer=viewer)`` calls :meth:`MeshcatViewer.update` at
+every control step; it draws at most ``fps`` frames per wall-clock second and
+returns at once otherwise, so the simulation slows down by a small fraction
+only (one ``time.perf_counter()`` call per skipped step). A viewer that fails
+raises :class:`~taskspace.ViewerError`; ``simulate`` then warns once
+(:class:`~taskspace.ViewerWarning`) and goes on without it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+import warnings
+import weakref
+from collections import deque
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pinocchio as pin
+
+from ._validation import as_matrix, as_vector, positive
+from .errors import ParameterError, ViewerError, ViewerWarning
+from ._viewer_shapes import ArmShapes, camera_position, load_visual_model
+
+if TYPE_CHECKING:
+    from .arm import Arm
+
+TARGET_COLOR = 0xE53935
+"""Colour of the target marker (red)."""
+TRAIL_COLOR = 0x1E88E5
+"""Colour of the end-effector trail (blue)."""
+PATH_COLOR = 0x43A047
+"""Colour of the desired path (green)."""
+
+
+def _kill(proc: Any) -> None:
+    """Stop a server subprocess (finaliser; safe to call twice)."""
+    if proc is not None and proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
+class MeshcatViewer:
+    """Show an arm in meshcat (a browser page at :attr:`url`).
+
+    Parameters
+    ----------
+    arm :
+        The :class:`~taskspace.Arm` to draw. Its visual geometry comes from
+        ``arm.visual_model`` if set, else from the visual elements of
+        ``arm.source_urdf`` (meshes resolved through ``arm.package_dirs``);
+        without either, simple shapes are drawn.
+    zmq_url :
+        ZeroMQ url of a running meshcat server (e.g. ``"tcp://127.0.0.1:6000"``
+        from ``meshcat-server``) to attach to. ``None`` starts a private server
+        that :meth:`close` stops.
+    open :
+        Open :attr:`url` in the default web browser.
+    host :
+        Interface the private server listens on: loopback by default, so only
+        this machine sees the scene. ``"0.0.0.0"`` exposes it to the network.
+    port :
+        Web port of the private server (default: 7000 or the next free one).
+    fps :
+        Most frames drawn per wall-clock second by :meth:`update` and :meth:`play` [1/s].
+    trail_length :
+        Number of end-effector positions kept in the trail.
+    shapes :
+        ``"auto"`` (visual geometry if the arm has any, else simple shapes),
+        ``"meshes"`` (visual geometry only) or ``"simple"`` (simple shapes only).
+    timeout :
+        Longest wait for the server on any request [s]; a server that does not
+        answer in time marks the viewer dead (:class:`~taskspace.ViewerError`).
+    name :
+        Root node of the arm in the meshcat scene tree (default ``arm.name``).
+
+    Raises
+    ------
+    ViewerError
+        The server cannot be started or reached.
+    """
+
+    def __init__(
+        self,
+        arm: Arm,
+        zmq_url: str | None = None,
+        open: bool = False,
+        host: str = "127.0.0.1",
+        *,
+        port: int | None = None,
+        fps: float = 30.0,
+        trail_length: int = 500,
+        shapes: str = "auto",
+        timeout: float = 5.0,
+        name: str | None = None,
+    ) -> None:
+        if shapes not in ("auto", "meshes", "simple"):
+            raise ParameterError(f"shapes must be 'auto', 'meshes' or 'simple', got {shapes!r}")
+        self.arm = arm
+        self.fps = positive("fps", fps)
+        self.timeout = positive("timeout", timeout)
+        self._trail: deque[np.ndarray] = deque(maxlen=max(2, int(trail_length)))
+        self._data = arm.model.createData()
+        self._last_draw = -np.inf
+        self._dead: str | None = None
+        self._proc: Any = None
+        self._root = f"taskspace/{name or getattr(arm, 'name', 'arm')}"
+        self._connect(zmq_url, host, port)
+        self._finalizer = weakref.finalize(self, _kill, self._proc)
+        try:
+            self._load_scene(shapes)
+        except ViewerError:
+            self.close()
+            raise
+        if open:
+            self._vis.open()
+
+    # -- connection ---------------------------------------------------------------------------
+
+    def _connect(self, zmq_url: str | None, host: str, port: int | None) -> None:
+        import meshcat  # heavy (IPython, PIL): imported only when a viewer is made
+
+        from . import _meshcat_server as server
+
+        if zmq_url is None:
+            try:
+                self._proc, zmq_url, _ = server.start_server(host, port)
+            except (server.ServerStartError, OSError) as err:
+                raise ViewerError(f"cannot start the meshcat server on {host!r}: {err}") from err
+        try:
+            window = server.Window(zmq_url, timeout=self.timeout)
+        except Exception as err:
+            _kill(self._proc)
+            raise ViewerError(
+                f"no meshcat server answers at {zmq_url!r} within {self.timeout} s; start one "
+                "with `meshcat-server` or pass zmq_url=None to start a private one"
+            ) from err
+        self.zmq_url: str = zmq_url
+        self._window = window
+        self._vis = meshcat.Visualizer(window=window)
+
+    @property
+    def url(self) -> str:
+        """The web page showing the scene, e.g. ``http://127.0.0.1:7000/static/``."""
+        return str(self._window.web_url)
+
+    @property
+    def meshcat(self) -> Any:
+        """The underlying ``meshcat.Visualizer`` (advanced use: add your own objects)."""
+        return self._vis
+
+    @property
+    def alive(self) -> bool:
+        """False once the viewer was closed or its server stopped answering."""
+        return self._dead is None
+
+    def _call(self, what: str, fn: Any, *args: Any) -> Any:
+        """Run one meshcat request; turn any failure into ViewerError and mark the viewer dead."""
+        if self._dead is not None:
+            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
+        if self._proc is not None and self._proc.poll() is not None:
+            self._dead = f"its server process exited (code {self._proc.returncode})"
+            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                return fn(*args)
+        except Exception as err:
+            self._dead = f"{what} failed ({type(err).__name__}: {err})"
+            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}") from err
+
+    # -- scene --------------------------------------------------------------------------------
+
+    def _load_scene(self, shapes: str) -> None:
+        import meshcat.geometry as mg
+        from pinocchio.visualize import MeshcatVisualizer
+
+        geom = None if shapes == "simple" else load_visual_model(self.arm, shapes == "meshes")
+        if geom is None and shapes == "meshes":
+            raise ViewerError(f"arm {self._root!r} has no visual geometry (try shapes='auto')")
+        self._pin_viz: Any = None
+        self._shapes: ArmShapes | None = None
+        self._call("clearing the scene", self._vis[self._root].delete)
+        if geom is not None:
+            viz = MeshcatVisualizer(self.arm.model, None, geom, data=self._data)
+            viz.initViewer(viewer=self._vis)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                self._call("loading the meshes", viz.loadViewerModel, f"{self._root}/model")
+            for w in caught:
+                warnings.warn(f"meshcat viewer: {w.message}", ViewerWarning, stacklevel=3)
+            self._pin_viz = viz
+        else:
+            self._shapes = ArmShapes(self.arm.model, self.arm.ee_id)
+            self._call("drawing the arm", self._shapes.load, self._vis[f"{self._root}/shapes"])
+        reach = ArmShapes(self.arm.model, self.arm.ee_id).reach
+        self._marker_radius = 0.03 * reach
+        sphere = mg.Mesh(mg.Sphere(self._marker_radius), mg.MeshLambertMaterial(color=TARGET_COLOR))
+        self._call("drawing the target", self._vis[f"{self._root}/target"].set_object, sphere)
+        self._call("hiding the target", self._vis[f"{self._root}/target"].set_property, "visible", False)
+        self.set_camera(camera_position(self.arm.model, self.arm.ee_id, self._data))
+        self.display(self.arm.neutral())
+
+    def set_camera(self, position: Any) -> None:
+        """Place the camera at ``position`` [m] (world frame, z up), looking at the world origin.
+
+        meshcat 0.3.2's orbit controls always aim at the world origin (moving
+        ``/Cameras/default`` moves the camera, not the point it looks at).
+        """
+        p = as_vector("position", position, 3)
+        # the camera node is y-up: world (x, y, z) is (x, z, -y) there
+        node = self._vis["/Cameras/default/rotated/<object>"]
+        self._call("moving the camera", node.set_property, "position", [p[0], p[2], -p[1]])
+
+    def display(self, q: Any) -> None:
+        """Show the arm at joint configuration ``q`` (nq,) [rad or m]."""
+        q = self.arm.check_q(q)
+        pin.forwardKinematics(self.arm.model, self._data, q)
+        pin.updateFramePlacements(self.arm.model, self._data)
+        if self._pin_viz is not None:
+            self._call("moving the arm", self._pin_viz.display)
+        elif self._shapes is not None:
+            self._call("moving the arm", self._shapes.display, self._data)
+
+    def _ee_point(self) -> np.ndarray:
+        """World position [m] of the end-effector frame after :meth:`display`."""
+        return np.array(self._data.oMf[self.arm.ee_id].translation)
+
+    def _task_to_point(self, x: np.ndarray, base: np.ndarray) -> np.ndarray:
+        """A 3-D world point [m] from task coordinates: position rows replace ``base``'s."""
+        p = np.array(base, dtype=float)
+        for k, row in enumerate(np.asarray(self.arm.task_rows)[: len(x)]):
+            if row < 3:
+                p[int(row)] = x[k]
+        return p
+
+    def set_target(self, x_des: Any | None) -> None:
+        """Show the target marker at task position ``x_des`` (task_dim,), or hide it (None)."""
+        node = self._vis[f"{self._root}/target"]
+        if x_des is None:
+            self._call("hiding the target", node.set_property, "visible", False)
+            return
+        x_des = as_vector("x_des", x_des, self.arm.task_dim)
+        T = np.eye(4)
+        T[:3, 3] = self._task_to_point(x_des, self._ee_point())
+        self._call("moving the target", node.set_transform, T)
+        self._call("showing the target", node.set_property, "visible", True)
+
+    def _line(self, key: str, points: np.ndarray, color: int) -> None:
+        import meshcat.geometry as mg
+
+        node = self._vis[f"{self._root}/{key}"]
+        if len(points) < 2:
+            self._call(f"clearing the {key}", node.delete)
+            return
+        geometry = mg.PointsGeometry(np.asarray(points, dtype=np.float32).T)
+        line = mg.Line(geometry, mg.LineBasicMaterial(color=color, linewidth=2.0))
+        self._call(f"drawing the {key}", node.set_object, line)
+
+    def set_path(self, points: Any) -> None:
+        """Draw the desired path through ``points``: (N, task_dim) task positions or (N, 3) [m].
+
+        Task rows that are not positions (orientation rows, missing axes of an
+        ``"xy"`` task) take the end-effector's current world coordinates.
+        """
+        points = as_matrix("points", points)
+        if points.shape[1] == self.arm.task_dim:
+            base = self._ee_point()
+            points = np.array([self._task_to_point(p, base) for p in points])
+        elif points.shape[1] != 3:
+            raise ParameterError(
+                f"path points must have {self.arm.task_dim} (task) or 3 (world) columns, "
+                f"got shape {points.shape}"
+            )
+        self._line("path", points, PATH_COLOR)
+
+    def clear_trail(self) -> None:
+        """Forget and erase the end-effector trail."""
+        self._trail.clear()
+        self._line("trail", np.zeros((0, 3)), TRAIL_COLOR)
+
+    def _draw(self, q: Any, x_des: Any | None) -> None:
+        self.display(q)
+        self._trail.append(self._ee_point())
+        self._line("trail", np.array(self._trail), TRAIL_COLOR)
+        if x_des is not None and np.all(np.isfinite(x_des)):
+            self.set_target(x_des)
+        self._last_draw = time.perf_counter()
+
+    def update(self, t: float, q: Any, x: Any = None, x_des: Any = None) -> bool:
+        """Live hook called by ``simulate`` at every control step; draws at most ``fps`` times/s.
+
+        Parameters
+        ----------
+        t :
+            Simulated time [s] (unused for drawing: the rate limit is wall clock).
+        q :
+            Joint configuration (nq,).
+        x :
+            Measured task position (task_dim,) (unused: the trail follows the true
+            end-effector frame from ``q``).
+        x_des :
+            Desired task position (task_dim,), shown by the target marker.
+
+        Returns
+        -------
+        bool
+            True if a frame was drawn.
+
+        Raises
+        ------
+        ViewerError
+            The viewer was closed or its server stopped answering.
+        """
+        if self._dead is not None:
+            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
+        if time.perf_counter() - self._last_draw < 1.0 / self.fps:
+            return False
+        self._draw(q, x_des)
+        return True
+
+    def play(self, result: Any, speed: float = 1.0, *, path: bool = True) -> None:
+        """Replay a simulation result at ``speed`` × real time (blocks until done).
+
+        Parameters
+        ----------
+        result :
+            A :class:`~taskspace.Result` or any object with ``t`` (N,) [s] and
+            ``q`` (N, nq); ``x_des`` (N, task_dim), if present, is drawn as the
+            desired path and the moving target.
+        speed :
+            Playback rate: 1 is real time, 2 twice as fast, 0.5 slow motion.
+        path :
+            Draw ``result.x_des`` as the desired path first.
+        """
+        speed = positive("speed", speed)
+        t = as_vector("result.t", result.t)
+        q = as_matrix("result.q", result.q, cols=self.arm.nq, rows=len(t))
+        x_des = getattr(result, "x_des", None)
+        if x_des is not None:
+            x_des = as_matrix("result.x_des", x_des, rows=len(t))
+        self.clear_trail()
+        if path and x_des is not None and np.isfinite(x_des).all():
+            self.display(q[0])
+            self.set_path(x_des)
+        start = time.perf_counter()
+        shown = -1
+        while True:
+            sim_time = t[0] + (time.perf_counter() - start) * speed
+            index = min(len(t) - 1, int(np.searchsorted(t, sim_time, side="right")) - 1)
+            if index != shown:
+                self._draw(q[index], None if x_des is None else x_des[index])
+                shown = index
+            if shown >= len(t) - 1:
+                break
+            time.sleep(max(0.0, 1.0 / self.fps - (time.perf_counter() - self._last_draw)))
+
+    def close(self) -> None:
+        """Close the connection and stop the private server (idempotent)."""
+        if self._dead is None:
+            self._dead = "it was closed"
+        with contextlib.suppress(Exception):
+            self._window.close()
+        self._finalizer()
+
+    def __enter__(self) -> MeshcatViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        state = "alive" if self.alive else f"dead: {self._dead}"
+        return f"MeshcatViewer({self._root!r}, url={self.url!r}, {state})"

@@ -1,0 +1,1 @@
+"""URDF files shipped with taskspace (installed as the package ``taskspace.urdf``)."""
