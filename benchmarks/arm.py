@@ -53,7 +53,9 @@ def main() -> None:
         "ur5": ts.Arm.from_example("ur5"),
         "panda": ts.Arm.from_example("panda"),
     }
-    print(f"{'arm':10s} {'call':14s} {'taskspace µs':>13s} {'raw µs':>8s} {'ratio':>6s}  goal ≤ 1.5")
+    print(
+        f"{'arm':10s} {'call':14s} {'taskspace µs':>13s} {'raw µs':>8s} {'ratio':>6s}  goal ≤ 1.5"
+    )
     worst = 0.0
     for name, arm in arms.items():
         q = arm.random_configuration(0)

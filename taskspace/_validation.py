@@ -51,7 +51,9 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def as_matrix(name: str, value: Any, cols: int | None = None, rows: int | None = None) -> np.ndarray:
+def as_matrix(
+    name: str, value: Any, cols: int | None = None, rows: int | None = None
+) -> np.ndarray:
     """Return ``value`` as a finite float64 matrix with the given column (and row) count.
 
     A single row (1-D array of length ``cols``) is promoted to shape ``(1, cols)``.

@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import as_vector
-from .errors import DimensionError, NonFiniteError, ParameterError
+from .errors import DimensionError, ParameterError
 from .examples import example_urdf
 from .link_errors import perturb_placements
 from .two_link import GRAVITY as TWO_LINK_GRAVITY
@@ -48,8 +48,16 @@ def task_rows(task: str | Sequence[int]) -> np.ndarray:
     try:
         rows = np.array(list(task), dtype=int)
     except (TypeError, ValueError) as err:
-        raise ParameterError(f"task must be a name or a sequence of row indices, got {task!r}") from err
-    if rows.ndim != 1 or rows.size == 0 or rows.min() < 0 or rows.max() > 5 or len(set(rows)) != rows.size:
+        raise ParameterError(
+            f"task must be a name or a sequence of row indices, got {task!r}"
+        ) from err
+    if (
+        rows.ndim != 1
+        or rows.size == 0
+        or rows.min() < 0
+        or rows.max() > 5
+        or len(set(rows)) != rows.size
+    ):
         raise ParameterError(f"task rows must be distinct indices in 0..5, got {list(rows)}")
     return rows
 
@@ -249,10 +257,12 @@ class Arm:
         return pin.neutral(self.model)
 
     def random_configuration(self, rng: np.random.Generator | int | None = None) -> np.ndarray:
-        """A configuration drawn uniformly within the joint limits (clipped to ±π)."""
+        """A configuration drawn uniformly within the joint limits (clipped to ±π; ±π where empty)."""
         rng = np.random.default_rng(rng)
         lo = np.clip(self.model.lowerPositionLimit, -np.pi, np.pi)
         hi = np.clip(self.model.upperPositionLimit, -np.pi, np.pi)
+        empty = lo >= hi  # no usable range in the URDF (e.g. lower = upper = 0)
+        lo[empty], hi[empty] = -np.pi, np.pi
         q = self.neutral()
         for j in self.model.joints[1:]:
             if j.nq == j.nv:
@@ -348,7 +358,9 @@ class Arm:
 
     def rnea(self, q: Any, v: Any, a: Any) -> np.ndarray:
         """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) [N·m] (RNEA)."""
-        return pin.rnea(self.model, self.data, self.check_q(q), self.check_v(v), self.check_v(a, "a"))
+        return pin.rnea(
+            self.model, self.data, self.check_q(q), self.check_v(v), self.check_v(a, "a")
+        )
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Joint-space inertia M(q) [kg·m²], symmetric, (nv, nv), armature included (CRBA)."""
@@ -408,7 +420,8 @@ class Arm:
         if joint_placements is not None:
             if len(joint_placements) != self.model.njoints - 1:
                 raise DimensionError(
-                    f"expected {self.model.njoints - 1} joint placements, got {len(joint_placements)}"
+                    f"expected {self.model.njoints - 1} joint placements, "
+                    f"got {len(joint_placements)}"
                 )
             for j, M in enumerate(joint_placements, start=1):
                 new.model.jointPlacements[j] = pin.SE3(M)

@@ -105,8 +105,6 @@ class TaskSpaceController(Controller):
         gravity: bool = True,
         joint_damping: float | Sequence[float] | np.ndarray = 0.0,
         motors: Sequence[DCMotor] | None = None,
-        *,
-        record_info: bool = True,
     ) -> None:
         if not isinstance(pid, PID):
             raise ParameterError(f"pid must be a taskspace.PID, got {type(pid).__name__}")
@@ -121,9 +119,9 @@ class TaskSpaceController(Controller):
             None if motors is None else stack_motors(motors, arm.nv)
         )
         self._motor_arrays: MotorArrays | None = None
-        self.record_info = record_info
         self.output = "torque"
-        self.last_info: dict[str, Any] = {}
+        self._J: np.ndarray | None = None
+        self._tau = np.zeros(arm.nv)
         self._saturated = False
         self._current_limited = False
         self._ratio = 1.0
@@ -153,7 +151,7 @@ class TaskSpaceController(Controller):
         self.pid.reset(self.arm.task_dim)
         self._saturated = False
         self._ratio = 1.0
-        self.last_info = {}
+        self._J = None
 
     def joint_torque(self, q: np.ndarray, v: np.ndarray, x: np.ndarray | None,
                      ref: Any, dt: float) -> np.ndarray:
@@ -177,11 +175,16 @@ class TaskSpaceController(Controller):
             tau += pin.computeGeneralizedGravity(arm.model, arm.data, q)
         if self._damped:
             tau -= self.joint_damping * v
-        if self.record_info:
-            self._record(J)
+        self._J = J
+        self._tau = tau
         return tau
 
-    def _record(self, J: np.ndarray) -> None:
+    @property
+    def last_info(self) -> dict[str, Any]:
+        """Diagnostics of the last step, computed on access (nothing in the hot path)."""
+        J = self._J
+        if J is None:
+            return {}
         m, n = J.shape
         if m == n:
             det = float(np.linalg.det(J))
@@ -189,16 +192,14 @@ class TaskSpaceController(Controller):
         else:
             det = float("nan")
             w = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
-        self.last_info = {"det_j": det, "manipulability": w, "saturated": self._saturated,
-                          "saturation_ratio": self._ratio}
+        return {"det_j": det, "manipulability": w, "saturated": self._saturated,
+                "saturation_ratio": self._ratio, "torque": self._tau.copy()}
 
     def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
         """One control period: joint torques [N·m] or motor voltages [V], shape (nv,)."""
         tau = self.joint_torque(meas.q, meas.v, meas.x, ref, dt)
         motors = self._motor_arrays
         if motors is None:
-            if self.record_info:
-                self.last_info["torque"] = tau
             return tau
         return self._voltage(tau, meas.v, motors)
 
@@ -219,10 +220,6 @@ class TaskSpaceController(Controller):
             np.clip(u, -m.max_voltage, m.max_voltage, out=u)
         self._ratio = ratio
         self._saturated = ratio < 1.0
-        if self.record_info:
-            self.last_info["saturated"] = self._saturated
-            self.last_info["saturation_ratio"] = self._ratio
-            self.last_info["torque"] = tau
         return u
 
 

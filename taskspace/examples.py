@@ -24,13 +24,19 @@ class ExampleRobot(NamedTuple):
 
 
 EXAMPLES: dict[str, ExampleRobot] = {
-    "ur3": ExampleRobot("ur_description/urdf/ur3_robot.urdf", "tool0", "Universal Robots UR3, 6 DOF"),
-    "ur5": ExampleRobot("ur_description/urdf/ur5_robot.urdf", "tool0", "Universal Robots UR5, 6 DOF"),
+    "ur3": ExampleRobot(
+        "ur_description/urdf/ur3_robot.urdf", "tool0", "Universal Robots UR3, 6 DOF"
+    ),
+    "ur5": ExampleRobot(
+        "ur_description/urdf/ur5_robot.urdf", "tool0", "Universal Robots UR5, 6 DOF"
+    ),
     "ur10": ExampleRobot(
         "ur_description/urdf/ur10_robot.urdf", "tool0", "Universal Robots UR10, 6 DOF"
     ),
     "panda": ExampleRobot(
-        "panda_description/urdf/panda.urdf", "panda_hand", "Franka Emika Panda, 7 DOF (fingers locked)"
+        "panda_description/urdf/panda.urdf",
+        "panda_hand",
+        "Franka Emika Panda, 7 DOF (fingers locked)",
     ),
     "so101": ExampleRobot(
         "so_arm_description/urdf/so101.urdf", "gripper_frame_link", "SO-101 arm, 5 DOF (jaw locked)"
@@ -55,11 +61,20 @@ def available_examples() -> list[str]:
 
 def robots_dir() -> Path:
     """The ``share/example-robot-data/robots`` folder of the installed example-robot-data."""
-    candidates = [Path(p) / "cmeel.prefix" / "share" / "example-robot-data" / "robots" for p in sys.path]
+    candidates = [
+        Path(p) / "cmeel.prefix" / "share" / "example-robot-data" / "robots" for p in sys.path
+    ]
     try:
         import cmeel  # type: ignore[import-not-found]
 
-        candidates.insert(0, Path(cmeel.__file__).parent.parent / "cmeel.prefix" / "share" / "example-robot-data" / "robots")
+        candidates.insert(
+            0,
+            Path(cmeel.__file__).parent.parent
+            / "cmeel.prefix"
+            / "share"
+            / "example-robot-data"
+            / "robots",
+        )
     except ImportError:
         pass
     for path in candidates:

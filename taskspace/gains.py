@@ -17,7 +17,9 @@ a configuration q. In task coordinates (``ë = −J q̈``)::
 * J⁻¹:  ``A = J M⁻¹ J⁻¹``, similar to ``M⁻¹`` (scalar gains act on the joints' inertia).
 * J⁺, DLS: ``A = J M⁻¹ J⁺`` (resp. the DLS matrix).
 
-With scalar gains (per block of rows: position rows, orientation rows) each eigenvalue
+With scalar gains (per block of rows: position and orientation rows for Jᵀ, whose
+gains have different units there; a single block for J⁻¹, J⁺ and DLS, whose gains are
+all N·m/rad since ``u = k J⁻¹ e ≈ k δq``) each eigenvalue
 ``λ_i`` of ``A`` gives a mode ``s³ + λ_i k_d s² + λ_i k_p s + λ_i k_i``. :func:`suggest`
 takes ``λ_hi`` = the largest eigenvalue and ``λ_lo = max(λ_min, λ_hi / spread)`` and
 places the *slowest* (most inert) mode at natural frequency ω (``bandwidth``) with
@@ -31,7 +33,7 @@ is the fraction of the Routh–Hurwitz limit ``k_i < λ k_d k_p`` of the slowest
 every mode with ``λ_i > ρ λ_lo`` stays stable with the integral. The fastest damping
 pole is ``λ_hi k_d = 2 ζ ω λ_hi/λ_lo``: if a control period ``dt`` or motor electrical
 time constants ``L/R`` are given, ω is lowered until ``ω T ≤ 0.3`` and
-``λ_peak k_d T ≤ 0.5`` with ``T = max(dt, L/R)`` and λ_peak the largest λ_hi met. With motors the reflected rotor
+``λ_hi k_d T ≤ 0.3`` with ``T = max(dt, L/R)``. With motors the reflected rotor
 inertias ``N² J_m`` are added to ``M`` (the plant's armature).
 
 With ``q=None`` the eigenvalues are the medians over the neutral configuration and 15
@@ -62,8 +64,10 @@ class TaskModes(NamedTuple):
     peak: np.ndarray  #: largest λ_hi per block over the sampled configurations
 
 
-def _blocks(arm: Arm) -> list[np.ndarray]:
+def _blocks(arm: Arm, mapping: Mapping) -> list[np.ndarray]:
     rows = np.asarray(arm.task_rows)
+    if mapping.inverts:  # u ≈ k δq: one joint-space gain [N·m/rad] for every row
+        return [np.arange(rows.size)]
     lin, ang = np.flatnonzero(rows < 3), np.flatnonzero(rows >= 3)
     return [b for b in (lin, ang) if b.size]
 
@@ -91,7 +95,7 @@ def task_modes(
         or fails at every sampled configuration.
     """
     mapping = make_mapping(mapping)
-    blocks = _blocks(arm)
+    blocks = _blocks(arm, mapping)
     armature = _armature(arm, motors)
     if q is None:
         rng = np.random.default_rng(0)
@@ -184,10 +188,10 @@ def suggest(
     if motors is not None:
         lag = max(lag, float(max(m.inductance / m.resistance for m in motors)))
     kp, kd, ki = (np.zeros(arm.task_dim) for _ in range(3))
-    for b, lo, peak in zip(modes.blocks, modes.low, modes.peak, strict=True):
+    for b, lo, hi in zip(modes.blocks, modes.low, modes.high, strict=True):
         w = omega
         if lag > 0:
-            w = min(w, 0.3 / lag, 0.5 * lo / (2.0 * zeta * peak * lag))
+            w = min(w, 0.3 / lag, 0.3 * lo / (2.0 * zeta * hi * lag))
         kp[b] = w * w / lo
         kd[b] = 2.0 * zeta * w / lo
         ki[b] = rho * lo * kd[b] * kp[b]

@@ -56,10 +56,15 @@ def perturb_placements(
     """
     count = len(placements)
     scales = _scales(length_scale, joint_names)
-    dp = np.zeros((count, 3)) if translation is None else as_matrix("translation", translation, 3, count)
+    dp = (
+        np.zeros((count, 3))
+        if translation is None
+        else as_matrix("translation", translation, 3, count)
+    )
     dr = np.zeros((count, 3)) if rotation is None else as_matrix("rotation", rotation, 3, count)
     if std is not None:
-        sp, sr = (float(std), 0.0) if np.isscalar(std) else (float(std[0]), float(std[1]))  # type: ignore[index]
+        sigmas = np.atleast_1d(np.asarray(std, dtype=float))
+        sp, sr = float(sigmas[0]), float(sigmas[1]) if sigmas.size > 1 else 0.0
         if sp < 0 or sr < 0 or not np.isfinite([sp, sr]).all():
             raise ParameterError(f"std must be finite and >= 0, got {std}")
         rng = np.random.default_rng(seed)

@@ -45,7 +45,7 @@ MAX_URDF_BYTES = 16 * 1024 * 1024
 """Largest URDF accepted [bytes] (text: characters). Real arms are < 1 MB."""
 MAX_XML_DEPTH = 64
 """Deepest element nesting accepted (a URDF needs about 6 levels)."""
-MAX_XML_ELEMENTS = 200_000
+MAX_XML_ELEMENTS = 100_000
 """Most XML elements accepted (a Panda has about 300), bounding parser memory."""
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -179,8 +179,8 @@ def _guard(text: str, source: str) -> None:
         raise UrdfError(f"{source}: URDF text must be str, got {type(text).__name__}")
     if len(text) > MAX_URDF_BYTES:
         raise UrdfError(
-            f"{source}: {len(text) / 1e6:.1f} MB of URDF text exceeds the limit of "
-            f"{MAX_URDF_BYTES / 1e6:.1f} MB (taskspace.urdf_checks.MAX_URDF_BYTES); "
+            f"{source}: {len(text) / 2**20:.1f} MiB of URDF text exceeds the limit of "
+            f"{MAX_URDF_BYTES / 2**20:.0f} MiB (taskspace.urdf_checks.MAX_URDF_BYTES); "
             "is this the right file?"
         )
     if not text.strip():
@@ -238,6 +238,8 @@ def _xml_root(text: str, source: str) -> ET.Element:
             hint = "; the file looks truncated or is not XML"
         elif "junk after document element" in str(err):
             hint = "; a URDF has exactly one root element, <robot>"
+        elif "undefined entity" in str(err):
+            hint = "; URDF declares no entities: write &amp; for a literal '&'"
         elif "syntax error" in str(err) or "not well-formed" in str(err):
             hint = "; is this a URDF (XML) file?"
         raise UrdfError(f"{source}: not well-formed XML ({err}){hint}") from None
@@ -275,6 +277,9 @@ def _check_tree(urdf: _Urdf, problems: _Problems) -> bool:
             ends.append(link)
         parent, child = ends
         if parent is None or child is None:
+            continue
+        if parent == child:
+            problems.errors.append(f"joint {name!r} connects link {child!r} to itself (a cycle)")
             continue
         if child in parent_of:
             problems.errors.append(
@@ -430,7 +435,8 @@ def check_model(model: pin.Model, text: str, source: str) -> None:
     urdf = _parse(text, source)
     problems = _Problems(source)
     if model.nv == 0:
-        found = f"all {len(urdf.joints)} joints are fixed" if urdf.joints else "no joint at all"
+        count = len(urdf.joints)
+        found = f"{count} joint{'s' if count > 1 else ''}, all fixed" if count else "no joint at all"
         problems.errors.append(
             f"no movable joint ({found}); task-space control needs at least one revolute, "
             "continuous or prismatic joint"

@@ -48,7 +48,9 @@ def _inertial(inertia: pin.Inertia) -> yourdfpy.Inertial | None:
         return None
     origin = np.eye(4)
     origin[:3, 3] = inertia.lever
-    return yourdfpy.Inertial(origin=origin, mass=float(inertia.mass), inertia=np.array(inertia.inertia))
+    return yourdfpy.Inertial(
+        origin=origin, mass=float(inertia.mass), inertia=np.array(inertia.inertia)
+    )
 
 
 def _body_frames(model: pin.Model) -> dict[int, int]:
@@ -83,7 +85,9 @@ def build_robot(arm: Arm) -> yourdfpy.Robot:
         )
         dyn = None
         if model.damping[iv] != 0.0 or model.friction[iv] != 0.0:
-            dyn = yourdfpy.Dynamics(damping=float(model.damping[iv]), friction=float(model.friction[iv]))
+            dyn = yourdfpy.Dynamics(
+                damping=float(model.damping[iv]), friction=float(model.friction[iv])
+            )
         joints.append(
             yourdfpy.Joint(
                 name=jname,
@@ -105,7 +109,9 @@ def build_robot(arm: Arm) -> yourdfpy.Robot:
         links.append(yourdfpy.Link(name=frame.name))
         joints.append(
             yourdfpy.Joint(
-                name=f"{frame.name}_fixed_joint" if f"{frame.name}_fixed_joint" not in known else f"frame{fid}_fixed_joint",
+                name=f"{frame.name}_fixed_joint"
+                if f"{frame.name}_fixed_joint" not in known
+                else f"frame{fid}_fixed_joint",
                 type="fixed",
                 parent=parent,
                 child=frame.name,

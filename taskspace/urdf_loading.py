@@ -134,19 +134,20 @@ def reduce_model(
     keep = set(support_joints(model, ee_id))
     q_ref = pin.neutral(model)
     to_lock = {j for j in range(1, model.njoints) if j not in keep}
-    named: Mapping[str, float] = (
-        lock_joints if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints or [], None)  # type: ignore[arg-type]
+    named: Mapping[str, float | None] = (
+        lock_joints if isinstance(lock_joints, Mapping) else dict.fromkeys(lock_joints or [])
     )
     for name, value in named.items():
         if not model.existJointName(name):
-            raise FrameNotFoundError(
-                f"cannot lock joint {name!r}: no such joint; joints: {', '.join(list(model.names)[1:])}"
-            )
+            joints = ", ".join(list(model.names)[1:])
+            raise FrameNotFoundError(f"cannot lock joint {name!r}: no such joint; joints: {joints}")
         jid = model.getJointId(name)
         to_lock.add(jid)
         if value is not None:
             if model.joints[jid].nq != 1:
-                raise UrdfError(f"joint {name!r} has nq = {model.joints[jid].nq}; lock it at neutral")
+                raise UrdfError(
+                    f"joint {name!r} has nq = {model.joints[jid].nq}; lock it at neutral"
+                )
             q_ref[model.joints[jid].idx_q] = float(value)
     if not to_lock:
         return model

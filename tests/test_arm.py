@@ -13,7 +13,15 @@ from taskspace.two_link import two_link_urdf
 
 G = 9.81
 RNG = np.random.default_rng(20261212)
-EXAMPLE_ARMS = ["ur3", "ur5", "ur10", "panda", "so101", "double_pendulum", "double_pendulum_continuous"]
+EXAMPLE_ARMS = [
+    "ur3",
+    "ur5",
+    "ur10",
+    "panda",
+    "so101",
+    "double_pendulum",
+    "double_pendulum_continuous",
+]
 
 
 def paper_x(q: np.ndarray, l1: float, l2: float) -> np.ndarray:
@@ -79,7 +87,9 @@ def test_two_link_mass_matrix_is_analytic(two_link: ts.Arm) -> None:
 def test_shipped_two_link_urdf_equals_template() -> None:
     shipped = importlib.resources.files("taskspace.urdf").joinpath("two_link.urdf").read_text()
     assert shipped == two_link_urdf()
-    arm = ts.Arm.from_urdf(str(importlib.resources.files("taskspace.urdf") / "two_link.urdf"), "tip", "xy")
+    arm = ts.Arm.from_urdf(
+        str(importlib.resources.files("taskspace.urdf") / "two_link.urdf"), "tip", "xy"
+    )
     np.testing.assert_allclose(arm.gravity_vector, [0, -G, 0])
     q = np.array([0.4, 0.2])
     np.testing.assert_allclose(arm.gravity(q), ts.Arm.two_link().gravity(q), atol=1e-12)
@@ -156,9 +166,15 @@ def test_pose_orientation_is_rotation_vector() -> None:
     np.testing.assert_allclose(pin.exp3(x[3:]), M.rotation, atol=1e-12)
 
 
-@pytest.mark.parametrize("name", ["two_link", "panda", "ur5", "double_pendulum_continuous", "so101"])
+@pytest.mark.parametrize(
+    "name", ["two_link", "panda", "ur5", "double_pendulum_continuous", "so101"]
+)
 def test_to_urdf_round_trip_keeps_kinematics_and_inertias(name: str, tmp_path) -> None:
-    arm = ts.Arm.two_link() if name == "two_link" else ts.Arm.from_example(name, task="pose" if name != "two_link" else "xy")
+    arm = (
+        ts.Arm.two_link()
+        if name == "two_link"
+        else ts.Arm.from_example(name, task="pose" if name != "two_link" else "xy")
+    )
     arm = arm.with_link_errors(std=(0.002, 0.01), seed=1)
     path = arm.to_urdf(tmp_path / f"{name}.urdf")
     back = ts.Arm.from_urdf(path, ee=arm.ee, task=arm.task)
@@ -177,7 +193,9 @@ def test_with_link_errors_changes_lengths_by_the_requested_amount() -> None:
     for _ in range(10):
         q = RNG.uniform(-np.pi, np.pi, 2)
         np.testing.assert_allclose(true.task_position(q), paper_x(q, 1.03, 0.49), atol=1e-12)
-    np.testing.assert_allclose(nominal.task_position([0, 0]), [1.5, 0.0])  # the original is untouched
+    np.testing.assert_allclose(
+        nominal.task_position([0, 0]), [1.5, 0.0]
+    )  # the original is untouched
 
 
 def test_with_link_errors_base_translation_shifts_the_end_effector() -> None:
@@ -195,7 +213,10 @@ def test_with_link_errors_random_offsets_have_the_requested_size() -> None:
     arm = ts.Arm.from_example("panda")
     moved = arm.with_link_errors(std=(1e-3, 0.0), seed=7)
     offsets = np.array(
-        [a.translation - b.translation for a, b in zip(moved.link_placements(), arm.link_placements())]
+        [
+            a.translation - b.translation
+            for a, b in zip(moved.link_placements(), arm.link_placements(), strict=True)
+        ]
     )
     assert 0.3e-3 < offsets.std() < 2e-3
     again = arm.with_link_errors(std=(1e-3, 0.0), seed=7)
@@ -241,8 +262,10 @@ def test_missing_frame_lists_the_frames() -> None:
 
 
 def test_link_wins_over_joint_of_the_same_name() -> None:
-    text = two_link_urdf().replace('link name="tip"', 'link name="tip_joint"').replace(
-        'child link="tip"', 'child link="tip_joint"'
+    text = (
+        two_link_urdf()
+        .replace('link name="tip"', 'link name="tip_joint"')
+        .replace('child link="tip"', 'child link="tip_joint"')
     )
     arm = ts.Arm.from_urdf(text, ee="tip_joint", task="xy")
     assert arm.model.frames[arm.ee_id].type == pin.BODY
@@ -277,7 +300,7 @@ def test_lists_and_integer_arrays_are_accepted() -> None:
 def test_unknown_task_is_refused() -> None:
     with pytest.raises(ts.ParameterError, match="position"):
         ts.Arm.two_link(task="orientation")
-    with pytest.raises(ts.ParameterError, match="0..5"):
+    with pytest.raises(ts.ParameterError, match=r"0\.\.5"):
         ts.Arm.two_link(task=[0, 7])
 
 

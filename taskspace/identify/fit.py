@@ -183,9 +183,13 @@ def _from_svd(
     return Identifiability(r, s, scale, cond, obs, null)
 
 
-def describe_direction(v: np.ndarray, names: tuple[str, ...], tol: float = 1e-3) -> str:
-    """Format a parameter direction ``v`` as ``+0.71·L1 − 0.71·L2`` (small terms dropped)."""
-    v = v / np.max(np.abs(v))
+def describe_direction(
+    v: np.ndarray, names: tuple[str, ...], tol: float = 1e-3, normalize: bool = True
+) -> str:
+    """Format a parameter direction ``v`` as ``0.707·L1 − 0.707·L2`` (small terms dropped)."""
+    big = np.max(np.abs(v))
+    v = v / big if normalize else v
+    tol = tol if normalize else tol * big
     terms = [
         f"{'−' if c < 0 else '+'}{abs(c):.3g}·{n}" for c, n in zip(v, names, strict=True)
         if abs(c) > tol

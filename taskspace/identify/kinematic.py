@@ -245,7 +245,8 @@ def _levenberg_marquardt(
                     "too far from the data (wrong end-effector frame or units?)"
                 )
         small = np.linalg.norm(step_s) <= tolerance * (np.linalg.norm(trial[free] * D) + tolerance)
-        converged = small or cost - cost_new <= 1e-15 * cost
+        print(it, cost, cost_new, mu, np.linalg.norm(step_s))
+        converged = small or cost - cost_new <= 1e-10 * cost
         theta, r, J, cost = trial, r_new, J_new, cost_new
         mu = max(mu / 10.0, 1e-12)
         if converged:
@@ -267,7 +268,7 @@ def _explain(J: np.ndarray, scale: np.ndarray, free: np.ndarray, names: tuple[st
             out.append(f"{names[j]}: no effect on the measurements")
             continue
         c = coef[:, col] * scale[j] / scale[free]
-        out.append(f"{names[j]} acts like {describe_direction(c, free_names, 1e-3)} (×{np.max(np.abs(c)):.3g})")
+        out.append(f"{names[j]} acts like {describe_direction(c, free_names, 1e-3, False)}")
     return tuple(out)
 
 

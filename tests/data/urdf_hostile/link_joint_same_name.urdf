@@ -1,0 +1,33 @@
+<?xml version="1.0"?>
+<!-- link 'elbow' and joint 'elbow' share a name (legal URDF: loads, ee means the link) -->
+<robot name="hostile">
+  <link name="base"></link>
+  <link name="link1">
+    <inertial>
+      <origin xyz="0 0 0.25"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
+    </inertial>
+  </link>
+  <link name="elbow">
+    <inertial>
+      <origin xyz="0 0 0.25"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
+    </inertial>
+  </link>
+  <joint name="joint1" type="revolute">
+    <parent link="base"/>
+    <child link="link1"/>
+    <origin xyz="0 0 0.5" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-2.9" upper="2.9" effort="50" velocity="2"/>
+  </joint>
+  <joint name="elbow" type="revolute">
+    <parent link="link1"/>
+    <child link="elbow"/>
+    <origin xyz="0 0 0.5" rpy="0 0 0"/>
+    <axis xyz="0 1 0"/>
+    <limit lower="-2.9" upper="2.9" effort="50" velocity="2"/>
+  </joint>
+</robot>

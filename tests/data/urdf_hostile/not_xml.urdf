@@ -1,0 +1,2 @@
+this is not a robot description, just words
+second line

@@ -1,0 +1,17 @@
+<?xml version="1.0"?>
+<!-- nothing moves: every joint is fixed -->
+<robot name="hostile">
+  <link name="base"></link>
+  <link name="link1">
+    <inertial>
+      <origin xyz="0 0 0.25"/>
+      <mass value="1.0"/>
+      <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/>
+    </inertial>
+  </link>
+  <joint name="joint1" type="fixed">
+    <parent link="base"/>
+    <child link="link1"/>
+    <origin xyz="0 0 0.5" rpy="0 0 0"/>
+  </joint>
+</robot>
