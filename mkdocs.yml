@@ -2,6 +2,8 @@ site_name: taskspace
 site_description: Task-space control of any serial robot arm (J⁻¹, pseudo-inverse, DLS, Jᵀ) on PMDC motors, built on Pinocchio
 docs_dir: docs
 strict: true
+exclude_docs: |
+  griffe_rst.py
 
 theme:
   name: material
@@ -31,6 +33,10 @@ markdown_extensions:
   - pymdownx.arithmatex:
       generic: true
 
+extra_javascript:
+  - javascripts/mathjax.js
+  - https://unpkg.com/mathjax@3/es5/tex-mml-chtml.js
+
 plugins:
   - search
   - mkdocstrings:
@@ -40,6 +46,8 @@ plugins:
           paths: [.]
           options:
             docstring_style: numpy
+            extensions:
+              - docs/griffe_rst.py:RstToMarkdown
             docstring_options:
               warn_missing_types: false
             show_source: false
@@ -84,4 +92,7 @@ nav:
       - Identification: api/identify.md
       - D-H tables: api/dh.md
       - Viewer: api/viewer.md
+      - Studies: api/studies.md
+      - Sweeps: api/sweep.md
+      - Command line: api/cli.md
       - Errors: api/errors.md

@@ -22,13 +22,27 @@ from .plant import Plant, PlantState
 from .result import Result
 from .sensors import Sensors
 from .simulate import simulate
+from .viewer import MeshcatViewer  # meshcat itself is imported only when a viewer is made
+from . import identify
+from .dh import DH
+from . import compare, paper  # the paper's study and the mapping comparison
+from .sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep is the function
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "compare",
+    "paper",
+    "RunSpec",
+    "SweepResult",
+    "sweep",
+    "sweep_grid",
+    "DH",
+    "identify",
     "Controller",
     "DCMotor",
     "Measurement",
+    "MeshcatViewer",
     "Plant",
     "PlantState",
     "Result",

@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> None:
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     # Nobody reads our stdout from here on: a full pipe would block the server.
-    sys.stdout = open(os.devnull, "w")  # noqa: SIM115
+    sys.stdout = open(os.devnull, "w")
     if args.parent_pid is not None:
         _watch_parent(args.parent_pid)
     bridge.run()
@@ -103,9 +103,7 @@ def start_server(
     if port is not None:
         args += ["--port", str(port)]
     errors = tempfile.TemporaryFile()  # a file, not a pipe: nobody drains it while it runs
-    proc = subprocess.Popen(
-        args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=errors
-    )
+    proc = subprocess.Popen(args, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=errors)
     lines: queue.Queue[str] = queue.Queue()
 
     def read() -> None:

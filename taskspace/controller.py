@@ -27,11 +27,26 @@ units:
 So the paper's K sets (KP 2000, KI 10000, KD 100) mean 2000 N/m with Jᵀ but 2000 N·m/rad
 with J⁻¹; :func:`taskspace.gains.suggest` derives matching gains for either.
 
-The measured task position ``x`` is the plant's ``meas.x`` (the camera of section 3); if
-it is missing (NaN, a dropout) the model's forward kinematics of ``q`` is used for that
-step. With a voltage-driven plant the torque is turned into motor voltages through the
-*nominal* motor models (steady state, inductance neglected), clipped to the amplifier rails;
-the clipping is fed back to the PID's anti-windup.
+Measurements
+------------
+The measured task position ``x`` is the plant's ``meas.x`` (the camera of section 3), so
+with link errors in the true arm the loop still drives the *true* end effector to the
+target; if it is missing (NaN, a dropout) the model's forward kinematics of ``q`` is used
+for that step. The error rate is ``ė = ẋ_d − J(q) q̇`` with the model Jacobian and the
+encoder velocity (no differentiation of the camera signal). For orientation rows the
+error is ``log₃(R_d Rᵀ)`` (:meth:`~taskspace.Arm.task_difference`) and ``ẋ_d`` is read as
+the desired angular velocity ω_d [rad/s] in the world frame (zero for a fixed target).
+
+Motors and anti-windup
+----------------------
+With a voltage-driven plant the torque is turned into motor voltages through the
+*nominal* motor models (steady state, inductance and rotor inertia left out)::
+
+    i* = (τ + N² B_m q̇) / (N K_m),     u = R i* + K_b N q̇,     |u| ≤ max_voltage
+
+(``i*`` is also clipped to ``max_current`` when one is set). When a voltage or current
+is clipped, the step is marked ``saturated`` with ``ratio`` = smallest delivered/commanded
+fraction, and that is handed to the PID's anti-windup at the next step.
 """
 
 from __future__ import annotations
@@ -44,10 +59,12 @@ import pinocchio as pin
 
 from .arm import Arm
 from .controller_base import Controller, Measurement
-from .errors import DimensionError, ParameterError
-from .mappings import Mapping, make_mapping
+from .errors import DimensionError, MappingError, ParameterError
+from .mappings import Inverse, Mapping, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
 from .pid import PID
+
+_LWA = pin.LOCAL_WORLD_ALIGNED
 
 
 def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.ndarray | float:
@@ -111,28 +128,38 @@ class TaskSpaceController(Controller):
         self.arm = arm
         self.pid = pid
         self.mapping = make_mapping(mapping)
+        if isinstance(self.mapping, Inverse) and arm.task_dim != arm.nv:
+            raise MappingError(
+                f"mapping 'inverse' needs a square Jacobian, but {arm.name!r} with task "
+                f"{arm.task!r} has a {arm.task_dim}x{arm.nv} J; use mapping='pinv', 'dls' or "
+                f"'transpose', or a task with {arm.nv} rows"
+            )
         self.gravity = bool(gravity)
         self.joint_damping = _joint_damping(joint_damping, arm.nv)
         self._damped = bool(np.any(np.asarray(self.joint_damping) > 0))
         self.motors = None if motors is None else list(motors)
-        self._nominal: MotorArrays | None = (
-            None if motors is None else stack_motors(motors, arm.nv)
-        )
+        self._nominal: MotorArrays | None = None if motors is None else stack_motors(motors, arm.nv)
         self._motor_arrays: MotorArrays | None = None
         self.output = "torque"
         self._J: np.ndarray | None = None
+        self._extra_info: dict[str, Any] = {}
         self._tau = np.zeros(arm.nv)
         self._saturated = False
         self._current_limited = False
         self._ratio = 1.0
         self._pose = bool((arm.task_rows >= 3).any())
-        self._e = np.zeros(arm.task_dim)
-        self._e_dot = np.zeros(arm.task_dim)
+        self._Jv = np.zeros(arm.task_dim)
+        self._q_shape = (arm.nq,)
+        rows = np.asarray(arm.task_rows)
+        contiguous = bool(np.all(np.diff(rows) == 1))
+        self._rows: Any = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
         pid.reset(arm.task_dim)
 
     def __repr__(self) -> str:
-        return (f"TaskSpaceController({self.arm.name!r}, {self.pid!r}, mapping={self.mapping!r}, "
-                f"gravity={self.gravity})")
+        return (
+            f"TaskSpaceController({self.arm.name!r}, {self.pid!r}, mapping={self.mapping!r}, "
+            f"gravity={self.gravity})"
+        )
 
     def reset(self, plant: Any) -> None:
         """Prepare a run on ``plant``: output kind, motor models, PID state."""
@@ -140,7 +167,9 @@ class TaskSpaceController(Controller):
         if plant_motors is not None:
             self.output = "voltage"
             self._motor_arrays = (
-                self._nominal if self._nominal is not None else stack_motors(plant_motors, self.arm.nv)
+                self._nominal
+                if self._nominal is not None
+                else stack_motors(plant_motors, self.arm.nv)
             )
         else:
             self.output = "torque"
@@ -153,23 +182,33 @@ class TaskSpaceController(Controller):
         self._ratio = 1.0
         self._J = None
 
-    def joint_torque(self, q: np.ndarray, v: np.ndarray, x: np.ndarray | None,
-                     ref: Any, dt: float) -> np.ndarray:
+    def joint_torque(
+        self, q: np.ndarray, v: np.ndarray, x: np.ndarray | None, ref: Any, dt: float
+    ) -> np.ndarray:
         """The commanded joint torque τ [N·m] (law in the module docstring).
 
-        ``x`` is the measured task position, or ``None`` to use the model FK.
+        ``x`` is the measured task position, or ``None`` to use the model FK. A camera
+        dropout is signalled by NaN in ``x`` (the sensors blank the whole vector; the
+        first component is tested); the model FK of ``q`` is then used. ``q`` and ``v``
+        are trusted to be finite float64 arrays (as :func:`~taskspace.simulate` passes
+        them); only the length of ``q`` is checked.
         """
         arm = self.arm
-        x_model, J = arm.task_position_and_jacobian(q)
-        if x is None or not np.isfinite(x).all():
-            x = x_model
-        e, e_dot = self._e, self._e_dot
+        if q.shape != self._q_shape:
+            q = arm.check_q(q)  # raises DimensionError
+        if x is None or x[0] != x[0]:  # camera dropout (x is all-NaN): model FK, one pass
+            x, J = arm.task_position_and_jacobian(q)
+        else:  # the camera gives x; only J is needed (FK + frame Jacobian, one pass)
+            J = pin.computeFrameJacobian(arm.model, arm.data, q, arm.ee_id, _LWA)[self._rows]
+        pid = self.pid
+        e, e_dot = pid.error, pid.error_rate
         if self._pose:
             e[:] = arm.task_difference(ref.x, x)
         else:
             np.subtract(ref.x, x, out=e)
-        np.subtract(ref.xd, J @ v, out=e_dot)
-        f = self.pid.update(e, e_dot, dt, saturated=self._saturated, ratio=self._ratio)
+        np.dot(J, v, out=self._Jv)
+        np.subtract(ref.xd, self._Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
+        f = pid.update(e, e_dot, dt, self._saturated, self._ratio)
         tau = self.mapping.task_to_joint(J, f)
         if self.gravity:
             tau += pin.computeGeneralizedGravity(arm.model, arm.data, q)
@@ -184,7 +223,7 @@ class TaskSpaceController(Controller):
         """Diagnostics of the last step, computed on access (nothing in the hot path)."""
         J = self._J
         if J is None:
-            return {}
+            return dict(self._extra_info)
         m, n = J.shape
         if m == n:
             det = float(np.linalg.det(J))
@@ -192,8 +231,19 @@ class TaskSpaceController(Controller):
         else:
             det = float("nan")
             w = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
-        return {"det_j": det, "manipulability": w, "saturated": self._saturated,
-                "saturation_ratio": self._ratio, "torque": self._tau.copy()}
+        return {
+            "det_j": det,
+            "manipulability": w,
+            "saturated": self._saturated,
+            "saturation_ratio": self._ratio,
+            "torque": self._tau.copy(),
+            **self._extra_info,
+        }
+
+    @last_info.setter
+    def last_info(self, value: dict[str, Any]) -> None:
+        """Extra entries (e.g. set by a subclass) merged into the computed diagnostics."""
+        self._extra_info = dict(value)
 
     def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
         """One control period: joint torques [N·m] or motor voltages [V], shape (nv,)."""

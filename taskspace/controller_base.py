@@ -53,12 +53,11 @@ class Controller(ABC):
         ``"torque"`` (command in N·m) or ``"voltage"`` (command in V); set in
         :meth:`reset` to match ``plant.voltage_driven``.
     last_info :
-        Optional per-step diagnostics (e.g. ``'det_j'``, ``'manipulability'``,
-        ``'saturated'``); the simulator does not require it.
+        Optional (attribute or property) per-step diagnostics, e.g. ``'det_j'``,
+        ``'manipulability'``, ``'saturated'``; the simulator does not require it.
     """
 
     output: str = "torque"
-    last_info: dict[str, Any]
 
     @abstractmethod
     def reset(self, plant: Plant) -> None:

@@ -330,7 +330,8 @@ class DH:
         new_data = new_model.createData()
         pin.forwardKinematics(new_model, new_data, q0)
         dh.inertias = [
-            (new_data.oMi[j].inverse() * data.oMi[j]).act(model.inertias[j]) for j in range(1, n + 1)
+            (new_data.oMi[j].inverse() * data.oMi[j]).act(model.inertias[j])
+            for j in range(1, n + 1)
         ]
         return dh
 
@@ -417,6 +418,12 @@ def _frames(
     return frames
 
 
+def _wrap(angle: float) -> float:
+    """Angle in (−π, π], with −π (and rounding around it) mapped to π; −0 to 0."""
+    a = float(np.arctan2(np.sin(angle), np.cos(angle)))
+    return np.pi if a <= -np.pi + 1e-12 else a + 0.0
+
+
 def _decompose(T: np.ndarray, convention: str) -> tuple[float, float, float, float]:
     """(a, α, d, θ) of a relative frame transform that has D-H form (checked)."""
     R, p = T[:3, :3], T[:3, 3]
@@ -425,12 +432,14 @@ def _decompose(T: np.ndarray, convention: str) -> tuple[float, float, float, flo
         al = np.arctan2(R[2, 1], R[2, 2])
         d = p[2]
         a = p[0] * np.cos(th) + p[1] * np.sin(th)
+        th, al = _wrap(th), _wrap(al)
         rebuilt = _rot(2, th) @ _trans(2, d) @ _trans(0, a) @ _rot(0, al)
     else:
         al = np.arctan2(-R[1, 2], R[2, 2])
         th = np.arctan2(-R[0, 1], R[0, 0])
         a = p[0]
         d = -p[1] * np.sin(al) + p[2] * np.cos(al)
+        th, al = _wrap(th), _wrap(al)
         rebuilt = _rot(0, al) @ _trans(0, a) @ _rot(2, th) @ _trans(2, d)
     err = np.abs(rebuilt - T).max()
     if err > 1e-9 * max(1.0, np.abs(p).max()):

@@ -33,7 +33,7 @@ is the fraction of the Routh–Hurwitz limit ``k_i < λ k_d k_p`` of the slowest
 every mode with ``λ_i > ρ λ_lo`` stays stable with the integral. The fastest damping
 pole is ``λ_hi k_d = 2 ζ ω λ_hi/λ_lo``: if a control period ``dt`` or motor electrical
 time constants ``L/R`` are given, ω is lowered until ``ω T ≤ 0.3`` and
-``λ_hi k_d T ≤ 0.3`` with ``T = max(dt, L/R)``. With motors the reflected rotor
+``λ_hi k_d T ≤ 0.5`` with ``T = max(dt, L/R)``. With motors the reflected rotor
 inertias ``N² J_m`` are added to ``M`` (the plant's armature).
 
 With ``q=None`` the eigenvalues are the medians over the neutral configuration and 15
@@ -191,7 +191,7 @@ def suggest(
     for b, lo, hi in zip(modes.blocks, modes.low, modes.high, strict=True):
         w = omega
         if lag > 0:
-            w = min(w, 0.3 / lag, 0.3 * lo / (2.0 * zeta * hi * lag))
+            w = min(w, 0.3 / lag, 0.5 * lo / (2.0 * zeta * hi * lag))
         kp[b] = w * w / lo
         kd[b] = 2.0 * zeta * w / lo
         ki[b] = rho * lo * kd[b] * kp[b]

@@ -243,8 +243,11 @@ class DampedLeastSquares(Mapping):
         self.last_damping = self.damping
 
     def __repr__(self) -> str:
-        extra = "" if self.adaptive is None else f", adaptive={self.adaptive!r}, " \
-            f"threshold={self.threshold:g}"
+        extra = (
+            ""
+            if self.adaptive is None
+            else f", adaptive={self.adaptive!r}, threshold={self.threshold:g}"
+        )
         return f"DampedLeastSquares(damping={self.damping:g}{extra})"
 
     def damping_squared(self, JJt: np.ndarray) -> float:
@@ -288,8 +291,13 @@ _NAMES: dict[str, type[Mapping]] = {
     "dls": DampedLeastSquares,
     "transpose": Transpose,
 }
-_ALIASES = {"inv": "inverse", "pseudoinverse": "pinv", "pseudo_inverse": "pinv",
-            "damped_least_squares": "dls", "jt": "transpose"}
+_ALIASES = {
+    "inv": "inverse",
+    "pseudoinverse": "pinv",
+    "pseudo_inverse": "pinv",
+    "damped_least_squares": "dls",
+    "jt": "transpose",
+}
 
 
 def make_mapping(spec: str | Mapping) -> Mapping:

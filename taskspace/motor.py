@@ -168,13 +168,15 @@ class DCMotor:
         """
         n = self.gear_ratio
         return voltage / (
-            self.back_emf_constant * n + self.resistance * n * self.viscous_friction / self.torque_constant
+            self.back_emf_constant * n
+            + self.resistance * n * self.viscous_friction / self.torque_constant
         )
 
     def __str__(self) -> str:
         return (
-            f"DCMotor(R={self.resistance:g} Ω, L={self.inductance:g} H, Km={self.torque_constant:g}, "
-            f"Kb={self.back_emf_constant:g}, Jm={self.rotor_inertia:g}, Bm={self.viscous_friction:g}, "
+            f"DCMotor(R={self.resistance:g} Ω, L={self.inductance:g} H, "
+            f"Km={self.torque_constant:g}, Kb={self.back_emf_constant:g}, "
+            f"Jm={self.rotor_inertia:g}, Bm={self.viscous_friction:g}, "
             f"N={self.gear_ratio:g}, ±{self.max_voltage:g} V)"
         )
 

@@ -24,6 +24,7 @@ from __future__ import annotations
 from typing import Literal
 
 import numpy as np
+from scipy.linalg.blas import daxpy as _daxpy
 
 from ._validation import as_vector
 from .errors import DimensionError, ParameterError
@@ -35,8 +36,9 @@ _ANTI_WINDUP = ("conditional", "back_calculation", "none")
 def _gain(name: str, value: float | np.ndarray) -> np.ndarray:
     arr = np.asarray(value, dtype=np.float64)
     if arr.ndim > 1:
-        raise DimensionError(f"PID gain {name} must be a scalar or a 1-D per-axis array, "
-                             f"got shape {arr.shape}")
+        raise DimensionError(
+            f"PID gain {name} must be a scalar or a 1-D per-axis array, got shape {arr.shape}"
+        )
     if not np.isfinite(arr).all() or (arr < 0).any():
         raise ParameterError(f"PID gain {name} must be finite and >= 0, got {value!r}")
     return arr
@@ -81,7 +83,10 @@ class PID:
         v_k = kp e_k + ki I_k + kd e_dot_k
 
     Gains are stored as float64 arrays of shape ``()`` or ``(task_dim,)``; :meth:`update`
-    writes into a preallocated output and allocates nothing after the first call.
+    writes into a preallocated output and allocates nothing after the first call. The
+    state ``[e; ė; ∫e]`` is one ``(3, task_dim)`` array whose rows are the attributes
+    ``error``, ``error_rate`` and ``integral``; a caller may compute ``e`` and ``ė``
+    directly into ``error`` and ``error_rate`` and pass those (no copy).
     """
 
     def __init__(
@@ -98,12 +103,12 @@ class PID:
         self.ki = _gain("ki", ki)
         self.kd = _gain("kd", kd)
         if anti_windup not in _ANTI_WINDUP:
-            raise ParameterError(
-                f"anti_windup must be one of {_ANTI_WINDUP}, got {anti_windup!r}"
-            )
+            raise ParameterError(f"anti_windup must be one of {_ANTI_WINDUP}, got {anti_windup!r}")
         self.anti_windup: AntiWindup = anti_windup
-        self.integral_limit = None if integral_limit is None else _gain(
-            "integral_limit", integral_limit
+        self._conditional = anti_windup == "conditional"
+        self._back_calculation = anti_windup == "back_calculation"
+        self.integral_limit = (
+            None if integral_limit is None else _gain("integral_limit", integral_limit)
         )
         if tracking_time is None:
             tracking_time = self._default_tracking_time()
@@ -114,9 +119,18 @@ class PID:
         if len(sizes) > 1:
             raise DimensionError(f"per-axis PID gains must have equal lengths, got {sorted(sizes)}")
         self.dim: int | None = sizes.pop() if sizes else None
-        self.integral = np.zeros(self.dim or 0)
-        self._out = np.zeros(self.dim or 0)
-        self._tmp = np.zeros(self.dim or 0)
+        self._scalar = self.dim is None
+        # gains stacked to multiply the state rows [e; ė; ∫e] in one BLAS call
+        shape = () if self.dim is None else (self.dim,)
+        self._gains = np.array([np.broadcast_to(g, shape) for g in (self.kp, self.kd, self.ki)])
+        self._allocate(self.dim or 0)
+
+    def _allocate(self, n: int) -> None:
+        self._state = np.zeros((3, n))
+        self.error, self.error_rate, self.integral = self._state  # row views
+        self._out = np.zeros(n)
+        self._tmp = np.zeros(n)
+        self._prod = np.zeros((3, n))
 
     def _default_tracking_time(self) -> float:
         kp, ki, kd = (float(np.max(g)) for g in (self.kp, self.ki, self.kd))
@@ -128,8 +142,10 @@ class PID:
         def fmt(a: np.ndarray) -> str:
             return f"{float(a):g}" if a.ndim == 0 else np.array2string(a, precision=4)
 
-        return (f"PID(kp={fmt(self.kp)}, ki={fmt(self.ki)}, kd={fmt(self.kd)}, "
-                f"anti_windup={self.anti_windup!r})")
+        return (
+            f"PID(kp={fmt(self.kp)}, ki={fmt(self.ki)}, kd={fmt(self.kd)}, "
+            f"anti_windup={self.anti_windup!r})"
+        )
 
     def reset(self, dim: int | None = None) -> None:
         """Zero the integral state; ``dim`` sets the task dimension for scalar gains."""
@@ -142,16 +158,13 @@ class PID:
             n = dim
         else:
             n = self.dim if self.dim is not None else self.integral.shape[0]
-        self.integral = np.zeros(n)
-        self._out = np.zeros(n)
-        self._tmp = np.zeros(n)
+        self._allocate(n)
 
     def update(
         self,
         e: np.ndarray,
         e_dot: np.ndarray,
         dt: float,
-        *,
         saturated: bool = False,
         ratio: float = 1.0,
     ) -> np.ndarray:
@@ -177,23 +190,30 @@ class PID:
             ``v``, shape ``(task_dim,)``, a view of an internal buffer overwritten by
             the next call (copy it to keep it). Units: gain unit × error unit.
         """
-        if e.shape != self.integral.shape:
-            self.reset(e.shape[0])
         integral, tmp, out = self.integral, self._tmp, self._out
-        np.multiply(e, dt, out=tmp)
-        if saturated and self.anti_windup == "conditional":
+        if e is not self.error:  # callers may write into pid.error / pid.error_rate (no copy)
+            if e.shape != integral.shape:
+                self.reset(e.shape[0])
+                integral, tmp, out = self.integral, self._tmp, self._out
+            self.error[:] = e
+        if e_dot is not self.error_rate:
+            self.error_rate[:] = e_dot
+        if saturated and self._conditional:
             # integrate only the axes where the step reduces |I| (unwinding)
+            np.multiply(self.error, dt, out=tmp)
             tmp[tmp * integral > 0.0] = 0.0
-        integral += tmp
-        if self.anti_windup == "back_calculation" and ratio < 1.0:
+            integral += tmp
+        else:
+            _daxpy(self.error, integral, a=dt)  # ∫e += e dt, in place (one BLAS call)
+        if ratio < 1.0 and self._back_calculation:
             integral *= max(0.0, 1.0 - (1.0 - max(ratio, 0.0)) * dt / self.tracking_time)
         if self.integral_limit is not None:
             np.clip(integral, -self.integral_limit, self.integral_limit, out=integral)
-        np.multiply(self.kp, e, out=out)
-        np.multiply(self.kd, e_dot, out=tmp)
-        out += tmp
-        np.multiply(self.ki, integral, out=tmp)
-        out += tmp
+        if self._scalar:
+            np.dot(self._gains, self._state, out=out)  # kp e + kd ė + ki ∫e
+        else:
+            np.multiply(self._gains, self._state, out=self._prod)
+            np.add.reduce(self._prod, axis=0, out=out)
         return out
 
     def __call__(self, e: np.ndarray, e_dot: np.ndarray, dt: float) -> np.ndarray:
@@ -204,9 +224,14 @@ class PID:
 
     def scaled(self, factor: float) -> PID:
         """A copy with all three gains multiplied by ``factor`` (same anti-windup)."""
-        return PID(self.kp * factor, self.ki * factor, self.kd * factor,
-                   anti_windup=self.anti_windup, integral_limit=self.integral_limit,
-                   tracking_time=self.tracking_time)
+        return PID(
+            self.kp * factor,
+            self.ki * factor,
+            self.kd * factor,
+            anti_windup=self.anti_windup,
+            integral_limit=self.integral_limit,
+            tracking_time=self.tracking_time,
+        )
 
 
 __all__ = ["PID"]

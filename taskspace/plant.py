@@ -12,19 +12,23 @@ With motors, the state is ``(q, q̇, i)`` and the dynamics are
 Pinocchio's ``model.armature``, so the articulated-body algorithm (ABA) couples the
 rotor inertia with the arm exactly. Without motors the input is the joint torque ``τ``.
 
-Integration (one substep of length ``h``, semi-implicit):
+Integration (``integrator="semi-implicit"``, one substep of length ``h``, second order,
+one ABA call per substep):
 
-1. the armature current is advanced *exactly* for the speed ``q̇_n`` held over the
-   substep, ``i_{n+1} = i_∞ + (i_n - i_∞) e^{-h R/L}`` with
-   ``i_∞ = (v - Kb N q̇_n)/R``, and the motor torque uses the exact mean current over the
-   substep — stable and accurate for any ``L/R``;
-2. ``q̈ = ABA(q_n, q̇_n, τ)``; ``q̇_{n+1} = q̇_n + h q̈``;
-   ``q_{n+1} = q_n ⊕ h q̇_{n+1}`` (symplectic Euler).
+1. midpoint state ``q_m = q_n ⊕ (h/2) q̇_n``, ``q̇_m = q̇_n + (h/2) q̈_{n-1}`` (the previous
+   substep's acceleration extrapolates the velocity);
+2. the armature current is advanced *exactly* for the speed ``q̇_m`` held over the
+   substep, ``i_{n+1} = i_∞ + (i_n - i_∞) e^{-h R/L}`` with ``i_∞ = (v - Kb N q̇_m)/R``,
+   and the motor torque ``τ = N Km ī - N² Bm q̇_m`` uses the exact mean current ``ī`` over
+   the substep — stable and accurate for any ``L/R``, however short;
+3. ``q̈_n = ABA(q_m, q̇_m, τ)``; ``q̇_{n+1} = q̇_n + h q̈_n``;
+   ``q_{n+1} = q_n ⊕ (h/2)(q̇_n + q̇_{n+1})``.
 
-All the steps except ABA are linear in ``(q, q̇, i, v)``, so the simulator folds them
-into one small matrix product per substep (:class:`_Stepper`). ``integrator="rk4"``
-selects classical Runge-Kutta 4 instead (explicit in the current: it refuses substeps
-longer than ``2.5 L/R``), for accuracy studies.
+For arms whose ``pin.integrate`` is plain addition (revolute and prismatic joints) all
+the steps except ABA are linear in the state, so the simulator folds them into one small
+matrix product per substep (:class:`_Stepper`). ``integrator="rk4"`` selects classical
+Runge-Kutta 4 instead (explicit in the current: it refuses substeps longer than
+``2.5 L/R``), for accuracy studies.
 """
 
 from __future__ import annotations
@@ -75,8 +79,8 @@ class Plant:
     true_arm :
         The arm that moves (not modified: the plant works on a copy).
     motors :
-        One :class:`~taskspace.DCMotor` per joint (voltage-driven plant), or ``None`` for
-        an ideal torque drive.
+        One :class:`~taskspace.DCMotor` per joint (voltage-driven plant; a single motor is
+        used for every joint), or ``None`` for an ideal torque drive.
 
     Attributes
     ----------
@@ -88,7 +92,7 @@ class Plant:
         :class:`~taskspace.motor.MotorArrays` (joint side), or ``None``.
     """
 
-    def __init__(self, true_arm: Arm, motors: Sequence[DCMotor] | None = None) -> None:
+    def __init__(self, true_arm: Arm, motors: Sequence[DCMotor] | DCMotor | None = None) -> None:
         if not isinstance(true_arm, Arm):
             raise ParameterError(f"true_arm must be a taskspace.Arm, got {type(true_arm).__name__}")
         if isinstance(motors, DCMotor):
@@ -136,32 +140,36 @@ class Plant:
     def joint_torque(self, state: PlantState) -> np.ndarray:
         """Motor torque at the joints ``N Km i - N² Bm q̇`` [N·m] (voltage-driven plants)."""
         if self.motor_arrays is None:
-            raise ParameterError("joint_torque() needs a voltage-driven plant; a torque plant's "
-                                 "torque is its input")
+            raise ParameterError(
+                "joint_torque() needs a voltage-driven plant; a torque plant's torque is its input"
+            )
         m = self.motor_arrays
         return m.torque_gain * state.current - m.reflected_friction * state.v
 
     def energy(self, state: PlantState) -> float:
-        """Total stored energy [J]: arm kinetic + potential, rotor ``½ N²Jm q̇²``, magnetic ``½ L i²``."""
+        """Stored energy [J]: ``½ q̇ᵀ (M(q) + N²Jm) q̇`` + potential + magnetic ``½ L i²``."""
         model, data = self.arm.model, self.arm.data
         q, v = self.arm.check_q(state.q), self.arm.check_v(state.v)
-        kinetic = pin.computeKineticEnergy(model, data, q, v)
-        potential = pin.computePotentialEnergy(model, data, q)
-        rotor = 0.5 * float(np.dot(np.asarray(model.armature) * v, v))
+        kinetic = 0.5 * float(v @ self.arm.mass_matrix(q) @ v)  # armature included (CRBA)
+        potential = float(pin.computePotentialEnergy(model, data, q))
         magnetic = 0.0
         if self.motor_arrays is not None:
-            magnetic = 0.5 * float(np.dot(self.motor_arrays.inductance * state.current, state.current))
-        return float(kinetic + potential + rotor + magnetic)
+            i = state.current
+            magnetic = 0.5 * float(np.dot(self.motor_arrays.inductance * i, i))
+        return kinetic + potential + magnetic
 
-    def step(self, state: PlantState, u: Any, h: float, integrator: str = "semi-implicit") -> PlantState:
+    def step(
+        self, state: PlantState, u: Any, h: float, integrator: str = "semi-implicit"
+    ) -> PlantState:
         """Advance ``state`` by one substep ``h`` [s] under the constant input ``u``.
 
-        ``u`` is torques [N·m] or voltages [V] (clipped to ``±max_voltage``). For whole
-        control periods use :func:`~taskspace.simulate`, which runs the same scheme on
-        preallocated buffers.
+        ``u`` is torques [N·m] or voltages [V] (clipped to ``±max_voltage``). Each call
+        seeds the midpoint extrapolation with the acceleration at ``state`` (one extra
+        ABA). For whole control periods use :func:`~taskspace.simulate`, which runs the
+        same scheme on preallocated buffers.
         """
         h = positive("h", h)
-        u = as_vector("u", u, self.nv)
+        u = self.clip_input(as_vector("u", u, self.nv))
         stepper = _Stepper(self, h, 1, integrator)
         stepper.set_state(state)
         stepper.advance(u)
@@ -177,13 +185,16 @@ def _check_integrator(name: str) -> str:
 class _Stepper:
     """Integrates a plant over one control period in ``substeps`` substeps of ``h``.
 
-    The state lives in two ping-pong buffers ``w = [q | v | i | τ | q̈ | 1]``. One
-    substep of the semi-implicit scheme is
+    The state lives in two ping-pong buffers ``w = [q | v | i | q_m | v_m | τ | q̈ | 1]``
+    (``q_m, v_m`` the extrapolated midpoint state, ``τ`` the substep's joint torque).
+    One substep of the default scheme is
 
-        q̈ = ABA(q, v, τ);  w[q̈] = q̈;  w_next[:-nv-1] = G w
+        q̈ = ABA(q_m, v_m, τ);  w[q̈] = q̈;  w_next[:-nv-1] = G w
 
-    with ``G`` the linear part (state update and next substep's torque) and its last
-    column the effect of the input held over the period (:meth:`set_input`).
+    with ``G`` the linear rest of the scheme (including the next substep's midpoint and
+    torque) and its last column the effect of the input held over the period
+    (:meth:`advance`). Continuous or spherical joints (``pin.integrate`` not additive)
+    and ``integrator="rk4"`` go through :meth:`_substep_general` instead.
     """
 
     def __init__(self, plant: Plant, h: float, substeps: int, integrator: str = "semi-implicit"):
@@ -202,85 +213,123 @@ class _Stepper:
                     f"substep h = {h:g} s > 2.5 L/R = {2.5 * tau_e:g} s; use more substeps or "
                     f"integrator='semi-implicit' (exact in the current)"
                 )
-        # buffer layout
-        self.iq, self.iv, self.ii = 0, nq, nq + nv
-        self.it, self.ia = nq + nv + ni, nq + nv + ni + nv
-        self.nout = self.ia  # rows produced by G: q, v, i, τ
-        nw = self.ia + nv + 1
-        self.bufs = [np.zeros(nw), np.zeros(nw)]
+        # buffer layout: q, v, i, qm, vm, tau, a, 1
+        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": nv, "a": nv}
+        self.sl: dict[str, slice] = {}
+        start = 0
+        for key, size in sizes.items():
+            self.sl[key] = slice(start, start + size)
+            start += size
+        self.nw = start + 1
+        self.nout = self.sl["a"].start  # rows produced by G
+        self.ns = nq + nv + ni  # the physical state q, v, i
+        self.bufs = [np.zeros(self.nw), np.zeros(self.nw)]
         for b in self.bufs:
             b[-1] = 1.0
         self.views = [self._views(b) for b in self.bufs]
         self.cur = 0
         self._fast = plant.additive and integrator == "semi-implicit"
+        self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
         self.u = np.zeros(nv)
+        self._a_prev = np.zeros(nv)
+        self._primed = False
         if self._fast:
             self._build_matrices()
 
     def _views(self, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        s = self.sl
         return (
-            b[self.iq : self.iv],
-            b[self.iv : self.ii],
-            b[self.ii : self.it],
-            b[self.it : self.ia],
-            b[self.ia : -1],
+            b[s["q"]],
+            b[s["v"]],
+            b[s["i"]],
+            b[s["qm"]],
+            b[s["vm"]],
+            b[s["tau"]],
             b[: self.nout],
         )
 
     # ------------------------------------------------------------------ linear part
+    def _motor_coefficients(self) -> tuple[np.ndarray, ...]:
+        """``E = e^{-hR/L}``, ``F`` = mean of ``e^{-Rt/L}`` over the substep, gains."""
+        assert self.m is not None
+        m, h = self.m, self.h
+        lam_h = h * m.resistance / m.inductance
+        E = np.exp(-lam_h)
+        F = -np.expm1(-lam_h) / lam_h
+        # τ = Kt F i - (Kt (1-F) Kv / R + D) v_m + Kt (1-F) / R u
+        tau_i = m.torque_gain * F
+        tau_v = -(m.torque_gain * (1.0 - F) * m.back_emf_gain / m.resistance + m.reflected_friction)
+        tau_u = m.torque_gain * (1.0 - F) / m.resistance
+        return E, F, tau_i, tau_v, tau_u
+
     def _build_matrices(self) -> None:
-        """G (transposed, for ``w @ GT``), and the input maps, for substep h."""
-        nq, nv, ni, h = self.nq, self.nv, self.ni, self.h
-        ns = nq + nv + ni
-        A = np.eye(ns)
-        B = np.zeros((ns, nv))
-        Cu = np.zeros((ns, nv))  # effect of the held input on the state
-        T = np.zeros((nv, ns))  # τ = T s + Tu u
-        Tu = np.zeros((nv, nv))
-        iq, iv, ii = slice(0, nq), slice(nq, nq + nv), slice(nq + nv, ns)
+        """``G`` (stored transposed, for ``w @ GT``) and the input maps, for substep h."""
+        s, h, nv = self.sl, self.h, self.nv
         eye = np.eye(nv)
-        A[iq, iv] = h * eye
-        B[iq] = h * h * eye
-        B[iv] = h * eye
+        G = np.zeros((self.nout, self.nw))
+        Gu = np.zeros((self.nout, nv))  # effect of the held input u
+        G[s["q"], s["q"]] = eye
+        G[s["q"], s["v"]] = h * eye
+        G[s["q"], s["a"]] = 0.5 * h * h * eye
+        G[s["v"], s["v"]] = eye
+        G[s["v"], s["a"]] = h * eye
+        G[s["qm"]] = G[s["q"]] + 0.5 * h * G[s["v"]]
+        G[s["vm"]] = G[s["v"]]
+        G[s["vm"], s["a"]] += 0.5 * h * eye
+        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (last row: input part)
         if self.m is None:
-            Tu[:] = eye
+            Gu[s["tau"]] = eye
+            self.TuT = eye.copy()
         else:
             m = self.m
-            lam_h = h * m.resistance / m.inductance
-            E = np.exp(-lam_h)
-            F = -np.expm1(-lam_h) / lam_h  # mean of e^{-λt} over the substep
-            A[ii, ii] = np.diag(E)
-            A[ii, iv] = np.diag(-(1.0 - E) * m.back_emf_gain / m.resistance)
-            Cu[ii] = np.diag((1.0 - E) / m.resistance)
-            T[:, ii] = np.diag(m.torque_gain * F)
-            T[:, iv] = np.diag(
-                -(m.torque_gain * (1.0 - F) * m.back_emf_gain / m.resistance + m.reflected_friction)
-            )
-            Tu[:] = np.diag(m.torque_gain * (1.0 - F) / m.resistance)
-        nw = self.ia + nv + 1
-        G = np.zeros((self.nout, nw))
-        G[:ns, :ns] = A
-        G[:ns, self.ia : self.ia + nv] = B
-        G[ns:, :ns] = T @ A
-        G[ns:, self.ia : self.ia + nv] = T @ B
+            E, _, tau_i, tau_v, tau_u = self._motor_coefficients()
+            G[s["i"], s["i"]] = np.diag(E)
+            G[s["i"], s["vm"]] = np.diag(-(1.0 - E) * m.back_emf_gain / m.resistance)
+            Gu[s["i"]] = np.diag((1.0 - E) / m.resistance)
+            G[s["tau"]] = tau_i[:, None] * G[s["i"]] + tau_v[:, None] * G[s["vm"]]
+            Gu[s["tau"]] = tau_i[:, None] * Gu[s["i"]] + np.diag(tau_u)
+            TT[s["i"]] = np.diag(tau_i)
+            TT[s["vm"]] = np.diag(tau_v)
+            self.TuT = np.diag(tau_u)
         self.GT = np.ascontiguousarray(G.T)
-        # the last row of GT (input column of G) = u @ CuT
-        self.CuT = np.ascontiguousarray(np.vstack([Cu, T @ Cu + Tu]).T)
-        TT = np.zeros((nw, nv))  # τ of the current buffer = w @ TT
-        TT[:ns] = T.T
-        self.TT, self.TuT = TT, np.ascontiguousarray(Tu.T)
-        self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
+        self.GuT = np.ascontiguousarray(Gu.T)
+        self.TT = TT
+        self._GT_input, self._TT_input = self.GT[-1], TT[-1]  # rows fed by u
+        self._GT_input_tau = self._GT_input[s["tau"]]
+        self.a_slot = s["a"]
 
     # ------------------------------------------------------------------ state i/o
     def set_state(self, state: PlantState) -> None:
-        q, v, i, *_ = self.views[self.cur]
+        """Load ``state``; the first :meth:`advance` computes its acceleration."""
+        q, v, i, qm, vm, _, _ = self.views[self.cur]
         q[:], v[:] = state.q, state.v
         if self.ni:
             i[:] = state.current
+        self._a_prev[:] = 0.0
+        self._primed = False
+        if self._fast:
+            qm[:] = q + 0.5 * self.h * v
+            vm[:] = v
+
+    def _prime(self) -> None:
+        """First substep of a run: q̈ at the initial state seeds the midpoint velocity."""
+        q, v, i, _, vm, _, _ = self.views[self.cur]
+        if self.m is None:
+            tau_now = self.u
+        else:
+            tau_now = self.m.torque_gain * i - self.m.reflected_friction * v
+        self._a_prev[:] = pin.aba(self.model, self.data, q, v, tau_now)
+        if self._fast:
+            vm[:] = v + 0.5 * self.h * self._a_prev
+        self._primed = True
 
     def state(self) -> PlantState:
         q, v, i, *_ = self.views[self.cur]
         return PlantState(q.copy(), v.copy(), i.copy())
+
+    def physical_views(self) -> tuple[np.ndarray, ...]:
+        """Views ``(q, v, i)`` into the current buffer (valid until the next :meth:`advance`)."""
+        return self.views[self.cur][:3]
 
     @property
     def q(self) -> np.ndarray:
@@ -294,42 +343,48 @@ class _Stepper:
     def current(self) -> np.ndarray:
         return self.views[self.cur][2]
 
+    def physical_state(self) -> np.ndarray:
+        """``[q, v, i]`` of the current buffer (a view)."""
+        return self.bufs[self.cur][: self.ns]
+
     # ------------------------------------------------------------------ stepping
     def advance(self, u: np.ndarray) -> None:
         """Advance ``substeps`` substeps under the (already clipped) input ``u``."""
         self.u[:] = u
+        if not self._primed:
+            self._prime()
         if not self._fast:
             for _ in range(self.substeps):
                 self._substep_general()
             return
-        GT, TT = self.GT, self.TT
-        np.dot(u, self.CuT, out=GT[-1])
-        np.dot(u, self.TuT, out=TT[-1])
-        b = self.bufs
-        views = self.views
-        cur = self.cur
-        q, v, _, tau, _, _ = views[cur]
-        np.dot(b[cur], TT, out=tau)
+        GT, dot = self.GT, np.dot
+        bufs, views, cur = self.bufs, self.views, self.cur
+        _, _, _, qm, vm, tau, _ = views[cur]
+        if self.m is None:  # τ = u: copies instead of products
+            self._GT_input_tau[:] = u
+            tau[:] = u
+        else:
+            dot(u, self.GuT, out=self._GT_input)
+            dot(u, self.TuT, out=self._TT_input)
+            dot(bufs[cur], self.TT, out=tau)
         model, data, aba = self.model, self.data, pin.aba
-        ia, ib = self.ia, self.ia + self.nv
-        limited = self._limited
+        a_slot, limited = self.a_slot, self._limited
         for _ in range(self.substeps):
-            w = b[cur]
-            w[ia:ib] = aba(model, data, q, v, tau)
+            w = bufs[cur]
+            w[a_slot] = aba(model, data, qm, vm, tau)
             cur ^= 1
-            q, v, i, tau, _, head = views[cur]
-            np.dot(w, GT, out=head)
+            _, _, _, qm, vm, tau, head = views[cur]
+            dot(w, GT, out=head)
             if limited:
                 self._limit_current(cur)
         self.cur = cur
 
     def _limit_current(self, cur: int) -> None:
         assert self.m is not None
-        q, v, i, tau, _, _ = self.views[cur]
+        i, tau = self.views[cur][2], self.views[cur][5]
         imax = self.m.max_current
         np.minimum(np.maximum(i, -imax, out=i), imax, out=i)
-        w = self.bufs[cur]
-        np.dot(w, self.TT, out=tau)
+        np.dot(self.bufs[cur], self.TT, out=tau)
 
     def _derivative(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, ...]:
         if self.m is None:
@@ -342,39 +397,46 @@ class _Stepper:
         return v, a, di
 
     def _substep_general(self) -> None:
-        """One substep on arbitrary joints (``pin.integrate``), semi-implicit or RK4."""
-        q, v, i, _, _, _ = self.views[self.cur]
+        """One substep on any joints (``pin.integrate``): the default scheme or RK4."""
+        q, v, i = self.views[self.cur][:3]
         h, model = self.h, self.model
         if self.integrator == "rk4":
-            k1 = self._derivative(q, v, i)
-            s2 = [pin.integrate(model, q, 0.5 * h * k1[0]), v + 0.5 * h * k1[1], i + 0.5 * h * k1[2]]
-            k2 = self._derivative(*s2)
-            s3 = [pin.integrate(model, q, 0.5 * h * k2[0]), v + 0.5 * h * k2[1], i + 0.5 * h * k2[2]]
-            k3 = self._derivative(*s3)
-            s4 = [pin.integrate(model, q, h * k3[0]), v + h * k3[1], i + h * k3[2]]
-            k4 = self._derivative(*s4)
-            dq = (k1[0] + 2 * k2[0] + 2 * k3[0] + k4[0]) / 6.0
-            v_new = v + h * (k1[1] + 2 * k2[1] + 2 * k3[1] + k4[1]) / 6.0
-            i_new = i + h * (k1[2] + 2 * k2[2] + 2 * k3[2] + k4[2]) / 6.0
-            q[:] = pin.integrate(model, q, h * dq)
-            v[:] = v_new
-            i[:] = i_new
+            self._substep_rk4(q, v, i)
         else:
+            qm = pin.integrate(model, q, 0.5 * h * v)
+            vm = v + 0.5 * h * self._a_prev
             if self.m is None:
-                tau_m = self.u
+                tau = self.u
             else:
+                E, _, tau_i, tau_v, tau_u = self._motor_coefficients()
+                tau = tau_i * i + tau_v * vm + tau_u * self.u
                 m = self.m
-                lam_h = h * m.resistance / m.inductance
-                E, F = np.exp(-lam_h), -np.expm1(-lam_h) / lam_h
-                i_inf = (self.u - m.back_emf_gain * v) / m.resistance
-                i_avg = i_inf + (i - i_inf) * F
-                tau_m = m.torque_gain * i_avg - m.reflected_friction * v
-                i[:] = i_inf + (i - i_inf) * E
-            a = pin.aba(model, self.data, q, v, tau_m)
-            v += h * a
-            q[:] = pin.integrate(model, q, h * v)
-        if self.m is not None and np.isfinite(self.m.max_current).any():
+                i[:] = E * i + (1.0 - E) * (self.u - m.back_emf_gain * vm) / m.resistance
+            a = pin.aba(model, self.data, qm, vm, tau)
+            v_new = v + h * a
+            q[:] = pin.integrate(model, q, 0.5 * h * (v + v_new))
+            v[:] = v_new
+            self._a_prev[:] = a
+        if self._limited:
+            assert self.m is not None
             np.clip(i, -self.m.max_current, self.m.max_current, out=i)
+
+    def _substep_rk4(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> None:
+        h, model = self.h, self.model
+        k1 = self._derivative(q, v, i)
+        k2 = self._derivative(
+            pin.integrate(model, q, 0.5 * h * k1[0]), v + 0.5 * h * k1[1], i + 0.5 * h * k1[2]
+        )
+        k3 = self._derivative(
+            pin.integrate(model, q, 0.5 * h * k2[0]), v + 0.5 * h * k2[1], i + 0.5 * h * k2[2]
+        )
+        k4 = self._derivative(pin.integrate(model, q, h * k3[0]), v + h * k3[1], i + h * k3[2])
+        dq, dv, di = (
+            (a + 2.0 * b + 2.0 * c + d) / 6.0 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)
+        )
+        q[:] = pin.integrate(model, q, h * dq)
+        v += h * dv
+        i += h * di
 
 
 __all__ = ["INTEGRATORS", "Plant", "PlantState"]

@@ -6,7 +6,7 @@ with a camera fixed perpendicular to the image plane. Both are ideal by default;
 
 * encoder quantization: ``q_meas = res · round(q / res)``; the velocity is then the
   backward difference of the quantized angles over the control period (as a drive
-  without a tachometer computes it);
+  without a tachometer computes it; zero at the first instant);
 * camera noise: zero-mean Gaussian of standard deviation ``camera_noise`` on every task
   row ([m] for positions, [rad] for angles);
 * camera rate: frames are taken every ``1/camera_rate`` s (at the first control instant
@@ -61,7 +61,9 @@ class Sensors:
         seed: int | None = None,
     ) -> None:
         self.encoder_resolution = (
-            None if encoder_resolution is None else positive("encoder_resolution", encoder_resolution)
+            None
+            if encoder_resolution is None
+            else positive("encoder_resolution", encoder_resolution)
         )
         self.camera_noise = positive("camera_noise", camera_noise, allow_zero=True)
         self.camera_latency = positive("camera_latency", camera_latency, allow_zero=True)
@@ -90,7 +92,8 @@ class Sensors:
 
     def __repr__(self) -> str:
         return (
-            f"Sensors(encoder_resolution={self.encoder_resolution}, camera_noise={self.camera_noise}, "
+            f"Sensors(encoder_resolution={self.encoder_resolution}, "
+            f"camera_noise={self.camera_noise}, "
             f"camera_latency={self.camera_latency}, camera_rate={self.camera_rate}, "
             f"camera_dropout={self.camera_dropout}, seed={self.seed})"
         )
@@ -148,7 +151,9 @@ def as_sensors(obj: Any) -> Sensors | None:
     if obj is None:
         return None
     if not isinstance(obj, Sensors):
-        raise ParameterError(f"sensors must be a taskspace.Sensors or None, got {type(obj).__name__}")
+        raise ParameterError(
+            f"sensors must be a taskspace.Sensors or None, got {type(obj).__name__}"
+        )
     return None if obj.ideal else obj
 
 

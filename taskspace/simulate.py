@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_vector, positive
+from ._validation import positive
 from .controller_base import Controller, Measurement
 from .errors import DimensionError, ParameterError, SimulationError, ViewerWarning
 from .plant import Plant, PlantState, _check_integrator, _Stepper
@@ -31,7 +31,7 @@ from .trajectories import Trajectory, as_trajectory
 
 MOTOR_SUBSTEP = 1e-4
 """Longest default physics substep [s] for voltage-driven plants (>= 10 kHz physics)."""
-TORQUE_SUBSTEP = 5e-4
+TORQUE_SUBSTEP = 1e-3
 """Longest default physics substep [s] for torque-driven plants."""
 VIEWER_PERIOD = 1.0 / 30.0
 """Simulated time [s] between two viewer updates."""
@@ -39,7 +39,7 @@ _ABSURD = 1e16  # |state|² beyond this (|q|, |q̇|, |i| ~ 1e8) counts as diverg
 
 
 def default_substeps(plant: Plant, dt: float) -> int:
-    """Substeps per control period: ≥ 10 and ``h <= 0.1 ms`` with motors, ``h <= 0.5 ms`` without."""
+    """Substeps per control period: ≥ 10 and ``h <= 0.1 ms`` with motors, ``h <= 1 ms`` without."""
     if plant.voltage_driven:
         return max(10, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
     return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
@@ -103,7 +103,9 @@ def simulate(
     """
     if not isinstance(plant, Plant):
         raise ParameterError(f"plant must be a taskspace.Plant, got {type(plant).__name__}")
-    if not (callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))):
+    if not (
+        callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))
+    ):
         raise ParameterError(
             f"controller must have reset(plant) and step(meas, ref, dt) (taskspace.Controller), "
             f"got {type(controller).__name__}"
@@ -132,12 +134,13 @@ def simulate(
     if output != plant.input_name:
         raise ParameterError(
             f"{type(controller).__name__}.output is {output!r} but the plant expects "
-            f"{plant.input_name!r} commands ({'with' if plant.voltage_driven else 'without'} motors); "
+            f"{plant.input_name!r} commands (plant.voltage_driven = {plant.voltage_driven}); "
             f"set controller.output in reset(plant) from plant.voltage_driven"
         )
     stepper = _Stepper(plant, dt / int(substeps), int(substeps), integrator)
     stepper.set_state(state0)
     log = _Log(plant, n_steps + 1)
+    log.sensors = sens is not None
     run = _Run(plant, controller, traj, dt, stepper, log, sens, viewer, progress)
     with np.errstate(over="ignore", invalid="ignore"):
         last = run.loop(n_steps)
@@ -165,7 +168,7 @@ class _Log:
         arm = plant.arm
         m, nv = arm.task_dim, plant.nv
         self.plant = plant
-        self.t = np.zeros(n)
+        self.sensors = False
         self.q = np.zeros((n, plant.nq))
         self.v = np.zeros((n, nv))
         self.i = np.full((n, nv), np.nan)
@@ -187,7 +190,7 @@ class _Log:
             current, voltage = self.i[:n].copy(), self.u[:n].copy()
             torque = ma.torque_gain * current - ma.reflected_friction * v
         return Result(
-            t=self.t[:n].copy(),
+            t=np.arange(n) * float(meta["dt"]),
             q=q.copy(),
             v=v.copy(),
             x=x.copy(),
@@ -198,7 +201,7 @@ class _Log:
             current=current,
             det_j=det_j,
             manipulability=manip,
-            x_measured=self.x_meas[:n].copy(),
+            x_measured=self.x_meas[:n].copy() if self.sensors else x.copy(),
             meta=meta,
         )
 
@@ -207,7 +210,9 @@ def _task_errors(arm: Any, x_des: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``x_des ⊖ x`` row by row (vectorized for position rows)."""
     if not (np.asarray(arm.task_rows) >= 3).any():
         return x_des - x
-    return np.array([arm.task_difference(a, b) for a, b in zip(x_des, x)]).reshape(x.shape)
+    return np.array([arm.task_difference(a, b) for a, b in zip(x_des, x, strict=True)]).reshape(
+        x.shape
+    )
 
 
 def _jacobian_measures(arm: Any, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -217,12 +222,12 @@ def _jacobian_measures(arm: Any, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]
         return np.zeros(0), np.zeros(0)
     model, data = arm.model, arm.model.createData()
     rows, frame, lwa = np.asarray(arm.task_rows), arm.ee_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    Js = np.empty((n, m, nv))
-    for k in range(n):
-        if not np.isfinite(q[k]).all():
-            Js[k] = np.nan
-            continue
-        Js[k] = pin.computeFrameJacobian(model, data, q[k], frame, lwa)[rows]
+    index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if (np.diff(rows) == 1).all() else rows
+    jacobian = pin.computeFrameJacobian
+    Js = np.full((n, m, nv), np.nan)
+    finite = np.isfinite(q).all(axis=1)
+    for k in np.flatnonzero(finite):
+        Js[k] = jacobian(model, data, q[k], frame, lwa).reshape(6, nv)[index]
     det_j = np.linalg.det(Js) if m == nv else np.full(n, np.nan)
     gram = np.linalg.det(Js @ np.swapaxes(Js, 1, 2))
     return det_j, np.sqrt(np.maximum(gram, 0.0))
@@ -256,39 +261,28 @@ class _Run:
 
         return tqdm(total=total, unit="step", desc="simulate")
 
-    def _command(self, u: Any, k: int, t: float) -> np.ndarray | None:
-        """Validate the controller's output; None (and a recorded failure) if non-finite."""
+    def _coerce(self, u: Any, t: float) -> np.ndarray:
+        """Validate an unusual controller output (list, wrong dtype, wrong shape)."""
         nv = self.plant.nv
-        if type(u) is not np.ndarray or u.shape != (nv,) or u.dtype != np.float64:
-            try:
-                u = as_vector("command", u, nv)
-            except DimensionError as err:
-                raise DimensionError(
-                    f"{type(self.controller).__name__}.step must return an ({nv},) array "
-                    f"of {self.plant.input_name}s: {err}"
-                ) from None
-            except ValueError:
-                u = np.full(nv, np.nan)
-        if not math.isfinite(u.sum()):
-            self.failure = (
-                f"controller returned a non-finite {self.plant.input_name} command at "
-                f"t = {t:.6g} s: {u}",
-                t,
+        try:
+            arr = np.asarray(u, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise DimensionError(
+                f"{type(self.controller).__name__}.step must return an ({nv},) array of "
+                f"{self.plant.input_name}s, got {type(u).__name__} at t = {t:.6g} s"
+            ) from err
+        if arr.shape != (nv,):
+            raise DimensionError(
+                f"{type(self.controller).__name__}.step must return an ({nv},) array of "
+                f"{self.plant.input_name}s, got shape {arr.shape} at t = {t:.6g} s"
             )
-            return None
-        ma = self.plant.motor_arrays
-        out = self.log.u[k]
-        if ma is None:
-            out[:] = u
-        else:
-            np.minimum(np.maximum(u, -ma.max_voltage), ma.max_voltage, out=out)
-        return out
+        return arr
 
     def _show(self, t: float, k: int) -> None:
         log = self.log
         try:
             self.viewer.update(t, log.q[k].copy(), log.x[k].copy(), log.x_des[k].copy())
-        except Exception as err:  # noqa: BLE001 - a viewer must never stop a run
+        except Exception as err:
             warnings.warn(
                 f"viewer.update failed at t = {t:.6g} s ({type(err).__name__}: {err}); "
                 f"the simulation goes on without the viewer",
@@ -307,40 +301,56 @@ class _Run:
                 bar.close()
 
     def _loop(self, n_steps: int, bar: Any) -> int:
-        log, stepper, arm, sens = self.log, self.stepper, self.plant.arm, self.sensors
+        log, stepper, sens, nv = self.log, self.stepper, self.sensors, self.plant.nv
         ctrl_step, sample, dt = self.controller.step, self.traj.sample, self.dt
-        task_position = arm.task_position
-        ns = stepper.nout - stepper.nv  # q, v, i
+        task_position = _task_position_function(self.plant.arm)
+        Q, V, I, X, XM, XD, U = log.q, log.v, log.i, log.x, log.x_meas, log.x_des, log.u
+        ma = self.plant.motor_arrays
+        clip = voltage_driven = ma is not None
+        vmax = ma.max_voltage if ma is not None else np.zeros(nv)
+        vmin = -vmax
+        shape, ndarray, isfinite = (nv,), np.ndarray, math.isfinite
+        minimum, maximum = np.minimum, np.maximum
         chunk = max(1, n_steps // 100)
         for k in range(n_steps + 1):
             t = k * dt
-            log.t[k] = t
-            qk, vk = log.q[k], log.v[k]
-            qk[:] = stepper.q
-            vk[:] = stepper.v
-            if stepper.ni:
-                log.i[k] = stepper.current
-            xk = log.x[k]
+            qk, vk, xk = Q[k], V[k], X[k]
+            q_now, v_now, i_now = stepper.physical_views()
+            qk[:] = q_now
+            vk[:] = v_now
+            if voltage_driven:
+                I[k] = i_now
             xk[:] = task_position(qk)
             if sens is None:
                 meas = Measurement(t, qk, vk, xk)
-                log.x_meas[k] = xk
             else:
                 qm, vm = sens.measure_joints(qk, vk)
-                xm = log.x_meas[k]
+                xm = XM[k]
                 xm[:] = sens.measure_task(t, xk)
                 meas = Measurement(t, qm, vm, xm)
             ref = sample(t)
-            log.x_des[k] = ref.x
-            u = self._command(ctrl_step(meas, ref, dt), k, t)
+            XD[k] = ref.x
+            u = ctrl_step(meas, ref, dt)
+            if u.__class__ is not ndarray or u.shape != shape:
+                u = self._coerce(u, t)
+            uk = U[k]
+            if clip:
+                minimum(maximum(u, vmin, out=uk), vmax, out=uk)
+            else:
+                uk[:] = u
             if self.viewer is not None and k % self.view_every == 0:
                 self._show(t, k)
-            if u is None:
+            if not isfinite(uk.dot(uk)):
+                self.failure = (
+                    f"{type(self.controller).__name__} returned a non-finite "
+                    f"{self.plant.input_name} command at t = {t:.6g} s: {np.asarray(u)}",
+                    t,
+                )
                 return k
             if k == n_steps:
                 break
-            stepper.advance(u)
-            s = stepper.bufs[stepper.cur][:ns]
+            stepper.advance(uk)
+            s = stepper.physical_state()
             if not s.dot(s) < _ABSURD:
                 self.failure = (
                     f"the simulation diverged between t = {t:.6g} s and t = {t + dt:.6g} s "
@@ -354,6 +364,22 @@ class _Run:
         if bar is not None:
             bar.update(n_steps - bar.n)
         return n_steps
+
+
+def _task_position_function(arm: Any) -> Any:
+    """A fast ``q -> x(q)`` for the loop (no validation: q comes from the integrator)."""
+    model, data, frame = arm.model, arm.model.createData(), arm.ee_id
+    fk, place = pin.forwardKinematics, pin.updateFramePlacement
+    rows = np.asarray(arm.task_rows)
+    if (rows < 3).all():
+        index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if (np.diff(rows) == 1).all() else rows
+
+        def position(q: np.ndarray) -> np.ndarray:
+            fk(model, data, q)
+            return place(model, data, frame).translation[index]
+
+        return position
+    return arm.task_position
 
 
 __all__ = ["Measurement", "PlantState", "default_substeps", "simulate"]

@@ -60,15 +60,17 @@ _URI_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*://")
 
 # (element path, ((attribute, number count, required), ...)) read by urdfdom.
 _POSE = (("xyz", 3, False), ("rpy", 3, False))
+_LIMIT = (("lower", 1, False), ("upper", 1, False), ("effort", 1, True), ("velocity", 1, True))
+_SAFETY = ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity")
 _JOINT_NUMBERS = (
     ("origin", _POSE),
     ("axis", (("xyz", 3, False),)),
-    ("limit", (("lower", 1, False), ("upper", 1, False), ("effort", 1, True), ("velocity", 1, True))),
+    ("limit", _LIMIT),
     ("dynamics", (("damping", 1, False), ("friction", 1, False))),
     ("mimic", (("multiplier", 1, False), ("offset", 1, False))),
     ("calibration", (("rising", 1, False), ("falling", 1, False))),
-    ("safety_controller", tuple((a, 1, False) for a in ("soft_lower_limit", "soft_upper_limit", "k_position", "k_velocity"))),
-)  # fmt: skip
+    ("safety_controller", tuple((a, 1, False) for a in _SAFETY)),
+)
 _INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 _GEOMETRY = (
     ("origin", _POSE),
@@ -208,19 +210,19 @@ def _line(text: str, index: int) -> int:
 
 def _xml_root(text: str, source: str) -> ET.Element:
     """Parse in chunks, refusing excessive depth or size early; return the root element."""
-    parser = ET.XMLPullParser(events=("start", "end"))
+    parser: ET.XMLPullParser = ET.XMLPullParser(events=("start", "end"))
     root: ET.Element | None = None
     depth = count = 0
     try:
         for start in range(0, len(text), _CHUNK):
             parser.feed(text[start : start + _CHUNK])
-            for event, elem in parser.read_events():
+            for event, elem in parser.read_events():  # type: ignore[misc]
                 if event == "end":
                     depth -= 1
                     continue
                 depth, count = depth + 1, count + 1
                 if root is None:
-                    root = elem
+                    root = elem  # type: ignore[assignment]
                 if depth > MAX_XML_DEPTH:
                     raise UrdfError(
                         f"{source}: XML nested deeper than {MAX_XML_DEPTH} levels (a URDF needs "
@@ -326,7 +328,9 @@ def _unique_names(elems: list[ET.Element], what: str, problems: _Problems) -> li
             continue
         if name in seen:
             count = sum(e.get("name") == name for e in elems)
-            problems.errors.append(f"{what} name {name!r} is used {count} times; names must be unique")
+            problems.errors.append(
+                f"{what} name {name!r} is used {count} times; names must be unique"
+            )
         seen.add(name)
         names.append(name)
     return names
@@ -354,17 +358,20 @@ def _check_numbers(
                     continue
                 parts = raw.split() if count > 1 else [raw]
                 bad = [s for s in parts if not _NUMBER.match(s)]
+                tag = f"{where}: <{path} {attr}={raw!r}>"
                 if len(parts) != count:
-                    problems.errors.append(
-                        f"{where}: <{path} {attr}={raw!r}> needs {count} numbers, found {len(parts)}"
-                    )
+                    problems.errors.append(f"{tag} needs {count} numbers, found {len(parts)}")
                 elif bad or not all(np.isfinite(float(s)) for s in parts):
                     word = bad[0] if bad else raw
-                    dropped = " (urdfdom would silently drop the <inertial>)" if "inertial" in path else ""
+                    drop = (
+                        " (urdfdom would silently drop the <inertial>)"
+                        if "inertial" in path
+                        else ""
+                    )
                     problems.errors.append(
-                        f"{where}: <{path} {attr}={raw!r}>: {word!r} is not a finite number{dropped};"
+                        f"{tag}: {word!r} is not a finite number{drop};"
                         " write plain decimal numbers without NaN, Inf or padding"
-                    )  # fmt: skip
+                    )
 
 
 def _check_limit_element(joint: ET.Element, problems: _Problems) -> None:
@@ -436,7 +443,9 @@ def check_model(model: pin.Model, text: str, source: str) -> None:
     problems = _Problems(source)
     if model.nv == 0:
         count = len(urdf.joints)
-        found = f"{count} joint{'s' if count > 1 else ''}, all fixed" if count else "no joint at all"
+        found = (
+            f"{count} joint{'s' if count > 1 else ''}, all fixed" if count else "no joint at all"
+        )
         problems.errors.append(
             f"no movable joint ({found}); task-space control needs at least one revolute, "
             "continuous or prismatic joint"
@@ -532,7 +541,10 @@ def _check_model_values(model: pin.Model, problems: _Problems) -> None:
     names = list(model.names)
     for j in range(1, model.njoints):
         placement, inertia = model.jointPlacements[j], model.inertias[j]
-        if not (np.isfinite(placement.homogeneous).all() and np.isfinite(inertia.toDynamicParameters()).all()):
+        if not (
+            np.isfinite(placement.homogeneous).all()
+            and np.isfinite(inertia.toDynamicParameters()).all()
+        ):
             problems.errors.append(f"joint {names[j]!r}: NaN or Inf in its placement or inertia")
         elif inertia.mass < 0:
             problems.errors.append(f"joint {names[j]!r}: total body mass {inertia.mass:g} kg < 0")
@@ -541,7 +553,10 @@ def _check_model_values(model: pin.Model, problems: _Problems) -> None:
         lower, upper = model.lowerPositionLimit[q], model.upperPositionLimit[q]
         if np.isnan(lower).any() or np.isnan(upper).any() or (lower > upper).any():
             problems.errors.append(f"joint {names[j]!r}: position limits {lower} > {upper} or NaN")
-        for label, values in (("effort", model.effortLimit[v]), ("velocity", model.velocityLimit[v])):
+        for label, values in (
+            ("effort", model.effortLimit[v]),
+            ("velocity", model.velocityLimit[v]),
+        ):
             if np.isnan(values).any() or (values < 0).any():
                 problems.errors.append(f"joint {names[j]!r}: {label} limit {values} is NaN or < 0")
     for frame in model.frames:
@@ -576,7 +591,10 @@ def check_mesh_paths(text: str, package_dirs: Sequence[str], source: str) -> Non
     dirs = [str(d) for d in package_dirs] + ros
     problems, seen = _Problems(source), set()
     for link in urdf.links:
-        for mesh in [*link.iterfind("visual/geometry/mesh"), *link.iterfind("collision/geometry/mesh")]:
+        for mesh in [
+            *link.iterfind("visual/geometry/mesh"),
+            *link.iterfind("collision/geometry/mesh"),
+        ]:
             filename = mesh.get("filename", "")
             if filename in seen:
                 continue

@@ -29,8 +29,8 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import as_matrix, as_vector, positive
-from .errors import ParameterError, ViewerError, ViewerWarning
 from ._viewer_shapes import ArmShapes, camera_position, load_visual_model
+from .errors import ParameterError, ViewerError, ViewerWarning
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -112,6 +112,7 @@ class MeshcatViewer:
         self._trail: deque[np.ndarray] = deque(maxlen=max(2, int(trail_length)))
         self._data = arm.model.createData()
         self._last_draw = -np.inf
+        self._target: np.ndarray | None = None  # world point [m] of the visible marker
         self._dead: str | None = None
         self._proc: Any = None
         self._root = f"taskspace/{name or getattr(arm, 'name', 'arm')}"
@@ -197,7 +198,8 @@ class MeshcatViewer:
                 warnings.simplefilter("always")
                 self._call("loading the meshes", viz.loadViewerModel, f"{self._root}/model")
             for w in caught:
-                warnings.warn(f"meshcat viewer: {w.message}", ViewerWarning, stacklevel=3)
+                if issubclass(w.category, UserWarning):  # pinocchio's "not loaded" notices
+                    warnings.warn(f"meshcat viewer: {w.message}", ViewerWarning, stacklevel=3)
             self._pin_viz = viz
         else:
             self._shapes = ArmShapes(self.arm.model, self.arm.ee_id)
@@ -206,7 +208,7 @@ class MeshcatViewer:
         self._marker_radius = 0.03 * reach
         sphere = mg.Mesh(mg.Sphere(self._marker_radius), mg.MeshLambertMaterial(color=TARGET_COLOR))
         self._call("drawing the target", self._vis[f"{self._root}/target"].set_object, sphere)
-        self._call("hiding the target", self._vis[f"{self._root}/target"].set_property, "visible", False)
+        self.set_target(None)
         self.set_camera(camera_position(self.arm.model, self.arm.ee_id, self._data))
         self.display(self.arm.neutral())
 
@@ -248,12 +250,18 @@ class MeshcatViewer:
         node = self._vis[f"{self._root}/target"]
         if x_des is None:
             self._call("hiding the target", node.set_property, "visible", False)
+            self._target = None
             return
         x_des = as_vector("x_des", x_des, self.arm.task_dim)
+        point = self._task_to_point(x_des, self._ee_point())
+        if self._target is not None and np.array_equal(point, self._target):
+            return  # a fixed target costs nothing per frame
         T = np.eye(4)
-        T[:3, 3] = self._task_to_point(x_des, self._ee_point())
+        T[:3, 3] = point
         self._call("moving the target", node.set_transform, T)
-        self._call("showing the target", node.set_property, "visible", True)
+        if self._target is None:
+            self._call("showing the target", node.set_property, "visible", True)
+        self._target = point
 
     def _line(self, key: str, points: np.ndarray, color: int) -> None:
         import meshcat.geometry as mg

@@ -9,9 +9,13 @@ import taskspace as ts
 from taskspace.errors import MappingError, SingularJacobianError
 
 SHAPES = [(2, 2), (3, 7), (6, 6), (3, 6)]
-ALL = [ts.PseudoInverse(), ts.DampedLeastSquares(damping=0.05), ts.Transpose(),
-       ts.DampedLeastSquares(0.1, adaptive="manipulability", threshold=0.2),
-       ts.DampedLeastSquares(0.1, adaptive="sigma", threshold=0.2)]
+ALL = [
+    ts.PseudoInverse(),
+    ts.DampedLeastSquares(damping=0.05),
+    ts.Transpose(),
+    ts.DampedLeastSquares(0.1, adaptive="manipulability", threshold=0.2),
+    ts.DampedLeastSquares(0.1, adaptive="sigma", threshold=0.2),
+]
 
 
 def _jacobian(m: int, n: int, seed: int = 0) -> np.ndarray:
@@ -132,7 +136,9 @@ def test_make_mapping_names_and_errors() -> None:
     assert isinstance(ts.make_mapping("Transpose"), ts.Transpose)
     dls = ts.DampedLeastSquares(damping=0.3)
     assert ts.make_mapping(dls) is dls
-    with pytest.raises(MappingError, match=r"valid names are \['dls', 'inverse', 'pinv', 'transpose'\]"):
+    with pytest.raises(
+        MappingError, match=r"valid names are \['dls', 'inverse', 'pinv', 'transpose'\]"
+    ):
         ts.make_mapping("jacobian")
 
 

@@ -25,8 +25,9 @@ def test_per_axis_gains_are_diagonal_matrices() -> None:
     pid = ts.PID(kp, ki, kd)
     rng = np.random.default_rng(0)
     e, e_dot = rng.normal(size=3), rng.normal(size=3)
-    np.testing.assert_allclose(pid(e, e_dot, 0.1), np.diag(kp) @ e + np.diag(ki) @ e * 0.1
-                               + np.diag(kd) @ e_dot)
+    np.testing.assert_allclose(
+        pid(e, e_dot, 0.1), np.diag(kp) @ e + np.diag(ki) @ e * 0.1 + np.diag(kd) @ e_dot
+    )
 
 
 def test_integral_of_constant_error_grows_linearly_and_reset_clears_it() -> None:
@@ -87,3 +88,15 @@ def test_per_axis_gains_refuse_another_task_dimension() -> None:
     pid = ts.PID(kp=[1.0, 2.0])
     with pytest.raises(DimensionError, match="3 rows"):
         pid.reset(3)
+
+
+def test_zero_copy_inputs_give_the_same_output() -> None:
+    a, b = ts.PID(3.0, 2.0, 1.0), ts.PID(3.0, 2.0, 1.0)
+    a.reset(2)
+    b.reset(2)
+    e, e_dot = np.array([0.1, 0.2]), np.array([-1.0, 0.5])
+    a.error[:] = e
+    a.error_rate[:] = e_dot
+    np.testing.assert_allclose(
+        a.update(a.error, a.error_rate, 0.01), b.update(e, e_dot, 0.01), rtol=1e-15
+    )

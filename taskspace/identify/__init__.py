@@ -1,1 +1,31 @@
-"""Identification of link parameters from joint angles and end-effector positions (paper, section 3)."""
+"""Identification of an arm's kinematic parameters from joint angles and end-effector data.
+
+The paper (section 3) identifies the link lengths from encoder angles and a
+camera's end-point measurement by inverting eq. (9); this package generalises it:
+
+* :func:`link_lengths`: planar chain, N samples, linear least squares (eq. 9-10);
+* :func:`kinematics`: any serial URDF arm, nonlinear least squares on the joint
+  placements, with identifiability analysis;
+* :class:`OnlineLinkLengths`: recursive least squares inside the control loop;
+* :func:`select_poses`: measurement configurations that maximise observability.
+
+Every batch estimator returns a :class:`Fit` whose ``arm`` is a ready-to-use
+:class:`~taskspace.Arm`.
+"""
+
+from .fit import Fit
+from .kinematic import kinematics
+from .online import OnlineLinkLengths
+from .planar import link_lengths, planar_arm
+from .poses import identification_jacobian, observability_index, select_poses
+
+__all__ = [
+    "Fit",
+    "OnlineLinkLengths",
+    "identification_jacobian",
+    "kinematics",
+    "link_lengths",
+    "observability_index",
+    "planar_arm",
+    "select_poses",
+]

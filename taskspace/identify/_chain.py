@@ -72,7 +72,9 @@ class Chain:
 
     def identified_arm(self) -> Arm:
         """The arm with the current placements (other joints untouched)."""
-        joint_placements = [self.model.jointPlacements[j].copy() for j in range(1, self.model.njoints)]
+        joint_placements = [
+            self.model.jointPlacements[j].copy() for j in range(1, self.model.njoints)
+        ]
         return self.arm.with_placements(joint_placements, self.model.frames[self.ee_id].placement)
 
     def evaluate(

@@ -25,6 +25,9 @@ if TYPE_CHECKING:
     from ..arm import Arm
 
 
+_NEGLIGIBLE = 1e-9
+
+
 @dataclass(frozen=True, repr=False)
 class Fit:
     """An identified parameter set with its statistics and the identified arm.
@@ -145,11 +148,21 @@ class Identifiability(NamedTuple):
 
 
 def analyse(A: np.ndarray, rcond: float) -> Identifiability:
-    """Column-scaled SVD of the identification Jacobian ``A`` (see module docstring)."""
+    """Column-scaled SVD of the identification Jacobian ``A`` (see module docstring).
+
+    Columns whose norm is below 1e-9 of the largest (rounding noise, e.g. a rotation
+    about an axis through the measured point) count as zero instead of being
+    scaled up to unit norm.
+    """
     m, p = A.shape
     scale = np.linalg.norm(A, axis=0)
-    scale[scale == 0.0] = 1.0
-    _, s, Vt = np.linalg.svd(A / scale, full_matrices=True)
+    negligible = scale <= _NEGLIGIBLE * max(float(scale.max(initial=0.0)), 1e-300)
+    scale[negligible] = 1.0
+    As = A / scale
+    As[:, negligible] = 0.0
+    if m > p:  # same singular values and right vectors as A_s, cheaper: A_s = Q R
+        As = np.linalg.qr(As, mode="r")
+    _, s, Vt = np.linalg.svd(As, full_matrices=m < p)
     return _from_svd(s, Vt, scale, m, rcond)
 
 
@@ -191,7 +204,8 @@ def describe_direction(
     v = v / big if normalize else v
     tol = tol if normalize else tol * big
     terms = [
-        f"{'−' if c < 0 else '+'}{abs(c):.3g}·{n}" for c, n in zip(v, names, strict=True)
+        f"{'−' if c < 0 else '+'}{abs(c):.3g}·{n}"
+        for c, n in zip(v, names, strict=True)
         if abs(c) > tol
     ]
     return " ".join(terms).lstrip("+")

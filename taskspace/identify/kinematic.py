@@ -9,12 +9,14 @@ joint configurations (encoders) with the measured end-effector position
 
 by Levenberg–Marquardt with the analytic identification Jacobian. Many of the
 6(n + 1) placement parameters cannot be seen in end-effector data (position
-only: at most 4 per revolute joint + 3 remain, Everett & Hollerbach); the
-column-scaled Jacobian at the nominal arm is factorised by QR with column
-pivoting, the r = rank pivot columns are estimated and the others are held at
-their nominal values, which makes the solution unique. ``Fit.unidentifiable``
-says, for each held parameter, which combination of estimated ones has the
-same effect on the data.
+only: at most 4 per revolute joint + 3 combinations remain, Everett &
+Hollerbach). The column-scaled Jacobian A_s = A D⁻¹ is factorised by SVD; the r
+singular directions above ``rcond`` are estimated and the others are
+regularised to zero deviation: of all least-squares solutions the fit returns
+the one closest to the nominal arm in the scaled metric ‖D δ‖ (the λ → 0 limit
+of Tikhonov regularisation), which is unique. Because the whole placement set
+is free, the true arm is always reachable: noise-free data are fitted exactly.
+``Fit.unidentifiable`` lists the undetermined directions.
 """
 
 from __future__ import annotations
@@ -26,12 +28,15 @@ import pinocchio as pin
 import scipy.linalg
 
 from .._validation import as_matrix, positive
-from ..errors import DimensionError, IdentificationError, NonFiniteError, ParameterError
+from ..errors import DimensionError, IdentificationError, NonFiniteError
 from ._chain import Chain
 from .fit import Fit, analyse, describe_direction
 
 if TYPE_CHECKING:
     from ..arm import Arm
+
+
+_FLOOR = 1e-13  # [m] residual RMS treated as zero (rounding of the forward kinematics)
 
 
 class _Data:
@@ -168,40 +173,44 @@ def kinematics(
             f"estimate them and the noise: provide at least {need} well-spread samples "
             f"(typically ≥ {3 * (p // data.rows_per_sample + 1)})"
         )
-    _, _, piv = scipy.linalg.qr(J0 / info.scale, mode="economic", pivoting=True)
-    free = np.zeros(p, dtype=bool)
-    free[piv[:rank]] = True
     theta, r, J, ep, iterations = _levenberg_marquardt(
-        chain, data, w, free, r0, J0, max_iterations, tolerance
+        chain, data, w, info.scale, rcond, r0, J0, max_iterations, tolerance
     )
-    Jf = J[:, free]
-    final = analyse(Jf, rcond)
-    dof = data.m - rank
-    sigma2 = float(r @ r) / dof
-    cov = np.zeros((p, p))
-    cov[np.ix_(free, free)] = sigma2 * np.linalg.pinv(Jf.T @ Jf)
-    std = np.full(p, np.nan)
-    std[free] = np.sqrt(np.clip(np.diag(cov)[free], 0.0, None))
+    s, V = _right_svd(J / info.scale)
+    rank = int(np.count_nonzero(s > rcond * s[0]))  # at the solution (may exceed the nominal's)
+    if data.m <= rank:
+        raise IdentificationError(
+            f"kinematics: {data.m} measurement rows cannot estimate the {rank} parameter "
+            "combinations the identified arm exposes; need more rows: add samples"
+        )
+    Vt = V.T
+    sigma2 = float(r @ r) / (data.m - rank)
+    V_row, V_null = Vt[:rank].T, Vt[rank:].T
+    cov_s = sigma2 * (V_row / s[:rank] ** 2) @ V_row.T
+    cov = cov_s / np.outer(info.scale, info.scale)
+    determined = np.linalg.norm(V_null, axis=1) < 1e-6
+    std = np.where(determined, np.sqrt(np.clip(np.diag(cov), 0.0, None)), np.nan)
     rms = float(np.sqrt(np.mean(np.sum(ep**2, axis=1))))
     orms = float("nan")
     if data.R is not None:
         eo = r.reshape(data.q.shape[0], -1)[:, len(data.rows) :] / w
         orms = float(np.sqrt(np.mean(np.sum(eo**2, axis=1))))
+    sv = s[:rank]
     return Fit(
         parameters=theta,
         std_errors=std,
         names=names,
         rank=rank,
-        condition_number=final.condition_number,
-        observability_index=final.observability_index,
+        condition_number=float(sv[0] / sv[-1]),
+        observability_index=float(np.exp(np.mean(np.log(sv))) / np.sqrt(data.m)),
         residual_rms=rms,
         arm=chain.identified_arm(),
         covariance=cov,
-        estimated=free,
-        unidentifiable=_explain(J0, info.scale, free, names),
+        estimated=determined,
+        unidentifiable=_explain(V_null, info.scale, names),
         n_samples=data.q.shape[0],
         orientation_rms=orms,
-        extra={"iterations": iterations, "singular_values": info.singular_values},
+        extra={"iterations": iterations, "singular_values": s, "nominal": model_arm},
     )
 
 
@@ -209,46 +218,63 @@ def _levenberg_marquardt(
     chain: Chain,
     data: _Data,
     w: float,
-    free: np.ndarray,
+    scale: np.ndarray,
+    rcond: float,
     r: np.ndarray,
     J: np.ndarray,
     max_iterations: int,
     tolerance: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """Marquardt-scaled LM on the free parameters; returns θ, r, J, position errors, iterations."""
+    """Truncated-SVD Levenberg–Marquardt towards the minimum-norm solution.
+
+    In scaled coordinates θ_s = D θ, with A_s = U S Vᵀ, the step is
+    Δ_s = −Σ_{i<r} v_i (v_iᵀ A_sᵀ r)/(s_i² + μ) − β Σ_{i≥r} v_i v_iᵀ θ_s: damped
+    Gauss–Newton in the determined directions, and a projection that removes
+    the undetermined components of θ_s. Its fixed point satisfies A_sᵀ r = 0 and
+    V₀ᵀ θ_s = 0: the least-squares solution closest to the nominal arm.
+    """
     theta = np.zeros(chain.n_params)
     cost = float(r @ r)
     ep = np.empty(0)
-    mu = 1e-8
+    mu = 0.0
     for it in range(1, max_iterations + 1):
-        Jf = J[:, free]
-        D = np.linalg.norm(Jf, axis=0)
-        D[D == 0] = 1.0
-        As = Jf / D
-        g = As.T @ r
-        H = As.T @ As
+        As = J / scale
+        s, V = _right_svd(As)
+        lam = s**2
+        rank = int(np.count_nonzero(s > rcond * s[0]))
+        V_row, V_null = V[:, :rank], V[:, rank:]
+        gr = V_row.T @ (As.T @ r)
+        null_part = V_null @ (V_null.T @ (theta * scale))
+        beta = 1.0
         while True:
-            step_s = -np.linalg.solve(H + mu * np.eye(H.shape[0]), g)
-            trial = theta.copy()
-            trial[free] += step_s / D
+            step_s = -V_row @ (gr / (lam[:rank] + mu)) - beta * null_part
+            trial = theta + step_s / scale
             chain.set(trial)
             r_new, J_new, ep = _residual(chain, data, w)
             cost_new = float(r_new @ r_new)
-            if cost_new <= cost or cost_new < 1e-300:
+            if cost_new <= cost * (1.0 + 1e-12) or cost_new < 1e-300:
                 break
-            mu *= 10.0
-            if mu > 1e12:
+            mu = max(mu * 10.0, 1e-6 * s[0] ** 2)
+            beta *= 0.5
+            predicted = float(gr @ (gr / lam[:rank]))  # Gauss-Newton cost decrease
+            if cost <= _FLOOR**2 * r.size or predicted <= 1e-10 * cost:  # at the minimum
+                chain.set(theta)
+                r_new, J_new, ep = _residual(chain, data, w)
+                return theta, r_new, J_new, ep, it
+            if mu > 1e8 * s[0] ** 2:
                 chain.set(theta)
                 raise IdentificationError(
                     f"kinematics: Levenberg-Marquardt could not reduce the residual after "
                     f"{it} iterations (RMS {np.sqrt(cost / r.size):.3g}); the nominal arm may be "
                     "too far from the data (wrong end-effector frame or units?)"
                 )
-        small = np.linalg.norm(step_s) <= tolerance * (np.linalg.norm(trial[free] * D) + tolerance)
-        print(it, cost, cost_new, mu, np.linalg.norm(step_s))
-        converged = small or cost - cost_new <= 1e-10 * cost
+        size = np.linalg.norm(trial * scale)
+        converged = np.linalg.norm(step_s) <= tolerance * (size + tolerance) or (
+            cost - cost_new <= 1e-10 * cost
+            and np.linalg.norm(null_part) <= tolerance * (size + 1.0)
+        )
         theta, r, J, cost = trial, r_new, J_new, cost_new
-        mu = max(mu / 10.0, 1e-12)
+        mu = mu / 10.0 if mu > 1e-9 * s[0] ** 2 else 0.0
         if converged:
             return theta, r, J, ep, it
     raise IdentificationError(
@@ -257,23 +283,32 @@ def _levenberg_marquardt(
     )
 
 
-def _explain(J: np.ndarray, scale: np.ndarray, free: np.ndarray, names: tuple[str, ...]) -> tuple[str, ...]:
-    """For each held parameter j: the estimated combination with the same data effect."""
-    As = J / scale
-    coef, *_ = np.linalg.lstsq(As[:, free], As[:, ~free], rcond=None)
-    free_names = tuple(n for n, f in zip(names, free, strict=True) if f)
-    out = []
-    for col, j in enumerate(np.flatnonzero(~free)):
-        if np.linalg.norm(J[:, j]) == 0.0:
-            out.append(f"{names[j]}: no effect on the measurements")
-            continue
-        c = coef[:, col] * scale[j] / scale[free]
-        out.append(f"{names[j]} acts like {describe_direction(c, free_names, 1e-3, False)}")
-    return tuple(out)
+def _right_svd(As: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Singular values (descending, p of them, zero-padded) and right vectors V (p × p) of A_s.
+
+    Through the R factor of A_s = Q R when A_s is tall: same s and V, and the
+    LAPACK call stays p × p (fast, and immune to thread over-subscription).
+    """
+    m, p = As.shape
+    R = np.linalg.qr(As, mode="r") if m > p else As
+    _, s, Vt = np.linalg.svd(R, full_matrices=True)
+    return np.concatenate([s, np.zeros(p - s.size)]), Vt.T
 
 
-def check_positive_int(name: str, value: Any) -> int:
-    """``value`` as an int ≥ 1 (ParameterError otherwise)."""
-    if not isinstance(value, (int, np.integer)) or value < 1:
-        raise ParameterError(f"{name} must be an integer >= 1, got {value!r}")
-    return int(value)
+def _explain(V_null: np.ndarray, scale: np.ndarray, names: tuple[str, ...]) -> tuple[str, ...]:
+    """The undetermined directions, one per line, in a sparse readable basis.
+
+    The null-space basis (scaled) is rotated so that each direction has weight 1
+    on one "pivot" parameter and 0 on the other pivots (QR with column pivoting),
+    then mapped to physical units: moving the parameters along a listed
+    direction leaves every measurement unchanged to first order.
+    """
+    k = V_null.shape[1]
+    if k == 0:
+        return ()
+    _, _, piv = scipy.linalg.qr(V_null.T, mode="economic", pivoting=True)
+    basis = V_null @ np.linalg.inv(V_null[piv[:k]])
+    basis = basis / scale[:, None]
+    return tuple(
+        describe_direction(basis[:, i] / basis[piv[i], i], names, 1e-3, False) for i in range(k)
+    )

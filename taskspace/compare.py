@@ -1,0 +1,343 @@
+"""The four task-to-joint mappings side by side on one arm (issue 4, item 6).
+
+:func:`compare_mappings` runs J⁻¹, J⁺, DLS and Jᵀ (:mod:`taskspace.mappings`) on the same
+scenario and tabulates, per mapping: peak and RMS task error, the final error, the peak
+joint speed, the minimum manipulability ``sqrt(det(J Jᵀ))`` met along the run, and the
+controller's wall-clock time per step.
+
+The scenario is the paper's situation on a URDF arm:
+
+* the *true* arm has manufacturing errors (``arm.with_link_errors(std=…)``) while every
+  controller uses the *nominal* arm (Jacobian, FK, gravity);
+* the desired path passes near a singularity: from a well-conditioned start ``q0`` the
+  path runs through the true end-effector positions of the joint segment
+  ``q0 → q_near`` and back, where ``q_near`` (:func:`near_singular_configuration`) is the
+  configuration with the lowest manipulability reachable by moving one joint, kept above
+  ``singular_fraction`` of the start's;
+* each mapping gets its own gains from :func:`taskspace.gains.suggest` (J⁻¹ and Jᵀ gains
+  have different units, section 4, so sharing the numbers would not be a fair test).
+
+J⁻¹ needs a square J: on a rectangular task (Panda "position", 3×7) it is refused and the
+row says so; near a singularity it may raise :class:`~taskspace.SingularJacobianError`,
+which is recorded too. Nothing is hidden: a failed run is a row with its status.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from .arm import Arm
+from .controller import TaskSpaceController
+from .controller_base import Controller, Measurement
+from .errors import MappingError, ParameterError, SimulationError, SingularJacobianError
+from .gains import suggest
+from .motor import DCMotor
+from .plant import Plant
+from .result import Result
+from .simulate import simulate
+from .trajectories import Reference, Trajectory, Waypoints
+
+MAPPINGS: tuple[str, ...] = ("inverse", "pinv", "dls", "transpose")
+"""The mappings compared by default (names of :func:`taskspace.make_mapping`)."""
+
+START_CONFIGURATIONS: dict[str, tuple[float, ...]] = {
+    "ur5": (0.0, -1.2, 1.6, -1.9, -1.5708, 0.0),
+    "panda": (0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.785),
+}
+"""Well-conditioned start configurations [rad] of some example arms (by ``arm.name``)."""
+
+COLUMNS: tuple[str, ...] = (
+    "mapping",
+    "kp",
+    "ki",
+    "kd",
+    "peak_error",
+    "rms_error",
+    "final_error",
+    "peak_joint_speed",
+    "min_manipulability",
+    "us_per_step",
+    "status",
+)
+"""Fields of :class:`CompareRow`."""
+
+
+class CompareRow(NamedTuple):
+    """One mapping's results. Errors in task units ([m], and [rad] for angular rows)."""
+
+    mapping: str  #: mapping name
+    kp: float  #: K_P from gains.suggest (first task axis; N/m with Jᵀ, N·m/rad otherwise)
+    ki: float  #: K_I (first axis)
+    kd: float  #: K_D (first axis)
+    peak_error: float  #: max_k ‖e(t_k)‖
+    rms_error: float  #: sqrt(mean ‖e‖²)
+    final_error: float  #: ‖e‖ at the last sample
+    peak_joint_speed: float  #: max |q̇_i| over joints and time [rad/s]
+    min_manipulability: float  #: min_k sqrt(det(J Jᵀ)) of the true arm
+    us_per_step: float  #: median wall-clock time of controller.step [µs]
+    status: str  #: "ok" or what went wrong
+
+
+class Comparison(NamedTuple):
+    """What :func:`compare_mappings` returns."""
+
+    rows: list[CompareRow]
+    results: dict[str, Result]  #: mapping → run (missing for refused mappings)
+    arm: str  #: arm name
+    task: str  #: task description, e.g. "position (3×7)"
+    q0: np.ndarray  #: start configuration [rad]
+    q_near: np.ndarray  #: configuration near a singularity the path passes [rad]
+
+    def to_markdown(self) -> str:
+        """The table as Markdown."""
+        head = (
+            "| mapping | KP | KI | KD | peak ‖e‖ | RMS ‖e‖ | final ‖e‖ | peak \\|q̇\\| [rad/s] "
+            "| min manipulability | controller [µs/step] | status |"
+        )
+        lines = [f"Arm {self.arm}, task {self.task}", "", head, "|" + "---|" * len(COLUMNS)]
+        for r in self.rows:
+            cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in r]
+            lines.append("| " + " | ".join(cells) + " |")
+        return "\n".join(lines) + "\n"
+
+
+class _TimedController(Controller):
+    """Delegates to a controller and records the wall-clock time of each ``step``."""
+
+    def __init__(self, inner: Controller) -> None:
+        self.inner = inner
+        self.times: list[float] = []
+        self.last_t = 0.0
+        self.output = inner.output
+
+    def reset(self, plant: Any) -> None:
+        self.inner.reset(plant)
+        self.output = self.inner.output
+        self.times.clear()
+
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
+        self.last_t = meas.t
+        t0 = time.perf_counter()
+        u = self.inner.step(meas, ref, dt)
+        self.times.append(time.perf_counter() - t0)
+        return u
+
+
+def near_singular_configuration(
+    arm: Arm, q0: np.ndarray, singular_fraction: float = 0.1, samples: int = 61
+) -> np.ndarray:
+    """Configuration near a singularity, reached from ``q0`` by moving one joint.
+
+    Moves each joint alone from ``q0`` towards either limit (at most ±π away) in ``samples``
+    steps, stopping where the manipulability ``w = sqrt(det(J Jᵀ))`` falls below
+    ``singular_fraction`` · w(q0), and returns the configuration of lowest ``w`` met: the
+    joint segment ``q0 → q_near`` comes near a singularity without crossing it.
+    """
+    w0 = arm.manipulability(q0)
+    lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    best, best_w = np.array(q0, dtype=float), np.inf
+    for j in range(arm.nq):
+        for end in (max(lo[j], q0[j] - np.pi), min(hi[j], q0[j] + np.pi)):
+            for value in np.linspace(q0[j], end, samples)[1:]:
+                q = np.array(q0, dtype=float)
+                q[j] = value
+                w = arm.manipulability(q)
+                if w < singular_fraction * w0:
+                    break  # do not cross the singularity
+                if w < best_w:
+                    best, best_w = q, w
+    return best
+
+
+def near_singular_path(
+    true_arm: Arm, q0: np.ndarray, q_near: np.ndarray, duration: float
+) -> Waypoints:
+    """Task path through the true arm's positions along ``q0 → q_near → q0`` (Waypoints)."""
+    s = np.array([0.0, 0.5, 1.0, 0.5, 0.0])
+    points = [true_arm.task_position(q0 + si * (q_near - q0)) for si in s]
+    return Waypoints(np.array(points), np.linspace(0.0, duration, len(s)))
+
+
+def _start(arm: Arm, q0: Any) -> np.ndarray:
+    if q0 is not None:
+        return arm.check_q(q0)
+    preset = START_CONFIGURATIONS.get(arm.name.lower())
+    if preset is not None and len(preset) == arm.nq:
+        return np.array(preset)
+    return arm.neutral()
+
+
+def compare_mappings(
+    arm: Arm | str = "ur5",
+    task: str = "position",
+    mappings: Sequence[str] = MAPPINGS,
+    duration: float = 4.0,
+    *,
+    dt: float = 1e-3,
+    link_error_std: tuple[float, float] | float = (0.005, 0.005),
+    seed: int = 0,
+    q0: Any = None,
+    trajectory: Trajectory | None = None,
+    motors: bool = False,
+    bandwidth: float = 10.0,
+    joint_damping: float = 1.0,
+    singular_fraction: float = 0.1,
+    progress: bool | Callable[[str], None] = False,
+) -> Comparison:
+    """Run every mapping on one scenario (module docstring) and tabulate the outcome.
+
+    Parameters
+    ----------
+    arm :
+        The nominal arm, or an example-robot-data name (``"ur5"``, ``"panda"``, …).
+    task :
+        Task rows when ``arm`` is a name (``"position"``, ``"pose"``, ``"xy"``).
+    mappings :
+        Mapping names to compare.
+    duration :
+        Simulated time [s]; the path goes out and back in this time.
+    dt :
+        Control period [s].
+    link_error_std :
+        (σ_position [m], σ_angle [rad]) of the true arm's placement errors; 0 for none.
+    seed :
+        Seed of the link errors.
+    q0 :
+        Start configuration [rad]; default a preset (:data:`START_CONFIGURATIONS`) or neutral.
+    trajectory :
+        Desired path; default :func:`near_singular_path`.
+    motors :
+        Drive every joint through :meth:`DCMotor.paper_default` (voltage input) instead
+        of ideal torques.
+    bandwidth :
+        ω [rad/s] passed to :func:`taskspace.gains.suggest`.
+    joint_damping :
+        D [N·m·s/rad] of the controllers (damps self-motion of redundant arms).
+    singular_fraction :
+        How near the singularity the default path goes (see :func:`near_singular_configuration`).
+    progress :
+        ``True`` for a tqdm bar over the mappings, or a callable receiving one line per run.
+    """
+    model = Arm.from_example(arm, task=task) if isinstance(arm, str) else arm
+    if not mappings:
+        raise ParameterError(f"mappings must name at least one of {', '.join(MAPPINGS)}")
+    std = link_error_std
+    true_arm = model.with_link_errors(std=std, seed=seed) if np.any(np.asarray(std) > 0) else model
+    start = _start(model, q0)
+    q_near = near_singular_configuration(model, start, singular_fraction)
+    n = max(1, round(duration / dt))
+    traj = (
+        trajectory
+        if trajectory is not None
+        else near_singular_path(true_arm, start, q_near, n * dt)
+    )
+    drive = [DCMotor.paper_default()] * model.nv if motors else None
+    bar, say = _progress(progress, len(mappings))
+    rows: list[CompareRow] = []
+    results: dict[str, Result] = {}
+    try:
+        for name in mappings:
+            row, res = _run(
+                model, true_arm, name, traj, start, n * dt, dt, drive, bandwidth, joint_damping
+            )
+            rows.append(row)
+            if res is not None:
+                results[name] = res
+            say(f"{name}: peak error {row.peak_error:.3g} ({row.status})")
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return Comparison(rows, results, model.name, _task_label(model), start, q_near)
+
+
+def _task_label(arm: Arm) -> str:
+    rows = [int(r) for r in arm.task_rows]
+    names = {(0, 1): "xy", (0, 1, 2): "position", (0, 1, 2, 3, 4, 5): "pose"}
+    return f"{names.get(tuple(rows), f'rows {rows}')} ({arm.task_dim}×{arm.nv})"
+
+
+def _progress(
+    progress: bool | Callable[[str], None], total: int
+) -> tuple[Any, Callable[[str], None]]:
+    if callable(progress):
+        return None, progress
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, unit="run", desc="compare")
+        return bar, bar.write
+    return None, lambda _line: None
+
+
+def _failed(
+    name: str, status: str, gains: tuple[float, float, float] = (np.nan,) * 3
+) -> CompareRow:
+    nan = float("nan")
+    return CompareRow(name, *gains, nan, nan, nan, nan, nan, nan, status)
+
+
+def _run(
+    model: Arm,
+    true_arm: Arm,
+    name: str,
+    traj: Trajectory,
+    q0: np.ndarray,
+    duration: float,
+    dt: float,
+    motors: list[DCMotor] | None,
+    bandwidth: float,
+    joint_damping: float,
+) -> tuple[CompareRow, Result | None]:
+    try:
+        pid = suggest(model, name, motors=motors, dt=dt, bandwidth=bandwidth)
+    except MappingError as err:
+        return _failed(name, f"refused: {err}"), None
+    kp, ki, kd = (float(np.ravel(g)[0]) for g in (pid.kp, pid.ki, pid.kd))
+    gains = (kp, ki, kd)
+    ctrl = _TimedController(
+        TaskSpaceController(model, pid, mapping=name, gravity=True, joint_damping=joint_damping)
+    )
+    plant = Plant(true_arm, motors=motors)
+    status = "ok"
+    try:
+        res = simulate(plant, ctrl, traj, duration=duration, dt=dt, q0=q0)
+    except SimulationError as err:
+        if err.result is None or len(err.result) < 2:
+            return _failed(name, f"diverged: {err}", gains), None
+        res, status = err.result, f"diverged at t = {err.time:.3g} s"
+    except (SingularJacobianError, MappingError) as err:
+        msg = f"stopped at t = {ctrl.last_t:.3g} s: {type(err).__name__}: {err}"
+        return _failed(name, msg, gains), None
+    us = 1e6 * float(np.median(ctrl.times)) if ctrl.times else float("nan")
+    row = CompareRow(
+        name,
+        kp,
+        ki,
+        kd,
+        res.max_error(),
+        res.rms_error(),
+        float(res.error_norm[-1]),
+        float(np.max(np.abs(res.v))),
+        float(np.min(res.manipulability)),
+        us,
+        status,
+    )
+    return row, res
+
+
+__all__ = [
+    "COLUMNS",
+    "MAPPINGS",
+    "START_CONFIGURATIONS",
+    "CompareRow",
+    "Comparison",
+    "compare_mappings",
+    "near_singular_configuration",
+    "near_singular_path",
+]

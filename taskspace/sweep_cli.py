@@ -1,0 +1,168 @@
+"""The ``taskspace sweep`` subcommand (registered by :mod:`taskspace.cli`).
+
+::
+
+    taskspace sweep --mapping inverse transpose --link-error 0 0.01 0.02 0.05 0.1 \\
+                    --seeds 20 --duration 5 --out out      # out/sweep.jsonl, out/sweep.png
+    taskspace sweep ... --scheduler tcp://HOST:8786        # the same on a Dask cluster
+    taskspace sweep --kp 1000 2000 --ki 4000 10000 --kd 100   # a gain grid (J⁻¹ or Jᵀ units)
+
+Files go into the ``--out`` folder only: ``NAME.jsonl`` (one row per finished run) and
+``NAME.png`` (the summary figure). Interrupt it and run the same command again: the
+finished runs are read back from ``NAME.jsonl`` and only the missing ones run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from pathlib import Path
+from typing import Any
+
+from .errors import ParameterError
+from .sweep import DEFAULT_OUT, sweep, sweep_grid
+from .sweep_run import TRAJECTORIES
+
+
+def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``sweep`` subcommand to an ``argparse`` subparsers object; return its parser."""
+    p = subparsers.add_parser(
+        "sweep",
+        help="gain grids and Monte Carlo over link-length errors and camera noise",
+        description="Run a grid of closed-loop simulations (every combination of the listed "
+        "values) and summarise tracking error against model error per mapping. Rows are "
+        "written to --out as runs finish; rerunning resumes.",
+    )
+    p.add_argument(
+        "--arm",
+        default="two_link",
+        help="two_link (the paper's arm), an example-robot-data name or a URDF path",
+    )
+    p.add_argument("--ee", default=None, help="end-effector frame (default: the arm's)")
+    p.add_argument("--task", default=None, help="xy | position | pose (default: xy for two_link)")
+    p.add_argument(
+        "--mapping",
+        nargs="+",
+        default=["inverse", "transpose"],
+        choices=["inverse", "pinv", "dls", "transpose"],
+    )
+    p.add_argument(
+        "--link-error",
+        nargs="+",
+        type=float,
+        default=[0.0, 0.01, 0.02, 0.05, 0.1],
+        metavar="EPS",
+        help="relative std of the true link lengths (0.02 = 2 %%)",
+    )
+    p.add_argument("--seeds", type=int, default=10, help="Monte Carlo draws per grid point")
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument(
+        "--noise", nargs="+", type=float, default=[0.0], metavar="M", help="camera noise std [m]"
+    )
+    p.add_argument(
+        "--kp", nargs="+", type=float, help="PID kp values (with --ki, --kd): a gain grid"
+    )
+    p.add_argument("--ki", nargs="+", type=float)
+    p.add_argument("--kd", nargs="+", type=float)
+    p.add_argument("--duration", type=float, default=2.0, help="simulated time per run [s]")
+    p.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
+    p.add_argument(
+        "--motors",
+        choices=["auto", "on", "off"],
+        default="auto",
+        help="PMDC motors (auto: on for two_link)",
+    )
+    p.add_argument("--trajectory", choices=TRAJECTORIES, default="auto")
+    p.add_argument("--amplitude", type=float, default=0.05, help="circle radius / step [m]")
+    p.add_argument("--joint-damping", type=float, default=0.0, help="D [N·m·s/rad]")
+    p.add_argument(
+        "--scheduler",
+        default="processes",
+        help="processes | serial | a Dask scheduler address tcp://HOST:PORT",
+    )
+    p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+    p.add_argument(
+        "--out",
+        default=str(DEFAULT_OUT.parent),
+        metavar="DIR",
+        help="folder for NAME.jsonl and NAME.png (created; default %(default)s)",
+    )
+    p.add_argument(
+        "--name",
+        default=DEFAULT_OUT.stem,
+        help="base name of the files in --out (default %(default)s)",
+    )
+    p.add_argument("--no-plot", action="store_true", help="do not write NAME.png")
+    p.add_argument(
+        "--value",
+        default="rms_error",
+        choices=["max_error", "rms_error", "final_error", "late_max_error"],
+        help="error measure in the table and the figure",
+    )
+    p.add_argument("--no-resume", action="store_true", help="overwrite --out instead of resuming")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run_sweep_command)
+    return p
+
+
+def _gains(args: argparse.Namespace) -> list[tuple[float, float, float]] | None:
+    given = [g is not None for g in (args.kp, args.ki, args.kd)]
+    if not any(given):
+        return None
+    if not all(given):
+        raise ParameterError("a gain grid needs all of --kp, --ki and --kd")
+    return [tuple(g) for g in itertools.product(args.kp, args.ki, args.kd)]  # type: ignore[misc]
+
+
+def specs_from_args(args: argparse.Namespace) -> list[Any]:
+    """The :class:`~taskspace.sweep_run.RunSpec` list a parsed command line describes."""
+    if args.seeds < 1:
+        raise ParameterError(f"--seeds must be >= 1, got {args.seeds}")
+    gains = _gains(args)
+    return sweep_grid(
+        arm=args.arm,
+        ee=args.ee,
+        task=args.task,
+        duration=args.duration,
+        dt=args.dt,
+        motors={"auto": None, "on": True, "off": False}[args.motors],
+        trajectory=args.trajectory,
+        amplitude=args.amplitude,
+        joint_damping=args.joint_damping,
+        mapping=list(args.mapping),
+        gains=[None] if gains is None else gains,
+        noise=list(args.noise),
+        link_error=list(args.link_error),
+        seed=range(args.first_seed, args.first_seed + args.seeds),
+    )
+
+
+def run_sweep_command(args: argparse.Namespace) -> int:
+    """Run the sweep a parsed command line describes; print the summary table. Exit code."""
+    specs = specs_from_args(args)
+    if Path(args.name).name != args.name or args.name in ("", ".", ".."):
+        raise ParameterError(f"--name {args.name!r} must be a plain file name (no folders)")
+    out = Path(args.out).expanduser()
+    out.mkdir(parents=True, exist_ok=True)
+    rows_path, plot_path = out / f"{args.name}.jsonl", out / f"{args.name}.png"
+    scheduler = None if args.scheduler == "processes" else args.scheduler
+    res = sweep(
+        specs,
+        out=rows_path,
+        scheduler=scheduler,
+        workers=args.workers,
+        resume=not args.no_resume,
+        progress=not args.quiet,
+    )
+    by = ["mapping", "noise", "link_error"]
+    if _gains(args) is not None:
+        by.insert(1, "gains")
+    print(res.table(by, args.value))
+    print(f"{res!r}\nwrote {rows_path}")
+    if not args.no_plot:
+        res.plot(plot_path, args.value)
+        print(f"wrote {plot_path}")
+    return 0
+
+
+__all__ = ["add_sweep_parser", "run_sweep_command", "specs_from_args"]

@@ -1,0 +1,92 @@
+"""The mappings side by side (taskspace.compare)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import taskspace as ts
+from taskspace.compare import (
+    COLUMNS,
+    MAPPINGS,
+    compare_mappings,
+    near_singular_configuration,
+    near_singular_path,
+)
+from taskspace.errors import ParameterError
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return compare_mappings("panda", "position", duration=1.0)
+
+
+def test_panda_position_rows(panda):
+    assert [r.mapping for r in panda.rows] == list(MAPPINGS)
+    rows = {r.mapping: r for r in panda.rows}
+    assert rows["inverse"].status.startswith("refused")
+    assert "square" in rows["inverse"].status
+    assert "inverse" not in panda.results
+    for name in ("pinv", "dls", "transpose"):
+        r = rows[name]
+        assert r.status == "ok", r.status
+        for field in COLUMNS[1:-1]:
+            assert math.isfinite(getattr(r, field)), (name, field)
+        assert 0.0 < r.rms_error <= r.peak_error < 0.2
+        assert r.us_per_step > 0.0
+        assert r.peak_joint_speed > 0.0
+    assert panda.task == "position (3×7)"
+
+
+def test_path_comes_near_the_singularity(panda):
+    arm = ts.Arm.from_example("panda", task="position")
+    w0, w_near = arm.manipulability(panda.q0), arm.manipulability(panda.q_near)
+    assert 0.1 * w0 <= w_near < 0.5 * w0
+    for res in panda.results.values():
+        assert res.manipulability.min() < 0.5 * w0
+
+
+def test_near_singular_configuration_does_not_cross():
+    arm = ts.Arm.from_example("ur5", task="position")
+    q0 = np.array([0.0, -1.2, 1.6, -1.9, -1.5708, 0.0])
+    q_near = near_singular_configuration(arm, q0, singular_fraction=0.1)
+    w0 = arm.manipulability(q0)
+    ws = [arm.manipulability(q0 + s * (q_near - q0)) for s in np.linspace(0, 1, 41)]
+    assert min(ws) >= 0.1 * w0 * 0.999
+    assert arm.manipulability(q_near) < 0.3 * w0
+    assert np.count_nonzero(q_near != q0) == 1  # one joint moved
+
+
+def test_path_starts_on_the_true_arm():
+    model = ts.Arm.from_example("ur5", task="position")
+    true_arm = model.with_link_errors(std=(0.005, 0.005), seed=3)
+    q0 = np.array([0.0, -1.2, 1.6, -1.9, -1.5708, 0.0])
+    q1 = q0 + np.array([0, 0, -1.0, 0, 0, 0])
+    path = near_singular_path(true_arm, q0, q1, 2.0)
+    np.testing.assert_allclose(path.sample(0.0).x, true_arm.task_position(q0), atol=1e-12)
+    np.testing.assert_allclose(path.sample(1.0).x, true_arm.task_position(q1), atol=1e-12)
+    np.testing.assert_allclose(path.sample(2.0).x, true_arm.task_position(q0), atol=1e-12)
+
+
+def test_ur5_pose_all_four_run():
+    comp = compare_mappings("ur5", "pose", duration=0.5)
+    assert comp.task == "pose (6×6)"
+    for r in comp.rows:
+        assert r.status == "ok", (r.mapping, r.status)
+        assert math.isfinite(r.peak_error)
+    md = comp.to_markdown()
+    for name in MAPPINGS:
+        assert f"| {name} |" in md
+
+
+def test_link_errors_change_the_outcome():
+    exact = compare_mappings("panda", mappings=("transpose",), duration=0.5, link_error_std=0.0)
+    perturbed = compare_mappings("panda", mappings=("transpose",), duration=0.5)
+    assert exact.rows[0].peak_error != perturbed.rows[0].peak_error
+
+
+def test_empty_mappings_refused():
+    with pytest.raises(ParameterError, match="mappings"):
+        compare_mappings("panda", mappings=())
