@@ -6,27 +6,31 @@ J⁻¹, a (damped) pseudo-inverse or Jᵀ (:class:`TaskSpaceController`), identi
 parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
 """
 
-from . import errors
-from .errors import *  # noqa: F403
-from . import trajectories
-from .trajectories import Reference, Trajectory
+from . import (  # submodules: the paper's study, the mapping comparison, gains, ...
+    compare,
+    errors,
+    gains,
+    identify,
+    paper,
+    stability,
+    trajectories,
+)
 from .arm import Arm
-from .examples import available_examples
-from . import gains, stability
 from .controller import TaskSpaceController
-from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Transpose, make_mapping
-from .pid import PID
 from .controller_base import Controller, Measurement
+from .dh import DH
+from .errors import *  # noqa: F403
+from .examples import available_examples
+from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Transpose, make_mapping
 from .motor import DCMotor
+from .pid import PID
 from .plant import Plant, PlantState
 from .result import Result
 from .sensors import Sensors
 from .simulate import simulate
-from .viewer import MeshcatViewer  # meshcat itself is imported only when a viewer is made
-from . import identify
-from .dh import DH
-from . import compare, paper  # the paper's study and the mapping comparison
 from .sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep is the function
+from .trajectories import Reference, Trajectory
+from .viewer import MeshcatViewer  # meshcat itself is imported only when a viewer is made
 
 __version__ = "0.1.0"
 

@@ -257,7 +257,7 @@ class Arm:
         return pin.neutral(self.model)
 
     def random_configuration(self, rng: np.random.Generator | int | None = None) -> np.ndarray:
-        """A configuration drawn uniformly within the joint limits (clipped to ±π; ±π where empty)."""
+        """A configuration drawn uniformly within the joint limits (±π where limits are empty)."""
         rng = np.random.default_rng(rng)
         lo = np.clip(self.model.lowerPositionLimit, -np.pi, np.pi)
         hi = np.clip(self.model.upperPositionLimit, -np.pi, np.pi)
