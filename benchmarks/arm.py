@@ -1,4 +1,4 @@
-"""µs per call of Arm.jacobian, Arm.gravity and Arm.task_position next to the raw Pinocchio calls.
+"""µs per call of Arm.jacobian, gravity, rnea and task_position next to the raw Pinocchio calls.
 
 Both are measured in the same run (medians over repeats), and the ratio is what
 counts: these machines are noisy. Goal: the wrapper costs ≤ 1.5× the raw calls.
@@ -27,6 +27,7 @@ def raw_calls(arm: ts.Arm, q: np.ndarray) -> dict[str, Callable[[], object]]:
     """The Pinocchio calls each wrapper method makes, written by hand."""
     model, data, fid, rows = arm.model, arm.model.createData(), arm.ee_id, slice(0, arm.task_dim)
     lwa = pin.LOCAL_WORLD_ALIGNED
+    v, a = _velocity_acceleration(arm)
 
     def task_position() -> np.ndarray:
         pin.forwardKinematics(model, data, q)
@@ -35,16 +36,25 @@ def raw_calls(arm: ts.Arm, q: np.ndarray) -> dict[str, Callable[[], object]]:
     return {
         "jacobian": lambda: pin.computeFrameJacobian(model, data, q, fid, lwa)[rows],
         "gravity": lambda: pin.computeGeneralizedGravity(model, data, q),
+        "rnea": lambda: pin.rnea(model, data, q, v, a),
         "task_position": task_position,
     }
 
 
 def wrapped_calls(arm: ts.Arm, q: np.ndarray) -> dict[str, Callable[[], object]]:
+    """The taskspace methods, same keys as :func:`raw_calls`."""
+    v, a = _velocity_acceleration(arm)
     return {
         "jacobian": lambda: arm.jacobian(q),
         "gravity": lambda: arm.gravity(q),
+        "rnea": lambda: arm.rnea(q, v, a),
         "task_position": lambda: arm.task_position(q),
     }
+
+
+def _velocity_acceleration(arm: ts.Arm) -> tuple[np.ndarray, np.ndarray]:
+    """The joint velocity [rad/s] and acceleration [rad/s²] the RNEA calls use."""
+    return np.full(arm.nv, 0.1), np.full(arm.nv, 0.2)
 
 
 def main() -> None:

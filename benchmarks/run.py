@@ -1,37 +1,41 @@
 """Every benchmark in one table: taskspace, raw Pinocchio in the same run, and roboticstoolbox.
 
-For each measure the table gives the taskspace figure, the raw-Pinocchio reference
-loop measured in the same process (interleaved), their ratio, and — when
-roboticstoolbox-python is installed (``pip install 'taskspace[bench]'``) — the same
-measure in roboticstoolbox on the same URDF file (example-robot-data's URDFs, the
-two-link URDF taskspace generates), with how many times slower it is. Figures are
-medians over repeats; the machine is shared and noisy, so read the ratios.
+For each measure the table gives the taskspace figure with its goal, the raw-Pinocchio
+reference measured in the same process (cases interleaved, so load bursts hit all alike),
+their time ratio, and — when roboticstoolbox-python is installed (``pip install
+'taskspace[bench]'``) — the same measure in roboticstoolbox on the same URDF files
+(example-robot-data's, and the two-link URDF taskspace writes) with how many times slower
+it is. Figures are medians over repeats.
 
-Measures: Jacobian, gravity g(q), RNEA (per call, µs); controller step per mapping (µs);
-closed loop 10 s at 1 kHz, Jᵀ + g(q), ideal torque drive (two-link, UR5, Panda; real-
-time factor); the PMDC paper case (two-link on motors, 10 kHz physics); identification.
+Measures and their references (the setups are the other scripts', imported from them):
 
-The setups are those of the other scripts, imported from them: ``arm.py`` (raw and
-wrapped calls), ``control.py`` (controller steps and their raw reference),
-identification repeats ``identify.py``'s
-two cases (that script only prints). The closed-loop reference is :func:`lean_loop`, the
-leanest plain Python + Pinocchio loop (simulate.py's ``hand_written`` also computes
-det J and manipulability every step, so it is slower than the library and no floor).
+* Jacobian, gravity g(q), RNEA per call [µs] — ``arm.py`` (the Pinocchio calls the wrapper makes);
+* controller step per mapping [µs] — ``control.py`` (raw: frame J with FK + g(q));
+* closed loop 10 s at 1 kHz, Jᵀ PD + g(q), ideal torques, 1 kHz physics (two-link, UR5,
+  Panda) [× real time] — raw: ``simulate.py``'s ``hand_written`` loop (same law, same
+  midpoint scheme, same logged series); roboticstoolbox: the same loop and scheme written
+  with ``fkine``/``jacob0``/``gravload``/``accel`` (a shorter run: it is much slower);
+* the PMDC paper case (two-link on motors, Jᵀ PID + g(q), 10 kHz physics) [× real time];
+* identification [ms] — ``identify.py`` (raw: numpy lstsq / one Pinocchio FK pass).
 
-    python benchmarks/run.py [--quick] [--repeat 5] [--no-rtb]
+    python benchmarks/run.py [--quick] [--repeat 5] [--duration 10] [--clock cpu|wall] [--no-rtb]
 """
 
 from __future__ import annotations
 
 import argparse
+import datetime
+import functools
 import importlib.util
 import math
+import os
+import platform
 import re
 import statistics
 import sys
 import tempfile
 import time
-import timeit
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -41,11 +45,17 @@ import numpy as np
 import pinocchio as pin
 
 import taskspace as ts
+from taskspace.simulate import default_substeps
 from taskspace.trajectories import paper_two_link
 
 HERE = Path(__file__).resolve().parent
-PANDA_HOME = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
-UR5_HOME = np.array([0.0, -1.2, 1.5, -1.9, -1.5708, 0.0])
+HOME = {
+    "ur5": np.array([0.0, -1.2, 1.5, -1.9, -1.5708, 0.0]),
+    "panda": np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
+}
+"""Well-conditioned start poses (the neutral poses of these arms are singular)."""
+
+Case = tuple[str, Callable[[], object]]
 
 
 def _script(name: str) -> ModuleType:
@@ -60,34 +70,52 @@ def _script(name: str) -> ModuleType:
 
 bench_arm = _script("arm")
 bench_control = _script("control")
+bench_identify = _script("identify")
+bench_simulate = _script("simulate")
 
 
 class Row(NamedTuple):
-    """One line of the table; ``ts``/``raw``/``rtb`` in ``unit``."""
+    """One line of the table.
+
+    ``unit`` "µs"/"ms" (a time: lower is better) or "×RT" (simulated s per s: higher is
+    better). ``rtb`` is NaN when roboticstoolbox has no such measure and None when it is
+    not installed.
+    """
 
     measure: str
-    unit: str  # "µs" (lower is better) or "×RT" (real-time factor, higher is better)
+    unit: str
     ts: float
-    raw: float = math.nan
-    rtb: float = math.nan
-    goal: str = ""
-    met: bool | None = None
+    raw: float
+    rtb: float | None = math.nan
+    goal: tuple[str, bool] | None = None  # (text, met) for the taskspace figure
+    rtb_goal: tuple[str, bool] | None = None  # (text, met) for the rtb/ts ratio
 
 
 # ----------------------------------------------------------------------------- timing
 CLOCK: Callable[[], float] = time.process_time
-"""Timer of every measure: CPU time of this process by default (``--clock cpu``), which
-other processes on a shared machine do not inflate; ``--clock wall`` for perf_counter."""
+"""CPU time of this process by default (other processes on a shared machine do not
+inflate it; one thread runs, so it equals wall time on an idle machine); ``--clock wall``."""
 
 
-def median_us(fn: Callable[[], object], number: int, repeat: int) -> float:
-    """Median per-call time [µs] over ``repeat`` runs of ``number`` calls."""
-    times = timeit.repeat(fn, number=number, repeat=repeat, timer=CLOCK)
-    return statistics.median(times) / number * 1e6
+def interleaved_us(cases: list[Case], number: int, repeat: int) -> dict[str, float]:
+    """Median per-call time [µs] of each case over ``repeat`` interleaved rounds of ``number``.
+
+    Same signature as ``control.best_us`` (which takes the best, not the median).
+    """
+    times: dict[str, list[float]] = {label: [] for label, _ in cases}
+    for _ in range(repeat):
+        for label, fn in cases:
+            t0 = CLOCK()
+            for _ in range(number):
+                fn()
+            times[label].append((CLOCK() - t0) / number * 1e6)
+    return {label: statistics.median(t) for label, t in times.items()}
 
 
-def median_time(repeat: int, *fns: Callable[[], object]) -> list[float]:
-    """Median time [s] of each function, runs interleaved (load changes hit all alike)."""
+def median_s(repeat: int, *fns: Callable[[], object]) -> list[float]:
+    """Median time [s] of each function over ``repeat`` interleaved rounds (after a warm-up)."""
+    for fn in fns:
+        fn()
     times: list[list[float]] = [[] for _ in fns]
     for _ in range(repeat):
         for j, fn in enumerate(fns):
@@ -97,410 +125,440 @@ def median_time(repeat: int, *fns: Callable[[], object]) -> list[float]:
     return [statistics.median(t) for t in times]
 
 
+def calibrated_us(fn: Callable[[], object], repeat: int, budget: float = 0.05) -> float:
+    """Median µs per call of a slow function, ``number`` chosen to take about ``budget`` s."""
+    t0 = CLOCK()
+    fn()
+    once = max(CLOCK() - t0, 1e-6)
+    return interleaved_us([("", fn)], max(1, int(budget / once)), repeat)[""]
+
+
 # ----------------------------------------------------------------------------- robots
 def arms() -> dict[str, tuple[ts.Arm, np.ndarray]]:
     """The benchmark arms and a well-conditioned configuration of each."""
-    two = ts.Arm.two_link()
     return {
-        "two_link": (two, paper_two_link().start_q()),
-        "ur5": (ts.Arm.from_example("ur5"), UR5_HOME.copy()),
-        "panda": (ts.Arm.from_example("panda"), PANDA_HOME.copy()),
+        "two_link": (ts.Arm.two_link(), paper_two_link().start_q()),
+        "ur5": (ts.Arm.from_example("ur5"), HOME["ur5"].copy()),
+        "panda": (ts.Arm.from_example("panda"), HOME["panda"].copy()),
     }
 
 
-class Rtb:
-    """roboticstoolbox-python on the same URDF files (None-safe: ``Rtb.load()``)."""
+def load_rtb(arm_set: dict[str, tuple[ts.Arm, np.ndarray]]) -> dict[str, Any] | None:
+    """roboticstoolbox ``Robot`` objects read from the same URDF files; None if not installed.
 
-    def __init__(self, robots: dict[str, Any], ees: dict[str, str]) -> None:
-        self.robots, self.ees = robots, ees
-
-    @classmethod
-    def load(cls, arm_set: dict[str, tuple[ts.Arm, np.ndarray]]) -> Rtb | None:
-        try:
+    Joints taskspace locks (Panda's fingers) are made fixed so both libraries move the
+    same chain; ``package://example-robot-data/`` paths are resolved in the text (rtb's
+    own model classes download their files, which fails offline).
+    """
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
             import roboticstoolbox as rtb
             from roboticstoolbox.models.URDF.URDFRobot import URDF_read
-            from xacrodoc import packages
-        except ImportError:
-            return None
-        from taskspace.examples import example_urdf
-        from taskspace.two_link import two_link_urdf
+    except ImportError:
+        return None
+    from taskspace.examples import example_urdf
+    from taskspace.two_link import two_link_urdf
 
-        robots, ees = {}, {}
-        tmp = Path(tempfile.mkdtemp(prefix="bench_rtb_"))
-        for name, (arm, _) in arm_set.items():
-            if name == "two_link":
-                path = tmp / "two_link.urdf"
-                path.write_text(two_link_urdf(1.0, 0.5, 2.0, 1.0))
-                ee = arm.ee
-            else:
-                path, ee, pkg = example_urdf(name)
-                packages.update_package_cache(
-                    {"example-robot-data": str(Path(pkg[0]) / "example-robot-data")}
-                )
-            # lock the joints taskspace locks (Panda's fingers) so both simulate the same chain
-            locked = [n for n in _urdf_joints(path) if n not in arm.joint_names]
-            elinks, rname, _ = URDF_read(
-                str(path), patch=lambda text, lk=locked: _fix_joints(text, lk)
-            )
-            robot = rtb.Robot(elinks, name=rname)
-            if name == "two_link":
-                robot.gravity = arm.model.gravity.linear.copy()
-            robots[name], ees[name] = robot, ee
-        return cls(robots, ees)
+    robots = {}
+    tmp = Path(tempfile.mkdtemp(prefix="bench_rtb_"))
+    for name, (arm, _) in arm_set.items():
+        if name == "two_link":
+            path, share = tmp / "two_link.urdf", ""
+            path.write_text(two_link_urdf(1.0, 0.5, 2.0, 1.0))
+        else:
+            path, _, pkg = example_urdf(name)
+            share = pkg[0]
+        locked = [j for j in _moving_joints(path.read_text()) if j not in arm.joint_names]
+        patch = functools.partial(_patch_urdf, locked=locked, share=share)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            links, robot_name, _ = URDF_read(str(path), patch=patch)
+        robot = rtb.Robot(links, name=robot_name)
+        robot.gravity = arm.model.gravity.linear.copy()
+        robots[name] = robot
+    return robots
 
 
-def _urdf_joints(path: Path) -> list[str]:
-    return re.findall(
-        r'<joint\s+name="([^"]+)"\s+type="(?:revolute|prismatic|continuous)"',
-        Path(path).read_text(),
-    )
+def _moving_joints(urdf: str) -> list[str]:
+    return re.findall(r'<joint\s+name="([^"]+)"\s+type="(?:revolute|prismatic|continuous)"', urdf)
 
 
-def _fix_joints(text: str, names: list[str]) -> str:
-    for n in names:
-        text = re.sub(rf'(<joint\s+name="{re.escape(n)}"\s+type=)"\w+"', r'\1"fixed"', text)
+def _patch_urdf(text: str, locked: list[str], share: str) -> str:
+    for name in locked:
+        text = re.sub(rf'(<joint\s+name="{re.escape(name)}"\s+type=)"\w+"', r'\1"fixed"', text)
+    if share:
+        text = text.replace("package://example-robot-data/", f"{share}/example-robot-data/")
     return text
 
 
 # ----------------------------------------------------------------------------- measures
+KINEMATICS_GOAL = 1.5
+"""Wrapper goal (arm issue): a taskspace call costs ≤ 1.5× the raw Pinocchio calls."""
+
+
 def kinematics_rows(
-    arm_set: dict[str, tuple[ts.Arm, np.ndarray]], rtb: Rtb | None, repeat: int, number: int
+    arm_set: dict[str, tuple[ts.Arm, np.ndarray]],
+    robots: dict[str, Any] | None,
+    number: int,
+    repeat: int,
 ) -> list[Row]:
-    """Jacobian, gravity, RNEA per call (raw = the Pinocchio calls the wrapper makes)."""
+    """Jacobian, g(q) and RNEA per call (raw: the Pinocchio calls of ``arm.py``)."""
     rows = []
     for name, (arm, q) in arm_set.items():
         raw, wrapped = bench_arm.raw_calls(arm, q), bench_arm.wrapped_calls(arm, q)
-        v, a = np.full(arm.nv, 0.1), np.full(arm.nv, 0.2)
-        data = arm.model.createData()
-        raw["rnea"] = lambda m=arm.model, d=data, q=q, v=v, a=a: pin.rnea(m, d, q, v, a)
-        wrapped["rnea"] = lambda arm=arm, q=q, v=v, a=a: arm.rnea(q, v, a)
-        robot = None if rtb is None else rtb.robots[name]
-        ee = None if rtb is None else rtb.ees[name]
+        v, a = bench_arm._velocity_acceleration(arm)
         rtb_calls: dict[str, Callable[[], object]] = {}
-        if robot is not None:
+        if robots is not None:
+            r, ee = robots[name], arm.ee
             rtb_calls = {
-                "jacobian": lambda r=robot, q=q, ee=ee: r.jacob0(q, end=ee),
-                "gravity": lambda r=robot, q=q: r.gravload(q),
-                "rnea": lambda r=robot, q=q, v=v, a=a: r.rne(q, v, a),
+                "jacobian": lambda r=r, ee=ee, q=q: r.jacob0(q, end=ee),
+                "gravity": lambda r=r, q=q: r.gravload(q),
+                "rnea": lambda r=r, q=q, v=v, a=a: r.rne(q, v, a),
             }
         for call in ("jacobian", "gravity", "rnea"):
-            t_ts = median_us(wrapped[call], number, repeat)
-            t_raw = median_us(raw[call], number, repeat)
-            t_rtb = (
-                median_us(rtb_calls[call], max(5, number // 200), 3)
-                if call in rtb_calls
-                else math.nan
-            )
-            rows.append(
-                Row(f"{call} {name}", "µs", t_ts, t_raw, t_rtb, "≤ 1.5× raw", t_ts <= 1.5 * t_raw)
-            )
+            t = interleaved_us([("ts", wrapped[call]), ("raw", raw[call])], number, repeat)
+            t_rtb = None if robots is None else calibrated_us(rtb_calls[call], repeat)
+            goal = (f"≤ {KINEMATICS_GOAL:g}× raw", t["ts"] <= KINEMATICS_GOAL * t["raw"])
+            rows.append(Row(f"{call} {name}", "µs", t["ts"], t["raw"], t_rtb, goal))
     return rows
 
 
-def controller_rows(arm_set: dict[str, tuple[ts.Arm, np.ndarray]], repeat: int) -> list[Row]:
-    """µs per TaskSpaceController step per mapping (control.py's setup and raw reference)."""
-    bench_control.best_us = lambda fn: median_us(fn, bench_control.NUMBER, repeat)
+STEP_GOAL_US = 6.0
+"""Goal: Panda Jᵀ controller step ≤ 6 µs."""
+
+
+def controller_rows(
+    arm_set: dict[str, tuple[ts.Arm, np.ndarray]],
+    robots: dict[str, Any] | None,
+    number: int,
+    repeat: int,
+) -> list[Row]:
+    """µs per ``TaskSpaceController.step`` per mapping (``control.py``'s setup and raw loop).
+
+    roboticstoolbox is timed on the Jᵀ step it needs: fkine, jacob0, gravload and the
+    same PD arithmetic.
+    """
+    bench_control.best_us = functools.partial(interleaved_us, number=number, repeat=repeat)
     rows = []
     for name, (arm, _) in arm_set.items():
-        measured = dict(bench_control.bench_arm(arm))
-        raw = measured["raw pinocchio: frame J (+FK) + g(q)"]
+        measured = bench_control.bench_arm(arm)
+        raw = measured[bench_control.RAW]
         for label, us in measured.items():
             if not label.startswith("controller step: "):
                 continue
-            mapping = label.split(": ")[1]
-            goal, met = (
-                ("≤ 6 µs", us <= 6.0) if (name, mapping) == ("panda", "transpose") else ("", None)
-            )
-            rows.append(Row(f"step {mapping} {name}", "µs", us, raw, math.nan, goal, met))
+            mapping = label.removeprefix("controller step: ")
+            goal = None
+            if (name, mapping) == ("panda", "transpose"):
+                goal = (f"≤ {STEP_GOAL_US:g} µs", us <= STEP_GOAL_US)
+            t_rtb: float | None = math.nan  # roboticstoolbox is timed on Jᵀ only
+            if mapping == "transpose":
+                t_rtb = (
+                    None if robots is None else calibrated_us(_rtb_step(robots[name], arm), repeat)
+                )
+            rows.append(Row(f"step {mapping} {name}", "µs", us, raw, t_rtb, goal))
     return rows
 
 
-def _pd_gains(arm: ts.Arm) -> tuple[float, float, float]:
-    """(kp, kd, D) of the Jᵀ PD used by the closed loops (gains.suggest, no integral)."""
+def _rtb_step(robot: Any, arm: ts.Arm) -> Callable[[], np.ndarray]:
+    """One Jᵀ PD + g(q) step in roboticstoolbox (same gains as control.py)."""
+    rng = np.random.default_rng(0)
+    q = arm.random_configuration(rng)
+    v = rng.normal(size=arm.nv) * 0.1
+    rows, ee = list(arm.task_rows), arm.ee
+    x_des = arm.task_position(q) + 0.01
+
+    def step() -> np.ndarray:
+        J = robot.jacob0(q, end=ee)[rows]
+        x = robot.fkine(q, end=ee).t[rows]
+        return J.T @ (100.0 * (x_des - x) - 10.0 * (J @ v)) + robot.gravload(q)
+
+    return step
+
+
+RT_GOALS = {"two_link": 150.0, "panda": 80.0}
+"""Goals [× real time] of the 1 kHz closed loops (none stated for UR5)."""
+PAPER_GOAL, RTB_GOAL = 60.0, 20.0
+"""Goals: PMDC paper case ≥ 60× real time; ≥ 20× faster than roboticstoolbox."""
+
+
+class Loop(NamedTuple):
+    """One closed loop: plant, trajectory, start and gains of the Jᵀ PD (+ integral)."""
+
+    plant: ts.Plant
+    traj: ts.Trajectory
+    q0: np.ndarray
+    kp: float
+    ki: float
+    kd: float
+    damping: float
+    substeps: int
+
+
+def ideal_loop(name: str, arm: ts.Arm, q0: np.ndarray) -> Loop:
+    """Ideal torque drive, 1 kHz physics; PD gains of ``gains.suggest`` (no integral).
+
+    Two-link: the paper's path; UR5, Panda: a 10 cm circle starting at x(q0). The
+    redundant Panda gets D = 2 N·m·s/rad of joint damping for its self-motion.
+    """
     pid = ts.gains.suggest(arm, "transpose")
-    return float(np.max(pid.kp)), float(np.max(pid.kd)), 0.0 if arm.nv <= arm.task_dim else 2.0
-
-
-def _path(name: str, arm: ts.Arm, q0: np.ndarray) -> ts.Trajectory:
+    kp, kd = float(np.max(pid.kp)), float(np.max(pid.kd))
     if name == "two_link":
-        return paper_two_link()
-    x0 = arm.task_position(q0)
-    return ts.trajectories.Circle(center=x0 - np.array([0.05, 0, 0]), radius=0.05, period=2.0)
+        traj: ts.Trajectory = paper_two_link()
+    else:
+        x0 = arm.task_position(q0)
+        traj = ts.trajectories.Circle(center=x0 - np.array([0.1, 0, 0]), radius=0.1, period=2.0)
+    damping = 2.0 if arm.nv > arm.task_dim else 0.0
+    return Loop(ts.Plant(arm), traj, q0, kp, 0.0, kd, damping, 1)
 
 
-GOALS_RT = {"two_link": 150.0, "ur5": 80.0, "panda": 80.0}
+def paper_loop(arm: ts.Arm, q0: np.ndarray) -> Loop:
+    """The PMDC paper case: paper motors, PID (2000, 10000, 100), default 10 kHz physics."""
+    plant = ts.Plant(arm, [ts.DCMotor.paper_default()] * arm.nv)
+    substeps = default_substeps(plant, 1e-3)
+    return Loop(plant, paper_two_link(), q0, 2000.0, 10000.0, 100.0, 0.0, substeps)
 
 
-def closed_loop_row(
-    name: str, arm: ts.Arm, q0: np.ndarray, rtb: Rtb | None, duration: float, repeat: int
+def library_run(loop: Loop, duration: float) -> ts.Result:
+    """The loop through ``ts.simulate`` and ``ts.TaskSpaceController`` (Jᵀ, g(q))."""
+    pid = ts.PID(loop.kp, loop.ki, loop.kd)
+    arm = loop.plant.arm
+    ctrl = ts.TaskSpaceController(arm, pid, "transpose", joint_damping=loop.damping)
+    return ts.simulate(loop.plant, ctrl, loop.traj, duration, q0=loop.q0, substeps=loop.substeps)
+
+
+def raw_run(loop: Loop, duration: float) -> dict[str, np.ndarray]:
+    """``simulate.py``'s hand-written Pinocchio loop (PD: it has no integral term)."""
+    return bench_simulate.hand_written(
+        loop.plant, loop.traj, loop.q0, duration, 1e-3, loop.substeps, loop.kp, loop.kd,
+        loop.damping,
+    )  # fmt: skip
+
+
+def rtb_run(robot: Any, loop: Loop, duration: float) -> np.ndarray:
+    """The ideal-torque loop in roboticstoolbox, same law and midpoint scheme as the others.
+
+    τ = Jᵀ(kp e + kd ė) + g(q) - D q̇; per step q_m = q + h/2 q̇, q̇_m = q̇ + h/2 q̈_prev,
+    q̈ = accel(q_m, q̇_m, τ), q̇⁺ = q̇ + h q̈, q⁺ = q + h/2 (q̇ + q̇⁺). Returns q per sample.
+    """
+    arm = loop.plant.arm
+    rows, ee, h = list(arm.task_rows), arm.ee, 1e-3
+    n = round(duration / h)
+    q, v = loop.q0.copy(), np.zeros(arm.nv)
+    a_prev = robot.accel(q, v, np.zeros(arm.nv))
+    out = np.zeros((n + 1, arm.nq))
+    for k in range(n + 1):
+        ref = loop.traj.sample(k * h)
+        J = robot.jacob0(q, end=ee)[rows]
+        x = robot.fkine(q, end=ee).t[rows]
+        tau = J.T @ (loop.kp * (ref.x - x) + loop.kd * (ref.xd - J @ v))
+        tau = tau + robot.gravload(q) - loop.damping * v
+        out[k] = q
+        if k == n:
+            break
+        a = robot.accel(q + 0.5 * h * v, v + 0.5 * h * a_prev, tau)
+        v_new = v + h * a
+        q, v, a_prev = q + 0.5 * h * (v + v_new), v_new, a
+    return out
+
+
+def _closed_loop_row(
+    name: str,
+    loop: Loop,
+    robots: dict[str, Any] | None,
+    duration: float,
+    rtb_duration: float,
+    repeat: int,
+    notes: list[str],
 ) -> Row:
-    """Real-time factor of a 1 kHz Jᵀ PD + g(q) loop (1 kHz physics, ideal torques)."""
-    kp, kd, damping = _pd_gains(arm)
-    plant, traj = ts.Plant(arm), _path(name, arm, q0)
-    ctrl = ts.TaskSpaceController(arm, ts.PID(kp, 0.0, kd), "transpose", joint_damping=damping)
-    t_ts, t_raw = median_time(
-        repeat,
-        lambda: ts.simulate(plant, ctrl, traj, duration, q0=q0, substeps=1),
-        lambda: lean_loop(plant, traj, q0, duration, 1, (kp, 0.0, kd), damping),
+    """One ideal-torque loop: taskspace, the raw loop and roboticstoolbox; checks to ``notes``."""
+    t_ts, t_raw = median_s(
+        repeat, lambda: library_run(loop, duration), lambda: raw_run(loop, duration)
     )
-    rt_rtb = math.nan
-    if rtb is not None:  # roboticstoolbox is ~1e3x slower: a short run, same law and scheme
-        short = 0.05 if name != "two_link" else 0.2
-        (t_rtb,) = median_time(
-            1, lambda: rtb_closed_loop(rtb, name, arm, traj, q0, short, kp, kd, damping)
-        )
-        rt_rtb = short / t_rtb
-    goal, rt = GOALS_RT[name], duration / t_ts
+    rt = duration / t_ts
+    gap = np.max(np.abs(library_run(loop, duration).q - raw_run(loop, duration)["q"]))
+    note = f"closed loop {name}: max |q_taskspace - q_raw| = {gap:.1e} rad"
+    rt_rtb: float | None = None
+    rtb_goal = None
+    if robots is not None:
+        robot = robots[name]
+        (t_rtb,) = median_s(max(1, repeat // 2), lambda: rtb_run(robot, loop, rtb_duration))
+        rt_rtb = rtb_duration / t_rtb
+        rtb_goal = (f"≥ {RTB_GOAL:g}× faster", rt >= RTB_GOAL * rt_rtb)
+        check = min(rtb_duration, 0.1)
+        q_gap = np.max(np.abs(library_run(loop, check).q - rtb_run(robot, loop, check)))
+        note += f", max |q_taskspace - q_rtb| = {q_gap:.1e} rad over {check:g} s"
+    notes.append(note)
+    goal = None if name not in RT_GOALS else (f"≥ {RT_GOALS[name]:g}×", rt >= RT_GOALS[name])
     return Row(
-        f"closed loop {duration:g} s {name}",
-        "×RT",
-        rt,
-        duration / t_raw,
-        rt_rtb,
-        f"≥ {goal:g}×" + (" & ≥ 20× rtb" if rtb else ""),
-        rt >= goal and (rtb is None or rt >= 20 * rt_rtb),
+        f"closed loop {duration:g} s {name}", "×RT", rt, duration / t_raw, rt_rtb, goal, rtb_goal
     )
 
 
 def closed_loop_rows(
-    arm_set: dict[str, tuple[ts.Arm, np.ndarray]], rtb: Rtb | None, duration: float, repeat: int
+    arm_set: dict[str, tuple[ts.Arm, np.ndarray]],
+    robots: dict[str, Any] | None,
+    duration: float,
+    rtb_duration: float,
+    repeat: int,
+    notes: list[str],
 ) -> list[Row]:
-    """The three 1 kHz closed loops and the PMDC paper case (10 kHz physics, PID, motors)."""
-    rows = [closed_loop_row(n, arm, q0, rtb, duration, repeat) for n, (arm, q0) in arm_set.items()]
+    """The three 1 kHz loops, then the PMDC paper case; checks go into ``notes``."""
+    rows = []
+    for name, (arm, q0) in arm_set.items():
+        loop = ideal_loop(name, arm, q0)
+        rows.append(_closed_loop_row(name, loop, robots, duration, rtb_duration, repeat, notes))
     two, q0 = arm_set["two_link"]
-    motors = [ts.DCMotor.paper_default()] * 2
-    plant, traj = ts.Plant(two, motors), paper_two_link()
-    paper = ts.TaskSpaceController(two, ts.PID(2000.0, 10000.0, 100.0), "transpose")
-    t_ts, t_raw = median_time(
-        repeat,
-        lambda: ts.simulate(plant, paper, traj, duration, q0=q0),
-        lambda: lean_loop(plant, traj, q0, duration, 10, (2000.0, 10000.0, 100.0), 0.0),
+    paper = paper_loop(two, q0)
+    t_ts, t_raw = median_s(
+        repeat, lambda: library_run(paper, duration), lambda: raw_run(paper, duration)
     )
     rt = duration / t_ts
-    rows.append(
-        Row(
-            f"PMDC paper case {duration:g} s (10 kHz physics)",
-            "×RT",
-            rt,
-            duration / t_raw,
-            math.nan,
-            "≥ 60×",
-            rt >= 60.0,
-        )
-    )
+    goal = (f"≥ {PAPER_GOAL:g}×", rt >= PAPER_GOAL)
+    label = f"PMDC paper case {duration:g} s"
+    rows.append(Row(label, "×RT", rt, duration / t_raw, math.nan, goal))
     return rows
 
 
-def lean_loop(
-    plant: ts.Plant,
-    traj: ts.Trajectory,
-    q0: np.ndarray,
-    duration: float,
-    substeps: int,
-    gains: tuple[float, float, float],
-    damping: float,
-) -> np.ndarray:
-    """The floor: the same loop as lean as plain Python + Pinocchio gets (no logging but q).
-
-    τ = Jᵀ(kp e + ki ∫e + kd ė) + g(q) - D q̇ at 1 kHz, the reference sampled in one
-    vectorized call; on motors v = R i* + Kb N q̇ clipped, and per substep the exact
-    armature current and mean torque of :mod:`taskspace.plant`; semi-implicit Euler.
-    """
-    arm, m = plant.arm, plant.motor_arrays
-    model, data, ee, rows = arm.model, arm.model.createData(), arm.ee_id, arm.task_dim
-    kp, ki, kd = gains
-    dt, n = 1e-3, round(duration / 1e-3)
-    h = dt / substeps
-    ref = traj.sample_many(np.arange(n + 1) * dt)
-    xs, xds = ref.x, ref.xd
-    q, v, i, z = q0.copy(), np.zeros(arm.nv), np.zeros(arm.nv), np.zeros(rows)
-    out = np.empty((n + 1, arm.nq))
-    jac, grav, aba, lwa = pin.computeFrameJacobian, pin.computeGeneralizedGravity, pin.aba, LWA
-    if m is not None:
-        lam = h * m.resistance / m.inductance
-        E, F = np.exp(-lam), -np.expm1(-lam) / lam
-    for k in range(n + 1):
-        J = jac(model, data, q, ee, lwa)[:rows]
-        e = xs[k] - data.oMf[ee].translation[:rows]
-        z += e * dt
-        tau = (kp * e + ki * z + kd * (xds[k] - J @ v)) @ J + grav(model, data, q) - damping * v
-        out[k] = q
-        if m is None:
-            for _ in range(substeps):
-                v = v + h * aba(model, data, q, v, tau)
-                q = q + h * v
-            continue
-        u = m.resistance * (tau + m.reflected_friction * v) / m.torque_gain + m.back_emf_gain * v
-        u = np.clip(u, -m.max_voltage, m.max_voltage)
-        for _ in range(substeps):
-            i_inf = (u - m.back_emf_gain * v) / m.resistance
-            tau_m = m.torque_gain * (i_inf + (i - i_inf) * F) - m.reflected_friction * v
-            i = i_inf + (i - i_inf) * E
-            v = v + h * aba(model, data, q, v, tau_m)
-            q = q + h * v
-    return out
-
-
-LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def rtb_closed_loop(
-    rtb: Rtb,
-    name: str,
-    arm: ts.Arm,
-    traj: ts.Trajectory,
-    q0: np.ndarray,
-    duration: float,
-    kp: float,
-    kd: float,
-    damping: float,
-) -> np.ndarray:
-    """The same Jᵀ PD + g(q) loop in roboticstoolbox (fkine, jacob0, gravload, accel)."""
-    robot, ee, rows = rtb.robots[name], rtb.ees[name], slice(0, arm.task_dim)
-    q, v, dt = q0.copy(), np.zeros(arm.nv), 1e-3
-    for k in range(round(duration / dt)):
-        ref = traj.sample(k * dt)
-        J = robot.jacob0(q, end=ee)[rows]
-        x = robot.fkine(q, end=ee).t[rows]
-        tau = J.T @ (kp * (ref.x - x) + kd * (ref.xd - J @ v)) + robot.gravload(q) - damping * v
-        v = v + dt * robot.accel(q, v, tau)
-        q = q + dt * v
-    return q
-
-
-def identification_rows(repeat: int) -> list[Row]:
-    """Planar eq. (9)-(10) fit of 1e5 samples vs numpy lstsq; Panda 300-pose fit vs one FK pass."""
-    rng = np.random.default_rng(0)
-    n = 100_000
-    q = rng.uniform(-np.pi, np.pi, (n, 2))
-    th = np.cumsum(q, axis=1)
-    x = np.column_stack([np.cos(th) @ [1.03, 0.49], np.sin(th) @ [1.03, 0.49]])
-
-    def lstsq() -> None:
-        t = np.cumsum(q, axis=1)
-        A = np.stack([np.cos(t), np.sin(t)], axis=1).reshape(2 * n, 2)
-        np.linalg.lstsq(A, x.reshape(-1), rcond=None)
-
-    t_fit, t_raw = median_time(repeat, lambda: ts.identify.link_lengths(q, x), lstsq)
-    rows = [
-        Row(
-            "identify planar, 1e5 samples [ms]",
-            "ms",
-            t_fit * 1e3,
-            t_raw * 1e3,
-            math.nan,
-            "≤ 50 ms",
-            t_fit <= 0.05,
-        )
+def identification_rows(panda: ts.Arm, repeat: int) -> list[Row]:
+    """Planar eq. (9)-(10) fit of 1e5 samples; Panda kinematic fit from 300 poses."""
+    rows = []
+    cases = [
+        ("identify planar 1e5 samples", bench_identify.planar_case(), bench_identify.PLANAR_GOAL_S),
+        (
+            "identify panda 300 poses",
+            bench_identify.kinematics_case(panda),
+            bench_identify.KINEMATICS_GOAL_S,
+        ),
     ]
-    arm = ts.Arm.from_example("panda")
-    true = arm.with_link_errors(std=(1e-3, np.deg2rad(0.1)), seed=1)
-    rng = np.random.default_rng(2)
-    qs = np.array([arm.random_configuration(rng) for _ in range(300)])
-    xs = np.array([true.task_position(qk) for qk in qs])
-    model, data = arm.model, arm.model.createData()
-
-    def fk_pass() -> None:
-        for qk in qs:
-            pin.forwardKinematics(model, data, qk)
-            pin.updateFramePlacement(model, data, arm.ee_id)
-
-    t_fit, t_fk = median_time(
-        max(1, repeat // 2), lambda: ts.identify.kinematics(arm, qs, xs), fk_pass
-    )
-    rows.append(
-        Row(
-            "identify Panda, 300 poses [ms]",
-            "ms",
-            t_fit * 1e3,
-            t_fk * 1e3,
-            math.nan,
-            "≤ 1000 ms",
-            t_fit <= 1.0,
-        )
-    )
+    for label, case, goal_s in cases:
+        t_fit, t_raw = median_s(repeat, case.fit, case.raw)
+        goal = (f"≤ {goal_s * 1e3:g} ms", t_fit <= goal_s)
+        rows.append(Row(label, "ms", t_fit * 1e3, t_raw * 1e3, math.nan, goal))
     return rows
 
 
 # ----------------------------------------------------------------------------- table
-def _cell(v: float) -> str:
+HEAD = ("measure", "unit", "taskspace", "goal", "raw pin", "ts/raw", "rtb", "rtb/ts", "rtb goal")
+
+
+def _num(v: float) -> str:
     if math.isnan(v):
         return "—"
     return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
 
 
+def _goal(goal: tuple[str, bool] | None) -> str:
+    return "" if goal is None else f"{goal[0]} {'met' if goal[1] else 'MISSED'}"
+
+
+def cells(r: Row) -> tuple[str, ...]:
+    """The row's text cells; ratios are of times (×RT figures are inverted first)."""
+    rate = r.unit == "×RT"
+    ratio = r.raw / r.ts if rate else r.ts / r.raw
+    if r.rtb is None:
+        rtb, slower = "not installed", "—"
+    else:
+        rtb, slower = _num(r.rtb), _num(r.ts / r.rtb if rate else r.rtb / r.ts)
+    return (
+        r.measure,
+        r.unit,
+        _num(r.ts),
+        _goal(r.goal),
+        _num(r.raw),
+        _num(ratio),
+        rtb,
+        slower,
+        _goal(r.rtb_goal),
+    )
+
+
 def table(rows: list[Row]) -> str:
-    """Measures with taskspace, raw Pinocchio, ts/raw time ratio, rtb and rtb/ts time ratio."""
-    head = ("measure", "unit", "taskspace", "raw pin", "ts/raw", "rtb", "rtb/ts", "goal", "")
-    lines = [head]
-    for r in rows:
-        if r.unit == "×RT":  # time ratios from real-time factors
-            ratio, slower = r.raw / r.ts, r.ts / r.rtb
-        else:
-            ratio, slower = r.ts / r.raw, r.rtb / r.ts
-        verdict = "" if r.met is None else ("met" if r.met else "MISSED")
-        lines.append(
-            (
-                r.measure,
-                r.unit,
-                _cell(r.ts),
-                _cell(r.raw),
-                _cell(ratio),
-                _cell(r.rtb),
-                _cell(slower),
-                r.goal,
-                verdict,
-            )
-        )
-    widths = [max(len(line[i]) for line in lines) for i in range(len(head))]
-    out = []
-    for k, line in enumerate(lines):
-        cells = [
-            c.ljust(w) if i in (0, 1, 7, 8) else c.rjust(w)
+    """The rows as an aligned Markdown table (text columns left, numbers right)."""
+    lines = [HEAD, *(cells(r) for r in rows)]
+    widths = [max(len(line[i]) for line in lines) for i in range(len(HEAD))]
+    left = {0, 1, 3, 8}
+
+    def fmt(line: tuple[str, ...]) -> str:
+        padded = (
+            c.ljust(w) if i in left else c.rjust(w)
             for i, (c, w) in enumerate(zip(line, widths, strict=True))
-        ]
-        out.append("  ".join(cells).rstrip())
-        if k == 0:
-            out.append("-" * len(out[0]))
-    return "\n".join(out)
+        )
+        return "| " + " | ".join(padded) + " |"
+
+    rule = (
+        "|"
+        + "|".join(
+            ":" + "-" * (w + 1) if i in left else "-" * (w + 1) + ":" for i, w in enumerate(widths)
+        )
+        + "|"
+    )
+    return "\n".join([fmt(HEAD), rule, *(fmt(line) for line in lines[1:])])
+
+
+def machine() -> str:
+    """CPU model, core count, load average, date (UTC) and library versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+    return f"{now}; {cpu}, {os.cpu_count()} cores, load average {load:.1f}"
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="2 s closed loops, fewer repeats")
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 0.2 s loops, 1 repeat")
     parser.add_argument("--repeat", type=int, default=5, help="repeats per measure (median)")
     parser.add_argument("--duration", type=float, default=10.0, help="closed-loop time [s]")
+    parser.add_argument(
+        "--rtb-duration", type=float, default=0.5, help="roboticstoolbox closed-loop time [s]"
+    )
     parser.add_argument("--no-rtb", action="store_true", help="skip roboticstoolbox")
     parser.add_argument(
         "--clock",
         choices=["cpu", "wall"],
         default="cpu",
-        help="CPU time of this process (default; robust on a shared machine) or wall-clock time",
+        help="CPU time of this process (default; robust on a shared machine) or wall time",
     )
     args = parser.parse_args(argv)
     global CLOCK
     CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
-    repeat, duration = (3, 2.0) if args.quick else (args.repeat, args.duration)
+    repeat, number = (1, 50) if args.quick else (args.repeat, 2000)
+    duration, rtb_duration = (0.2, 0.02) if args.quick else (args.duration, args.rtb_duration)
     arm_set = arms()
-    rtb = None if args.no_rtb else Rtb.load(arm_set)
-    rtb_version = "not installed" if rtb is None else __import__("roboticstoolbox").__version__
+    robots = None if args.no_rtb else load_rtb(arm_set)
+    rtb_version = "not installed"
+    if robots is not None:
+        from importlib.metadata import version
+
+        rtb_version = version("roboticstoolbox-python")
+    print(machine())
     print(
-        f"taskspace {ts.__version__}, pinocchio {pin.__version__}, "
-        f"roboticstoolbox {rtb_version}; "
-        f"medians of {repeat} repeats, {args.clock} clock",
+        f"taskspace {ts.__version__}, pinocchio {pin.__version__}, numpy {np.__version__}, "
+        f"roboticstoolbox {rtb_version}; medians of {repeat} repeats, {args.clock} clock",
         flush=True,
     )
-    rows = kinematics_rows(arm_set, rtb, repeat, 2000)
-    rows += controller_rows(arm_set, repeat)
-    rows += closed_loop_rows(arm_set, rtb, duration, repeat)
-    rows += identification_rows(repeat)
+    notes: list[str] = []
+    rows = kinematics_rows(arm_set, robots, number, repeat)
+    rows += controller_rows(arm_set, robots, number, repeat)
+    rows += closed_loop_rows(arm_set, robots, duration, rtb_duration, repeat, notes)
+    rows += identification_rows(arm_set["panda"][0], repeat)
     print(table(rows))
     print(
         "ts/raw: taskspace time / raw-Pinocchio time (1 = no overhead); rtb/ts: how many times "
-        "slower roboticstoolbox is.\n×RT = simulated seconds per wall second. Closed loops: "
-        "Jᵀ PD + g(q), 1 kHz control and physics, ideal torques; PMDC: Jᵀ PID + g(q), 10 kHz "
-        "physics; raw = lean_loop, the leanest plain Python + Pinocchio loop."
+        "slower roboticstoolbox is.\n×RT: simulated seconds per second. Closed loops: Jᵀ PD + "
+        "g(q), 1 kHz control and physics, ideal torques; PMDC: Jᵀ PID + g(q) on motors, 10 kHz "
+        "physics (raw loop: PD).\nraw closed loop = simulate.py's hand_written; raw step = "
+        "frame J (+FK) + g(q); raw identify = numpy lstsq / one FK pass over the poses."
     )
+    for note in notes:
+        print(note)
 
 
 if __name__ == "__main__":

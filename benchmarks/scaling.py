@@ -1,27 +1,31 @@
-"""How cost grows with the number of joints and with the sweep size (numbers for docs/scaling.md).
+"""How cost grows with the number of joints and with the sweep size (the tables of docs/scaling.md).
 
-1. Joints: Jacobian, gravity, ABA (µs per call, raw Pinocchio next to taskspace), the
-   Jᵀ controller step (µs) and a 1 kHz closed loop (real-time factor, ideal torques,
-   1 kHz physics) for the two-link arm (2), UR5 (6), Panda (7) and a synthetic serial
-   chain of N links generated as URDF and loaded with ``Arm.from_urdf``.
-2. Sweep size: wall time of ``ts.sweep`` over the PMDC paper case (0.5 s runs) for a
-   growing number of runs, serial vs the local process pool (2 workers).
+1. Joints: Jacobian, g(q), ABA per call (raw Pinocchio, taskspace next to it where it wraps
+   the call), the Jᵀ controller step, a 1 kHz closed loop (Jᵀ PD + g(q), ideal torques,
+   1 kHz physics: real-time factor) and a kinematic identification from 300 poses, for
+   the two-link arm (2 joints), SO-101 (5), UR5 (6), Panda and xArm7 (7) and synthetic
+   serial chains of N joints written as URDF and loaded with ``Arm.from_urdf``.
+2. Sweep size: wall time of ``ts.sweep`` over the PMDC paper case for a growing number of
+   runs: serial, the local process pool (2 workers) and a ``distributed.LocalCluster``
+   (2 worker processes on loopback TCP; its start-up time is given apart).
 
-Per-call figures are medians of CPU time (robust on a shared machine, see run.py);
-the sweep figures are wall-clock (parallelism is the point) and depend on the load.
+Per-call figures are medians of CPU time (``run.py``'s timing: robust on a shared
+machine); sweep figures are wall-clock (parallelism is the point) and depend on the load.
 
-    python benchmarks/scaling.py [--chain 2 4 8 16 32 64] [--sweep 4 16 64]
+    python benchmarks/scaling.py [--chain 2 4 8 16 32 64] [--sweep 8 32 128 512] [--repeat 5]
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import os
 import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -31,8 +35,9 @@ import taskspace as ts
 HERE = Path(__file__).resolve().parent
 
 
-def _run_module():  # benchmarks/run.py: timing helpers and the arm set
-    spec = importlib.util.spec_from_file_location("bench_run", HERE / "run.py")
+def _script(name: str) -> Any:
+    """Import ``benchmarks/<name>.py`` (the folder is not a package)."""
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", HERE / f"{name}.py")
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module
@@ -40,7 +45,12 @@ def _run_module():  # benchmarks/run.py: timing helpers and the arm set
     return module
 
 
-bench_run = _run_module()
+bench_run = _script("run")
+bench_identify = bench_run.bench_identify
+CHAIN_ARMATURE = 0.05
+"""Reflected rotor inertia [kg·m²] per joint of the synthetic chains, SO-101 and xArm7
+(geared joints): without it their light distal links make the explicit 1 kHz loop with
+2 N·m·s/rad of joint damping unstable (it diverges within 10 ms)."""
 
 
 def chain_urdf(n: int, reach: float = 1.0, mass: float = 1.0) -> str:
@@ -70,102 +80,145 @@ def chain_urdf(n: int, reach: float = 1.0, mass: float = 1.0) -> str:
     return "\n".join(parts)
 
 
-def joint_costs(name: str, arm: ts.Arm, q: np.ndarray, repeat: int) -> dict[str, float]:
-    """µs per call and the closed-loop real-time factor of one arm."""
-    us = bench_run.median_us
-    model, data = arm.model, arm.model.createData()
-    v, tau = np.zeros(arm.nv), np.zeros(arm.nv)
-    number = 2000
-    out = {
-        "jacobian raw": us(
-            lambda: pin.computeFrameJacobian(model, data, q, arm.ee_id, pin.LOCAL_WORLD_ALIGNED),
-            number,
-            repeat,
-        ),
-        "jacobian": us(lambda: arm.jacobian(q), number, repeat),
-        "gravity raw": us(lambda: pin.computeGeneralizedGravity(model, data, q), number, repeat),
-        "gravity": us(lambda: arm.gravity(q), number, repeat),
-        "aba raw": us(lambda: pin.aba(model, data, q, v, tau), number, repeat),
-    }
-    x = arm.task_position(q)
-    ref = ts.Reference(x + 0.01, np.zeros(arm.task_dim), np.zeros(arm.task_dim))
-    meas = ts.Measurement(0.0, q, v, x)
-    plant = ts.Plant(arm)
-    ctrl = ts.TaskSpaceController(arm, ts.PID(100.0, 10.0, 10.0), "transpose")
-    ctrl.reset(plant)
-    out["step transpose"] = us(lambda: ctrl.step(meas, ref, 1e-3), number, repeat)
-    kp, kd, damping = bench_run._pd_gains(arm)
-    loop = ts.TaskSpaceController(arm, ts.PID(kp, 0.0, kd), "transpose", joint_damping=damping)
-    traj = bench_run._path(name, arm, q)
-    duration = 1.0
-    try:
-        (t,) = bench_run.median_time(
-            max(1, repeat // 2),
-            lambda: ts.simulate(plant, loop, traj, duration, q0=q, substeps=1),
-        )
-        out["closed loop ×RT"] = duration / t
-    except ts.SimulationError:
-        out["closed loop ×RT"] = float("nan")
-    return out
-
-
-def joints_table(chain: list[int], repeat: int) -> None:
-    arms = [(name, arm.nv, arm, q) for name, (arm, q) in bench_run.arms().items()]
+def arm_set(chain: list[int]) -> list[tuple[str, ts.Arm, np.ndarray]]:
+    """(name, arm, start configuration): the example arms, then the chains."""
+    out = [(name, arm, q) for name, (arm, q) in bench_run.arms().items()]
+    for name in ("so101", "xarm7"):  # light wrists: geared joints, as for the chains
+        arm = ts.Arm.from_example(name)
+        arm = arm.with_armature(np.full(arm.nv, CHAIN_ARMATURE))
+        out.append((name, arm, arm.random_configuration(0)))
+    out.sort(key=lambda item: item[1].nv)
     tmp = Path(tempfile.mkdtemp(prefix="chain_"))
     for n in chain:
         path = tmp / f"chain{n}.urdf"
         path.write_text(chain_urdf(n))
-        # geared joints: 0.05 kg·m² of reflected rotor inertia each keeps the light distal
-        # links from making the 1 kHz loop stiff
-        arm = ts.Arm.from_urdf(path, ee="tip", task="position").with_armature(np.full(n, 0.05))
-        arms.append((f"chain{n}", n, arm, np.full(n, 0.3)))
-    cols = [
-        "jacobian raw",
-        "jacobian",
-        "gravity raw",
-        "gravity",
-        "aba raw",
-        "step transpose",
-        "closed loop ×RT",
+        arm = ts.Arm.from_urdf(path, ee="tip", task="position")
+        out.append((f"chain{n}", arm.with_armature(np.full(n, CHAIN_ARMATURE)), np.full(n, 0.3)))
+    return out
+
+
+def joint_costs(name: str, arm: ts.Arm, q: np.ndarray, repeat: int) -> dict[str, float]:
+    """µs per call, the closed-loop real-time factor and the identification time of one arm."""
+    model, data = arm.model, arm.model.createData()
+    v, tau = np.zeros(arm.nv), np.zeros(arm.nv)
+    lwa, fid = pin.LOCAL_WORLD_ALIGNED, arm.ee_id
+    x = arm.task_position(q)
+    ref = ts.Reference(x + 0.01, np.zeros(arm.task_dim), np.zeros(arm.task_dim))
+    meas = ts.Measurement(0.0, q, v, x)
+    ctrl = ts.TaskSpaceController(arm, ts.PID(100.0, 10.0, 10.0), "transpose")
+    ctrl.reset(ts.Plant(arm))
+    cases = [
+        ("jacobian raw", lambda: pin.computeFrameJacobian(model, data, q, fid, lwa)),
+        ("jacobian", lambda: arm.jacobian(q)),
+        ("gravity raw", lambda: pin.computeGeneralizedGravity(model, data, q)),
+        ("gravity", lambda: arm.gravity(q)),
+        ("aba raw", lambda: pin.aba(model, data, q, v, tau)),
+        ("step transpose", lambda: ctrl.step(meas, ref, 1e-3)),
     ]
-    print("| arm | joints | " + " | ".join(cols) + " |")
-    print("|" + "---|" * (len(cols) + 2))
-    for name, n, arm, q in arms:
+    out = bench_run.interleaved_us(cases, 1000, repeat)
+    loop = bench_run.ideal_loop(name, arm, q)
+    duration = 1.0
+    try:
+        (t,) = bench_run.median_s(
+            max(1, repeat // 2), lambda: bench_run.library_run(loop, duration)
+        )
+        out["closed loop ×RT"] = duration / t
+    except ts.SimulationError:
+        out["closed loop ×RT"] = math.nan
+    case = bench_identify.kinematics_case(arm)
+    out["parameters"] = len(case.fit().names)
+    (t_fit,) = bench_run.median_s(max(1, repeat // 2), case.fit)
+    out["identify 300 poses [ms]"] = t_fit * 1e3
+    return out
+
+
+COLUMNS = (
+    "jacobian raw",
+    "jacobian",
+    "gravity raw",
+    "gravity",
+    "aba raw",
+    "step transpose",
+    "closed loop ×RT",
+    "parameters",
+    "identify 300 poses [ms]",
+)
+
+
+def joints_table(chain: list[int], repeat: int) -> None:
+    """Markdown table: one row per arm, sorted by the number of joints."""
+    print("| arm | joints | " + " | ".join(COLUMNS) + " |")
+    print("|:---|---:|" + "---:|" * len(COLUMNS))
+    for name, arm, q in arm_set(chain):
         c = joint_costs(name, arm, q, repeat)
-        cells = [f"{c[k]:.3g}" for k in cols]
-        print(f"| {name} | {n} | " + " | ".join(cells) + " |", flush=True)
+        cells = [f"{c[k]:.3g}" if k != "parameters" else str(c[k]) for k in COLUMNS]
+        print(f"| {name} | {arm.nv} | " + " | ".join(cells) + " |", flush=True)
+
+
+def sweep_specs(n: int) -> list[ts.RunSpec]:
+    """``n`` runs of the PMDC paper case (1 s, 10 kHz physics): J⁻¹ and Jᵀ, ε = 2 %, seeds."""
+    return ts.sweep_grid(
+        mapping=["inverse", "transpose"],
+        link_error=0.02,
+        seed=range(n // 2),
+        duration=1.0,
+        gains=(2000.0, 10000.0, 100.0),
+    )
 
 
 def sweep_table(sizes: list[int]) -> None:
-    print(f"\nsweep of the PMDC paper case (0.5 s per run), load average {os.getloadavg()[0]:.1f}")
-    print("| runs | serial [s] | 2 processes [s] | speed-up | runs/s (processes) |")
-    print("|---|---|---|---|---|")
-    for n in sizes:
-        specs = ts.sweep_grid(
-            mapping=["inverse", "transpose"],
-            link_error=0.02,
-            seed=range(n // 2),
-            duration=0.5,
-            gains=(2000.0, 10000.0, 100.0),
-        )
-        times = []
-        for scheduler in ("serial", None):
-            t0 = time.perf_counter()
-            ts.sweep(specs, out=None, scheduler=scheduler, workers=2, progress=False)
-            times.append(time.perf_counter() - t0)
-        print(
-            f"| {len(specs)} | {times[0]:.2f} | {times[1]:.2f} | {times[0] / times[1]:.2f} | "
-            f"{len(specs) / times[1]:.1f} |",
-            flush=True,
-        )
+    """Markdown table: wall time of one sweep per size on each backend."""
+    from distributed import Client, LocalCluster
+
+    t0 = time.perf_counter()
+    cluster = LocalCluster(
+        n_workers=2,
+        threads_per_worker=1,
+        processes=True,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
+    )
+    client = Client(cluster)
+    client.submit(sum, [1]).result()
+    startup = time.perf_counter() - t0
+    print(
+        f"\nsweep of the PMDC paper case (1 s per run, 10 kHz physics); LocalCluster start-up "
+        f"{startup:.2f} s (not included); load average {os.getloadavg()[0]:.1f}"
+    )
+    print(
+        "| runs | serial [s] | 2 processes [s] | LocalCluster 2 workers [s] | "
+        "speed-up processes | speed-up LocalCluster | ms per run (processes) |"
+    )
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    try:
+        ts.sweep(sweep_specs(2), out=None, scheduler=client, progress=False)  # warm the workers
+        for n in sizes:
+            specs = sweep_specs(n)
+            times = []
+            for scheduler in ("serial", None, client):
+                t0 = time.perf_counter()
+                ts.sweep(specs, out=None, scheduler=scheduler, workers=2, progress=False)
+                times.append(time.perf_counter() - t0)
+            serial, procs, dask = times
+            print(
+                f"| {len(specs)} | {serial:.2f} | {procs:.2f} | {dask:.2f} | "
+                f"{serial / procs:.2f} | {serial / dask:.2f} | {procs / len(specs) * 1e3:.0f} |",
+                flush=True,
+            )
+    finally:
+        client.close()
+        cluster.close()
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--chain", type=int, nargs="*", default=[2, 4, 8, 16, 32, 64])
-    parser.add_argument("--sweep", type=int, nargs="*", default=[4, 16, 64])
+    parser.add_argument("--sweep", type=int, nargs="*", default=[8, 32, 128, 512])
     parser.add_argument("--repeat", type=int, default=5)
     args = parser.parse_args()
+    print(bench_run.machine())
+    print(f"taskspace {ts.__version__}, pinocchio {pin.__version__}, numpy {np.__version__}")
     joints_table(args.chain, args.repeat)
     if args.sweep:
         sweep_table(args.sweep)

@@ -4,6 +4,8 @@ Two cases, each run by the library and by a hand-written loop doing the same wor
 same process (same control law, same physics scheme, same logged series):
 
 * the paper's two-link arm on PMDC motors: 1 kHz control, 10 kHz physics;
+* the same arm on an ideal torque drive: 1 kHz control and physics (TaskSpaceController
+  line: issue 7's closed loop);
 * Panda (example-robot-data), ideal torque drive: 1 kHz control and physics.
 
 The control law is the paper's eq. (22) with gravity compensation, PD only:
@@ -11,10 +13,12 @@ The control law is the paper's eq. (22) with gravity compensation, PD only:
 The library is also timed with ts.TaskSpaceController (PID, no hand-written twin).
 
 Real-time factor = simulated seconds per wall-clock second (best of ``--repeat``;
-library and hand-written runs interleaved).
-Goals: paper case >= 60x, Panda >= 80x, library time <= 1.5x the hand-written loop's.
+library and hand-written runs interleaved); ``--clock cpu`` divides by the thread's CPU
+time instead, which other processes on a busy machine disturb much less.
+Goals: paper case >= 60x, Panda >= 80x, library time <= 1.5x the hand-written loop's,
+two-link torque-driven TaskSpaceController >= 150x.
 
-    python benchmarks/simulate.py [--duration 2] [--repeat 3]
+    python benchmarks/simulate.py [--duration 2] [--repeat 5] [--clock wall|cpu]
 """
 
 from __future__ import annotations
@@ -35,27 +39,38 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class LeanPD(ts.Controller):
-    """τ = Jᵀ(Kp e + Kd ė) + g(q) - D q̇ (as voltages on a motor plant)."""
+    """τ = Jᵀ(Kp e + Kd ė) + g(q) - D q̇ (as voltages on a motor plant), e = x_d - meas.x."""
 
     def __init__(self, arm: ts.Arm, kp: float, kd: float, damping: float = 0.0) -> None:
         self.arm, self.kp, self.kd, self.damping = arm, kp, kd, damping
 
     def reset(self, plant: ts.Plant) -> None:
-        self.m = plant.motor_arrays
         self.output = plant.input_name
         self.model, self.data = self.arm.model, self.arm.model.createData()
-        self.rows = slice(0, self.arm.task_dim)
+        self.rows, self.ee = slice(0, self.arm.task_dim), self.arm.ee_id
+        self.volts = _voltage_gains(plant.motor_arrays)
 
     def step(self, meas: ts.Measurement, ref: ts.Reference, dt: float) -> np.ndarray:
         model, data, q, v = self.model, self.data, meas.q, meas.v
-        J = pin.computeFrameJacobian(model, data, q, self.arm.ee_id, LWA)[self.rows]
-        x = data.oMf[self.arm.ee_id].translation[self.rows]
-        tau = J.T @ (self.kp * (ref.x - x) + self.kd * (ref.xd - J @ v))
-        tau += pin.computeGeneralizedGravity(model, data, q) - self.damping * v
-        m = self.m
-        if m is None:
+        J = pin.computeFrameJacobian(model, data, q, self.ee, LWA)[self.rows]
+        tau = (self.kp * (ref.x - meas.x) + self.kd * (ref.xd - J @ v)) @ J
+        tau += pin.computeGeneralizedGravity(model, data, q)
+        if self.damping:
+            tau -= self.damping * v
+        if self.volts is None:
             return tau
-        return m.resistance * (tau + m.reflected_friction * v) / m.torque_gain + m.back_emf_gain * v
+        return self.volts[0] * tau + self.volts[1] * v
+
+
+def _voltage_gains(m: ts.motor.MotorArrays | None) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(a, b)`` with the steady-state motor voltage ``u = a τ + b q̇``.
+
+    ``u = R (τ + N² Bm q̇) / (N Km) + Kb N q̇`` (the controller's nominal conversion).
+    """
+    if m is None:
+        return None
+    a = m.resistance / m.torque_gain
+    return a, a * m.reflected_friction + m.back_emf_gain
 
 
 def hand_written(
@@ -69,20 +84,25 @@ def hand_written(
     kd: float,
     damping: float,
 ) -> dict[str, np.ndarray]:
-    """The same closed loop, written out with Pinocchio and numpy only."""
+    """The same closed loop, written out with Pinocchio and numpy only.
+
+    What a careful user writes by hand: constants computed once, one frame-Jacobian call
+    per control step (it also updates the end-effector placement), the Jacobians kept and
+    ``det J``, ``sqrt(det(J Jᵀ))`` computed for all samples after the loop. The physics is
+    the library's scheme (midpoint, exact in the armature current) written per joint, with
+    plain numpy expressions.
+    """
     arm = plant.arm
-    model, data, cdata = arm.model, arm.model.createData(), arm.model.createData()
-    ee, rows, nv = arm.ee_id, slice(0, arm.task_dim), arm.nv
+    model, data = arm.model, arm.model.createData()
+    ee, rows, nv, m_task = arm.ee_id, slice(0, arm.task_dim), arm.nv, arm.task_dim
     n = round(duration / dt)
     h = dt / substeps
+    hh = 0.5 * h
     m = plant.motor_arrays
-    Q, V, I = np.zeros((n + 1, nv)), np.zeros((n + 1, nv)), np.zeros((n + 1, nv))
-    X, XD, U = (
-        np.zeros((n + 1, arm.task_dim)),
-        np.zeros((n + 1, arm.task_dim)),
-        np.zeros((n + 1, nv)),
-    )
-    DET, MAN = np.zeros(n + 1), np.zeros(n + 1)
+    volts = _voltage_gains(m)
+    Q, V, I, U = (np.zeros((n + 1, nv)) for _ in range(4))
+    X, XD = np.zeros((n + 1, m_task)), np.zeros((n + 1, m_task))
+    JS = np.zeros((n + 1, m_task, nv))
     q, v, i = q0.copy(), np.zeros(nv), np.zeros(nv)
     if m is not None:
         lam_h = h * m.resistance / m.inductance
@@ -90,58 +110,62 @@ def hand_written(
         tau_i = m.torque_gain * F
         tau_v = -(m.torque_gain * (1 - F) * m.back_emf_gain / m.resistance + m.reflected_friction)
         tau_u = m.torque_gain * (1 - F) / m.resistance
+        i_u = (1 - E) / m.resistance  # i⁺ = E i + i_u u - i_v q̇_m
+        i_v = i_u * m.back_emf_gain
+        vmax = m.max_voltage
         a_prev = pin.aba(model, data, q, v, m.torque_gain * i)
     else:
         a_prev = pin.aba(model, data, q, v, np.zeros(nv))
     for k in range(n + 1):
         t = k * dt
         # measure and control (the paper's law, PD + gravity)
-        pin.forwardKinematics(model, data, q)
-        x = pin.updateFramePlacement(model, data, ee).translation[rows]
-        J = pin.computeFrameJacobian(model, cdata, q, ee, LWA)[rows]
+        J = pin.computeFrameJacobian(model, data, q, ee, LWA)[rows]
+        x = data.oMf[ee].translation[rows]
         ref = traj.sample(t)
-        tau = J.T @ (kp * (ref.x - x) + kd * (ref.xd - J @ v))
-        tau += pin.computeGeneralizedGravity(model, cdata, q) - damping * v
-        if m is not None:
-            u = (
-                m.resistance * (tau + m.reflected_friction * v) / m.torque_gain
-                + m.back_emf_gain * v
-            )
-            u = np.clip(u, -m.max_voltage, m.max_voltage)
+        tau = (kp * (ref.x - x) + kd * (ref.xd - J @ v)) @ J
+        tau += pin.computeGeneralizedGravity(model, data, q)
+        if damping:
+            tau -= damping * v
+        if volts is not None:
+            u = np.clip(volts[0] * tau + volts[1] * v, -vmax, vmax)
         else:
             u = tau
-        Q[k], V[k], I[k], X[k], XD[k], U[k] = q, v, i, x, ref.x, u
-        DET[k] = np.linalg.det(J) if J.shape[0] == nv else math.nan
-        MAN[k] = math.sqrt(max(np.linalg.det(J @ J.T), 0.0))
+        Q[k], V[k], I[k], X[k], XD[k], U[k], JS[k] = q, v, i, x, ref.x, u, J
         if k == n:
             break
         # physics: the same midpoint scheme, exact in the armature current
         for _ in range(substeps):
-            qm = q + 0.5 * h * v
-            vm = v + 0.5 * h * a_prev
+            qm = q + hh * v
+            vm = v + hh * a_prev
             if m is not None:
                 tau_m = tau_i * i + tau_v * vm + tau_u * u
-                i = E * i + (1 - E) * (u - m.back_emf_gain * vm) / m.resistance
+                i = E * i + i_u * u - i_v * vm
             else:
                 tau_m = u
             a = pin.aba(model, data, qm, vm, tau_m)
             v_new = v + h * a
-            q = q + 0.5 * h * (v + v_new)
+            q = q + hh * (v + v_new)
             v, a_prev = v_new, a
         if not np.isfinite(q).all():
             raise RuntimeError("hand-written loop diverged")
+    DET = np.linalg.det(JS) if m_task == nv else np.full(n + 1, math.nan)
+    MAN = np.sqrt(np.maximum(np.linalg.det(JS @ JS.transpose(0, 2, 1)), 0.0))
     return {"q": Q, "v": V, "i": I, "x": X, "x_des": XD, "u": U, "det": DET, "manip": MAN}
 
 
+CLOCK: Callable[[], float] = time.perf_counter
+"""The clock ``best_of`` reads: wall time, or this thread's CPU time (``--clock cpu``)."""
+
+
 def best_of(repeat: int, *fns: Callable[[], object]) -> list[tuple[float, object]]:
-    """Best wall time of each function, runs interleaved so load changes hit all alike."""
+    """Best time of each function, runs interleaved so load changes hit all alike."""
     best = [math.inf] * len(fns)
     outs: list[object] = [None] * len(fns)
     for _ in range(repeat):
         for j, fn in enumerate(fns):
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             outs[j] = fn()
-            best[j] = min(best[j], time.perf_counter() - t0)
+            best[j] = min(best[j], CLOCK() - t0)
     return list(zip(best, outs, strict=True))
 
 
@@ -154,8 +178,9 @@ def run_case(
     substeps: int,
     gains: tuple[float, float, float],
     repeat: int,
-    goal: float,
+    goal: float | None,
     extra: ts.Controller | None = None,
+    extra_goal: float | None = None,
 ) -> None:
     kp, kd, damping = gains
     arm = plant.arm
@@ -172,7 +197,7 @@ def run_case(
     substep_us = 1e-3 / substeps * 1e6
     print(f"\n{name}: {duration:g} s simulated, 1 kHz control, {substep_us:.0f} µs physics substep")
     print(f"  library   ts.simulate + LeanPD : {duration / lib_time:7.1f}x real time", end="")
-    print(f"   (goal >= {goal:g}x)")
+    print("" if goal is None else f"   (goal >= {goal:g}x)")
     print(f"  hand-written Pinocchio loop    : {duration / hand_time:7.1f}x real time")
     print(f"  library / hand-written time    : {ratio:7.2f}        (goal <= 1.5)", end="")
     print(f"   max |Δq| = {gap:.1e} rad")
@@ -183,6 +208,7 @@ def run_case(
         print(
             f"  library + TaskSpaceController  : {duration / t_extra:7.1f}x real time   "
             f"(max error {cast(ts.Result, res_extra).max_error():.2e} m)"
+            + ("" if extra_goal is None else f"   (goal >= {extra_goal:g}x)")
         )
 
 
@@ -190,7 +216,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=2.0)
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument(
+        "--clock",
+        choices=("wall", "cpu"),
+        default="wall",
+        help="wall time (default) or this thread's CPU time (steadier on a loaded machine)",
+    )
     args = parser.parse_args()
+    global CLOCK
+    CLOCK = time.thread_time if args.clock == "cpu" else time.perf_counter
 
     two_link = ts.Arm.two_link()
     plant = ts.Plant(two_link, [ts.DCMotor.paper_default()] * 2)
@@ -206,6 +240,20 @@ def main() -> None:
         args.repeat,
         60.0,
         paper_pid,
+    )
+
+    run_case(
+        "paper two-link arm, ideal torque drive",
+        ts.Plant(two_link),
+        paper_two_link(),
+        paper_two_link_start_q(),
+        args.duration,
+        1,
+        (2000.0, 100.0, 0.0),
+        args.repeat,
+        None,
+        ts.TaskSpaceController(two_link, ts.PID(kp=2000, ki=10000, kd=100)),
+        150.0,
     )
 
     panda = ts.Arm.from_example("panda", ee="panda_hand")

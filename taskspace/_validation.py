@@ -27,12 +27,18 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     NonFiniteError
         If it contains NaN or Inf.
     """
+    expected = f"({size},)" if size is not None else "a 1-D array"
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.asarray(value, dtype=np.float64) if not _complex(value) else None
     except (TypeError, ValueError) as err:
         raise DimensionError(
-            f"{name} must be an array of numbers, got {type(value).__name__}: {value!r:.80}"
+            f"{name} must be an array of numbers of shape {expected}, got "
+            f"{type(value).__name__}: {value!r:.80}"
         ) from err
+    if arr is None:
+        raise DimensionError(
+            f"{name} must be real numbers of shape {expected}, got complex values: {value!r:.80}"
+        )
     if arr.ndim != 1:
         if arr.ndim == 2 and 1 in arr.shape:
             arr = arr.reshape(-1)
@@ -59,11 +65,13 @@ def as_matrix(
     A single row (1-D array of length ``cols``) is promoted to shape ``(1, cols)``.
     """
     try:
-        arr = np.asarray(value, dtype=np.float64)
+        arr = np.asarray(value, dtype=np.float64) if not _complex(value) else None
     except (TypeError, ValueError) as err:
         raise DimensionError(
             f"{name} must be a 2-D array of numbers, got {type(value).__name__}"
         ) from err
+    if arr is None:
+        raise DimensionError(f"{name} must be real, got complex values")
     if arr.ndim == 1 and cols is not None and arr.shape[0] == cols:
         arr = arr.reshape(1, cols)
     if arr.ndim != 2:
@@ -82,7 +90,12 @@ def as_matrix(
 
 
 def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
-    """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0)."""
+    """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0).
+
+    Numbers and 0-d arrays are accepted; strings, booleans and complex numbers are not.
+    """
+    if isinstance(value, (str, bytes, bool, np.bool_)) or _complex(value):
+        raise ParameterError(f"{name} must be a number (real, not a string or bool), got {value!r}")
     try:
         x = float(value)
     except (TypeError, ValueError) as err:
@@ -92,3 +105,8 @@ def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
         bound = ">= 0" if allow_zero else "> 0"
         raise ParameterError(f"{name} must be finite and {bound}, got {value!r}")
     return x
+
+
+def _complex(value: Any) -> bool:
+    """True for complex scalars and arrays (which float64 conversion would silently truncate)."""
+    return isinstance(value, complex) or np.iscomplexobj(value)

@@ -440,6 +440,9 @@ class Arm:
     ) -> Arm:
         """A copy whose kinematic parameters differ: the manufacturing tolerance of the paper.
 
+        Only the kinematics change (joint and end-effector placements); masses
+        and inertias are left as they are.
+
         Parameters
         ----------
         length_scale :
@@ -454,8 +457,6 @@ class Arm:
         std :
             (σ_position [m], σ_angle [rad]) of random Gaussian offsets on every
             placement, or σ_position alone; drawn with ``seed``.
-
-        Inertias are left unchanged: the error is kinematic.
         """
         placements = perturb_placements(
             self.link_placements(), self.joint_names, length_scale, translation, rotation, std, seed

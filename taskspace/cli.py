@@ -1,25 +1,43 @@
-"""The ``taskspace`` command line: ``paper``, ``simulate``, ``compare``, ``identify``.
+"""The ``taskspace`` command line: ``paper``, ``simulate``, ``compare``, ``identify``, ``sweep``.
 
 Every command writes its files under the folder given by ``--out`` and nowhere else.
-Exit codes: 0 success; 2 usage error (bad option, missing file, an output name that would
-escape ``--out``); 1 a :class:`~taskspace.TaskspaceError` (its message on stderr, no
-traceback). ``python -m taskspace`` runs the same program.
+Errors are one line on stderr, ``taskspace: error: <what is wrong and how to fix it>``,
+without a traceback. Exit codes: 0 success; 2 a usage error (bad option or value, missing
+or malformed input file, unknown example robot or frame, a mapping the task cannot use,
+an output name that would escape ``--out``); 1 a failure of the run itself (simulation
+diverged, data that cannot determine the parameters, a file that cannot be written).
+Progress bars go to stderr, only when it is a terminal and ``--quiet`` is not given.
+``python -m taskspace`` runs the same program.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import os
 import sys
+import textwrap
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import TaskspaceError
+from .errors import (
+    ExampleNotFoundError,
+    FrameNotFoundError,
+    IdentificationError,
+    SimulationError,
+    SingularJacobianError,
+    TaskspaceError,
+    ViewerError,
+)
 
 PROG = "taskspace"
+RUNTIME_ERRORS = (SimulationError, IdentificationError, SingularJacobianError, ViewerError)
+"""Errors of the run itself (exit code 1); every other :class:`TaskspaceError` is a usage
+error (exit code 2): something on the command line or in an input file must change."""
 MAPPING_CHOICES = ("inverse", "pinv", "dls", "transpose")
 TASK_CHOICES = ("xy", "position", "pose")
 TRAJECTORY_CHOICES = ("circle", "line", "fixed")
@@ -37,8 +55,117 @@ Run `taskspace COMMAND --help` for the options of one command.
 """
 
 
+PAPER_EPILOG = """\
+examples:
+  taskspace paper --out results/                  # l2 = 5 m and 0.5 m
+  taskspace paper --out results/ --l2 0.5 --save-results
+
+writes into --out:
+  fig5_desired_x1_l2_*.png ... fig10_inverse_vs_transpose_l2_*.png   Figs. 5-10 per l2
+  paper_table.md, paper_table.csv     peak and RMS tracking error of every run
+  run_*.npz                           every run (with --save-results; taskspace.Result.load)
+"""
+
+SIMULATE_EPILOG = """\
+examples:
+  taskspace simulate --two-link --out results/two_link
+  taskspace simulate --example ur5 --mapping transpose --trajectory circle --out results/ur5
+  taskspace simulate --urdf my_arm.urdf --ee tool0 --task position --motors --out results/mine
+
+writes into --out:
+  NAME.npz   every time series (load with taskspace.Result.load)
+  NAME.csv   the same as a table, one row per control period: t, q0.., v0.., x0..,
+             x_des0.., error0.., torque0.., voltage0.., current0.., det_j, ...
+  NAME.png   task position and error, joint angles, torques or voltages and currents
+"""
+
+COMPARE_EPILOG = """\
+examples:
+  taskspace compare --example panda --out results/compare
+  taskspace compare --two-link --mappings inverse transpose --out results/compare
+
+writes into --out:
+  NAME.md, NAME.csv   one row per mapping (a refused mapping is reported, not fatal)
+"""
+
+IDENTIFY_EPILOG = """\
+examples:
+  taskspace identify --two-link --csv samples.csv --out results/identified
+  taskspace identify --example ur5 --csv ur5_samples.csv --out results/ur5 --name ur5_fit
+
+writes into --out:
+  NAME.urdf          the identified arm (load with taskspace.Arm.from_urdf)
+  NAME_report.txt    estimates, standard errors, rank, condition number, residual RMS
+"""
+
+SWEEP_EPILOG = """\
+examples:
+  taskspace sweep --link-error 0 0.02 0.05 --seeds 5 --duration 1 --out results/sweep
+  taskspace sweep --mapping inverse transpose --kp 1000 2000 --ki 4000 10000 --kd 100 \\
+                  --out results/gains
+  taskspace sweep --arm ur5 --mapping dls transpose --noise 0 1e-4 --out results/ur5
+
+writes into --out:
+  NAME.jsonl   one row per finished run (rerun the same command to resume)
+  NAME.png     tracking error against link error per mapping (unless --no-plot)
+"""
+
+_SWEEP_HELP = {
+    "mapping": "task-to-joint mappings to run (default: inverse transpose)",
+    "seeds": "Monte Carlo draws of the link errors and noise per grid point (%(default)s)",
+    "first_seed": "seed of the first draw (%(default)s); draws use first-seed ... + seeds - 1",
+    "ki": "PID ki values of the gain grid (N/(m·s) with transpose, N·m/(rad·s) otherwise)",
+    "kd": "PID kd values of the gain grid (N·s/m with transpose, N·m·s/rad otherwise)",
+    "trajectory": "desired motion: paper (two-link only), circle of radius --amplitude, hold "
+    "(a step of --amplitude on the first task row), or auto (paper for two_link, else circle)",
+}
+
+
+def _describe_sweep(p: argparse.ArgumentParser) -> None:
+    """Examples, outputs and the missing option helps of ``taskspace sweep``'s --help."""
+    p.epilog = SWEEP_EPILOG
+    p.formatter_class = _HelpFormatter
+    for action in p._actions:
+        if action.help is None and action.dest in _SWEEP_HELP:
+            action.help = _SWEEP_HELP[action.dest]
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``taskspace sweep``: check the arm first (a bad name is a usage error), then run."""
+    from .sweep_cli import run_sweep_command, specs_from_args
+    from .sweep_run import nominal_arm
+
+    args.quiet = not _progress(args)  # no bar unless stderr is a terminal
+    specs = specs_from_args(args)
+    nominal_arm(specs[0])  # raises for an unknown --arm, --ee or --task, before any run
+    return run_sweep_command(args)
+
+
 class UsageError(Exception):
     """A command-line mistake: reported with exit code 2."""
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Wrap prose lines of descriptions and epilogs; keep indented lines (examples) as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        lines = []
+        for line in text.splitlines():
+            if not line.strip() or line.startswith(" "):
+                lines.append(indent + line)
+            else:
+                lines.append(
+                    textwrap.fill(line, width, initial_indent=indent, subsequent_indent=indent)
+                )
+        return "\n".join(lines)
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``taskspace: error: ...; see `taskspace CMD --help```."""
+
+    def error(self, message: str) -> Any:  # argparse's signature is NoReturn
+        self.exit(2, f"{PROG}: error: {message}; see `{self.prog} --help`\n")
 
 
 # --------------------------------------------------------------------------- paths
@@ -65,13 +192,17 @@ def output_path(out: Path, name: str) -> Path:
 
 def _input_file(value: str, what: str) -> Path:
     path = Path(value).expanduser()
+    if path.is_dir():
+        raise UsageError(f"{what} {value!r} is a folder; give the file inside it")
     if not path.is_file():
-        raise UsageError(f"{what} {value!r} does not exist or is not a file")
+        raise UsageError(
+            f"{what} {value!r} does not exist (relative to {str(Path.cwd())!r}); check the path"
+        )
     return path
 
 
 # --------------------------------------------------------------------------- the arm
-def _add_arm_options(p: argparse.ArgumentParser, default_task: str | None = "position") -> None:
+def _add_arm_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("the arm (choose one)")
     src = g.add_mutually_exclusive_group()
     src.add_argument("--urdf", metavar="PATH", help="URDF file of the arm (use with --ee)")
@@ -91,9 +222,9 @@ def _add_arm_options(p: argparse.ArgumentParser, default_task: str | None = "pos
     g.add_argument(
         "--task",
         choices=TASK_CHOICES,
-        default=default_task,
+        default=None,
         help="what is controlled: xy (planar X1, X2), position (3 rows), pose (position + "
-        "orientation, 6 rows); default %(default)s (xy for --two-link)",
+        "orientation, 6 rows); default position (xy for --two-link)",
     )
     g.add_argument(
         "--l1", type=float, default=1.0, help="two-link: first link length [m] (%(default)s)"
@@ -107,7 +238,7 @@ def _load_arm(args: argparse.Namespace, default_example: str | None = None) -> A
     from .arm import Arm
 
     if args.two_link:
-        return Arm.two_link(l1=args.l1, l2=args.l2)
+        return Arm.two_link(l1=args.l1, l2=args.l2, task=args.task)
     if args.urdf:
         return Arm.from_urdf(_input_file(args.urdf, "--urdf"), ee=args.ee, task=args.task)
     name = args.example or default_example
@@ -137,7 +268,15 @@ def _start_configuration(arm: Any) -> np.ndarray:
 
 # --------------------------------------------------------------------------- commands
 def _progress(args: argparse.Namespace) -> bool:
-    return not args.quiet
+    """Show progress bars? Not with ``--quiet``, nor when stderr is not a terminal."""
+    return not args.quiet and _stderr_is_terminal()
+
+
+def _stderr_is_terminal() -> bool:
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):  # replaced or closed stderr
+        return False
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
@@ -239,7 +378,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     res.plot(stem.with_suffix(".png"))
     files.append(stem.with_suffix(".png"))
     print(
-        f"arm {arm.name}, task {args.task if not args.two_link else 'xy'}, mapping {args.mapping}, "
+        f"arm {arm.name}, task {arm.task}, mapping {args.mapping}, "
         f"{'PMDC motors' if motors else 'torque drive'}, {pid!r}"
     )
     print(
@@ -361,22 +500,24 @@ def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``taskspace`` command."""
     from . import __version__
 
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog=PROG,
         description="Task-space control of serial robot arms (J⁻¹, pseudo-inverse, damped "
         "least squares, Jᵀ) on PMDC motors, built on Pinocchio.",
         epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        formatter_class=_HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
     p = sub.add_parser(
         "paper",
         help="reproduce the paper's two-link study: Figs. 5-10 and a table of errors",
         description="Simulate the two-link arm of Fateh & Farhangfard (section 6) on PMDC motors "
         "with the paper's gains (set 1 and 2 with J⁻¹, set 2 with Jᵀ) and write Figs. 5-10 "
-        "(PNG) and paper_table.md / .csv into --out. Takes a few seconds.",
+        "(PNG) and paper_table.md / .csv into --out. Takes 5-10 seconds.",
+        epilog=PAPER_EPILOG,
+        formatter_class=_HelpFormatter,
     )
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the figures and tables")
     p.add_argument(
@@ -412,9 +553,8 @@ def build_parser() -> argparse.ArgumentParser:
         "joints by --mapping, plus gravity compensation. Gains come from taskspace.gains.suggest "
         "(override with --kp/--ki/--kd). The path starts where the arm starts. Writes NAME.npz, "
         "NAME.csv and NAME.png into --out.",
-        epilog="example:\n  taskspace simulate --example ur5 --mapping transpose "
-        "--trajectory circle --out out/",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=SIMULATE_EPILOG,
+        formatter_class=_HelpFormatter,
     )
     _add_arm_options(p)
     p.add_argument(
@@ -483,6 +623,8 @@ def build_parser() -> argparse.ArgumentParser:
         "Tabulates "
         "peak/RMS error, peak joint speed, minimum manipulability and controller time per step "
         "into NAME.md and NAME.csv.",
+        epilog=COMPARE_EPILOG,
+        formatter_class=_HelpFormatter,
     )
     _add_arm_options(p)
     p.add_argument(
@@ -490,7 +632,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         choices=MAPPING_CHOICES,
         default=list(MAPPING_CHOICES),
-        help="mappings to compare (default all four)",
+        metavar="MAPPING",
+        help="mappings to compare, among inverse pinv dls transpose (default all four)",
     )
     p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (%(default)s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
@@ -513,10 +656,11 @@ def build_parser() -> argparse.ArgumentParser:
         "end-effector positions (least squares, paper section 3) and write the identified arm as "
         "NAME.urdf plus NAME_report.txt into --out. The CSV needs a header naming joint columns "
         "q0, q1, … [rad] and position columns x0, x1[, x2] [m], one sample per line, e.g.\n"
-        "  q0,q1,x0,x1\n  0.1,0.5,1.28,0.58\n"
+        "  q0,q1,x0,x1\n  0.1,0.5,1.4293,0.3795\n"
         "With --two-link the link lengths of eq. (10) are fitted directly; otherwise the nominal "
         "arm (--urdf/--example) is corrected.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=IDENTIFY_EPILOG,
+        formatter_class=_HelpFormatter,
     )
     _add_arm_options(p)
     p.add_argument("--csv", required=True, metavar="PATH", help="the samples (see above)")
@@ -525,7 +669,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .sweep_cli import add_sweep_parser
 
-    add_sweep_parser(sub)
+    _describe_sweep(add_sweep_parser(sub))
 
     p = sub.add_parser(
         "examples",
@@ -545,25 +689,65 @@ def cmd_examples(args: argparse.Namespace) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``taskspace``; returns the exit code (0 ok, 1 taskspace error, 2 usage)."""
+    """Entry point of ``taskspace``; returns the exit code (0 ok, 1 run failed, 2 usage).
+
+    Set the environment variable ``TASKSPACE_TRACEBACK=1`` to get the Python traceback
+    of an error instead of its one-line message.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)  # exits 2 on a usage error
     if args.command is None:
         parser.print_help()
         return 2
-    if getattr(args, "two_link", False) and args.task == "position":
-        args.task = "xy"
+    if "task" in args and args.command != "sweep" and args.task is None:
+        args.task = "xy" if args.two_link else "position"
+    with warnings.catch_warnings():
+        warnings.showwarning = _show_warning
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Run the command; turn errors into one line and an exit code."""
+    if os.environ.get("TASKSPACE_TRACEBACK") == "1":
+        return int(args.func(args))
     try:
         return int(args.func(args))
     except UsageError as err:
-        print(f"{PROG} {args.command}: error: {err}", file=sys.stderr)
-        return 2
+        return _fail(2, str(err))
     except TaskspaceError as err:
-        print(f"{PROG} {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
-        return 1
+        return _fail(1 if isinstance(err, RUNTIME_ERRORS) else 2, str(err) + _hint(err))
+    except OSError as err:
+        return _fail(1, f"{err.strerror or err} ({err.filename or 'file system'})")
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:  # a bug: still no traceback unless asked for
+        return _fail(
+            1,
+            f"unexpected {type(err).__name__}: {err} -- this is a bug in taskspace; rerun with "
+            "TASKSPACE_TRACEBACK=1 for the traceback and report it",
+        )
+
+
+def _hint(err: TaskspaceError) -> str:
+    """What to change on the command line, for the errors whose message cannot say it."""
+    if isinstance(err, ExampleNotFoundError):
+        return " (`taskspace examples` lists the robots --example accepts)"
+    if isinstance(err, FrameNotFoundError):
+        return " -- pass one of these links with --ee"
+    return ""
+
+
+def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
+    """Warnings as ``taskspace: warning: ...`` lines (no source file and line)."""
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
+def _fail(code: int, message: str) -> int:
+    """Print ``taskspace: error: message`` as one line on stderr; return ``code``."""
+    line = "; ".join(part.strip() for part in message.splitlines() if part.strip())
+    print(f"{PROG}: error: {line}", file=sys.stderr)
+    return code
 
 
 __all__ = ["UsageError", "build_parser", "main", "output_path", "read_samples_csv"]

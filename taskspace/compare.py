@@ -10,8 +10,8 @@ The scenario is the paper's situation on a URDF arm:
 * the *true* arm has manufacturing errors (``arm.with_link_errors(std=…)``) while every
   controller uses the *nominal* arm (Jacobian, FK, gravity);
 * the desired path passes near a singularity: from a well-conditioned start ``q0`` the
-  path runs through the true end-effector positions of the joint segment
-  ``q0 → q_near`` and back, where ``q_near`` (:func:`near_singular_configuration`) is the
+  path is the true end effector's motion along the joint segment ``q0 → q_near`` and
+  back (:class:`JointSegmentPath`), where ``q_near`` (:func:`near_singular_configuration`) is the
   configuration with the lowest manipulability reachable by moving one joint, kept above
   ``singular_fraction`` of the start's;
 * each mapping gets its own gains from :func:`taskspace.gains.suggest` (J⁻¹ and Jᵀ gains
@@ -39,7 +39,7 @@ from .motor import DCMotor
 from .plant import Plant
 from .result import Result
 from .simulate import simulate
-from .trajectories import Reference, Trajectory, Waypoints
+from .trajectories import Reference, Trajectory, min_jerk_profile
 
 MAPPINGS: tuple[str, ...] = ("inverse", "pinv", "dls", "transpose")
 """The mappings compared by default (names of :func:`taskspace.make_mapping`)."""
@@ -153,13 +153,47 @@ def near_singular_configuration(
     return best
 
 
+class JointSegmentPath(Trajectory):
+    """Task path of the true arm moving along the joint segment ``q0 → q_near → q0``.
+
+    ``q(t) = q0 + s(t) (q_near − q0)`` with a min-jerk ``s`` from 0 to 1 in the first half
+    of ``duration`` and back to 0 in the second; the reference is the true arm's task
+    position ``x = FK(q)``, its velocity ``ẋ = J(q) q̇`` and acceleration
+    ``ẍ = J q̈ + J̇ q̇`` (J̇ q̇ by a central difference of J along q̇). Angular rows of a
+    pose task therefore carry the angular velocity ω [rad/s] the controller expects
+    (:mod:`taskspace.controller`), not the derivative of a rotation vector.
+    """
+
+    def __init__(self, arm: Arm, q0: np.ndarray, q_near: np.ndarray, duration: float) -> None:
+        if not duration > 0:
+            raise ParameterError(f"duration must be > 0 s, got {duration!r}")
+        self.arm = arm
+        self.q0 = np.array(q0, dtype=float)
+        self.dq = np.array(q_near, dtype=float) - self.q0
+        self.duration: float = float(duration)
+        self.dim = arm.task_dim
+
+    def _progress(self, t: float) -> tuple[float, float, float]:
+        half = 0.5 * self.duration
+        if t <= half:
+            return min_jerk_profile(t, half)
+        s, sd, sdd = min_jerk_profile(t - half, half)
+        return 1.0 - s, -sd, -sdd
+
+    def sample(self, t: float) -> Reference:
+        s, sd, sdd = self._progress(float(t))
+        q, qd, qdd = self.q0 + s * self.dq, sd * self.dq, sdd * self.dq
+        J = self.arm.jacobian(q)
+        h = 1e-6
+        Jdot_qd = (self.arm.jacobian(q + h * qd) - self.arm.jacobian(q - h * qd)) @ qd / (2 * h)
+        return Reference(self.arm.task_position(q), J @ qd, J @ qdd + Jdot_qd)
+
+
 def near_singular_path(
     true_arm: Arm, q0: np.ndarray, q_near: np.ndarray, duration: float
-) -> Waypoints:
-    """Task path through the true arm's positions along ``q0 → q_near → q0`` (Waypoints)."""
-    s = np.array([0.0, 0.5, 1.0, 0.5, 0.0])
-    points = [true_arm.task_position(q0 + si * (q_near - q0)) for si in s]
-    return Waypoints(np.array(points), np.linspace(0.0, duration, len(s)))
+) -> JointSegmentPath:
+    """Task path of the true arm along ``q0 → q_near → q0`` (:class:`JointSegmentPath`)."""
+    return JointSegmentPath(true_arm, q0, q_near, duration)
 
 
 def _start(arm: Arm, q0: Any) -> np.ndarray:
@@ -337,6 +371,7 @@ __all__ = [
     "START_CONFIGURATIONS",
     "CompareRow",
     "Comparison",
+    "JointSegmentPath",
     "compare_mappings",
     "near_singular_configuration",
     "near_singular_path",

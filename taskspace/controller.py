@@ -46,12 +46,17 @@ With a voltage-driven plant the torque is turned into motor voltages through the
 
 (``i*`` is also clipped to ``max_current`` when one is set). When a voltage or current
 is clipped, the step is marked ``saturated`` with ``ratio`` = smallest delivered/commanded
-fraction, and that is handed to the PID's anti-windup at the next step.
+fraction, and that is handed to the PID's anti-windup at the next step. For the PID's
+``"back_calculation"`` the controller also hands over the undelivered task command
+``Δv = v_sat − v``: the torque the clipped voltages deliver through the nominal motor
+model, minus the commanded torque, mapped back into task space (``J Δτ`` after J⁻¹, J⁺
+or DLS; ``(Jᵀ)⁺ Δτ`` after Jᵀ).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from math import isfinite as _isfinite
 from typing import Any
 
 import numpy as np
@@ -65,10 +70,19 @@ from .motor import DCMotor, MotorArrays, stack_motors
 from .pid import PID
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
+_F64 = np.dtype(np.float64)
 
 
 def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.ndarray | float:
-    arr = np.asarray(value, dtype=np.float64)
+    bad = ParameterError(
+        f"joint_damping must be a number or ({nv},) real numbers [N·m·s/rad], got {value!r:.80}"
+    )
+    try:
+        if np.iscomplexobj(value):
+            raise TypeError("complex")
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise bad from err
     if arr.ndim == 0:
         d = float(arr)
         if not np.isfinite(d) or d < 0:
@@ -111,7 +125,8 @@ class TaskSpaceController(Controller):
     last_info :
         After each step: ``det_j`` (det J for a square J, NaN otherwise),
         ``manipulability`` (sqrt(det(J Jᵀ))), ``saturated`` (any voltage clipped),
-        ``saturation_ratio`` (delivered / commanded, ≤ 1), ``torque`` (commanded τ).
+        ``saturation_ratio`` (delivered / commanded, ≤ 1), ``torque`` (commanded τ),
+        ``task_deficit`` (``v_sat − v`` for back-calculation anti-windup, else ``None``).
     """
 
     def __init__(
@@ -147,9 +162,11 @@ class TaskSpaceController(Controller):
         self._saturated = False
         self._current_limited = False
         self._ratio = 1.0
+        self._deficit: np.ndarray | None = None
+        self._back_calculation = pid.anti_windup == "back_calculation"
         self._pose = bool((arm.task_rows >= 3).any())
         self._Jv = np.zeros(arm.task_dim)
-        self._q_shape = (arm.nq,)
+        self._x_shape = (arm.task_dim,)
         rows = np.asarray(arm.task_rows)
         contiguous = bool(np.all(np.diff(rows) == 1))
         self._rows: Any = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
@@ -160,6 +177,31 @@ class TaskSpaceController(Controller):
             f"TaskSpaceController({self.arm.name!r}, {self.pid!r}, mapping={self.mapping!r}, "
             f"gravity={self.gravity})"
         )
+
+    def set_arm(self, arm: Arm) -> None:
+        """Swap the model arm, e.g. mid-run for an improving identified model.
+
+        From the next step on, J(q), the model forward kinematics and g(q) come from
+        ``arm``; the PID state (integral, anti-windup) and the motor models are kept.
+        This is the hook for on-line identification (paper section 3): feed
+        :class:`~taskspace.identify.OnlineLinkLengths` inside the loop and hand its
+        ``arm()`` to the controller every few periods.
+
+        Raises
+        ------
+        DimensionError
+            If ``arm`` differs in its joints (nq, nv) or task rows: only its
+            parameters (link placements, inertias) may change.
+        """
+        old = self.arm
+        if (arm.nq, arm.nv) != (old.nq, old.nv) or not np.array_equal(arm.task_rows, old.task_rows):
+            raise DimensionError(
+                f"set_arm needs an arm with the same joints and task as {old.name!r} "
+                f"(nq = {old.nq}, nv = {old.nv}, task rows {list(old.task_rows)}), got "
+                f"{arm.name!r} (nq = {arm.nq}, nv = {arm.nv}, task rows {list(arm.task_rows)}); "
+                f"build a new TaskSpaceController for a different arm or task"
+            )
+        self.arm = arm
 
     def reset(self, plant: Any) -> None:
         """Prepare a run on ``plant``: output kind, motor models, PID state."""
@@ -180,6 +222,8 @@ class TaskSpaceController(Controller):
         self.pid.reset(self.arm.task_dim)
         self._saturated = False
         self._ratio = 1.0
+        self._deficit = None
+        self._back_calculation = self.pid.anti_windup == "back_calculation"
         self._J = None
 
     def joint_torque(
@@ -188,15 +232,19 @@ class TaskSpaceController(Controller):
         """The commanded joint torque τ [N·m] (law in the module docstring).
 
         ``x`` is the measured task position, or ``None`` to use the model FK. A camera
-        dropout is signalled by NaN in ``x`` (the sensors blank the whole vector; the
-        first component is tested); the model FK of ``q`` is then used. ``q`` and ``v``
-        are trusted to be finite float64 arrays (as :func:`~taskspace.simulate` passes
-        them); only the length of ``q`` is checked.
+        dropout is signalled by NaN in ``x`` (any non-finite component counts as a
+        dropout); the model FK of ``q`` is then used. ``q`` and ``v`` must be finite
+        (:meth:`~taskspace.Arm.check_q`: a cheap test for float64 arrays of the right
+        shape, a full check and conversion otherwise).
         """
         arm = self.arm
-        if q.shape != self._q_shape:
-            q = arm.check_q(q)  # raises DimensionError
-        if x is None or x[0] != x[0]:  # camera dropout (x is all-NaN): model FK, one pass
+        q = arm.check_q(q)  # ~0.2 µs for a finite float64 (nq,) array; else checked
+        v = arm.check_v(v)
+        if x is not None and (
+            x.__class__ is not np.ndarray or x.dtype is not _F64 or x.shape != self._x_shape
+        ):
+            x = self._check_x(x)
+        if x is None or not _isfinite(sum(x.tolist())):  # dropout (NaN): model FK, one pass
             x, J = arm.task_position_and_jacobian(q)
         else:  # the camera gives x; only J is needed (FK + frame Jacobian, one pass)
             J = pin.computeFrameJacobian(arm.model, arm.data, q, arm.ee_id, _LWA)[self._rows]
@@ -208,7 +256,7 @@ class TaskSpaceController(Controller):
             np.subtract(ref.x, x, out=e)
         np.dot(J, v, out=self._Jv)
         np.subtract(ref.xd, self._Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
-        f = pid.update(e, e_dot, dt, self._saturated, self._ratio)
+        f = pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
         tau = self.mapping.task_to_joint(J, f)
         if self.gravity:
             tau += pin.computeGeneralizedGravity(arm.model, arm.data, q)
@@ -217,6 +265,23 @@ class TaskSpaceController(Controller):
         self._J = J
         self._tau = tau
         return tau
+
+    def _check_x(self, x: Any) -> np.ndarray:
+        """The measured task position as a (task_dim,) float array (NaN allowed: dropout)."""
+        try:
+            if np.iscomplexobj(x):
+                raise TypeError("complex")
+            arr = np.asarray(x, dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise DimensionError(
+                f"measured x must be real numbers of shape {self._x_shape}, got {x!r:.80}"
+            ) from err
+        if arr.shape != self._x_shape:
+            raise DimensionError(
+                f"measured x must have shape {self._x_shape} (task rows of {self.arm.name!r}), "
+                f"got shape {arr.shape}"
+            )
+        return arr
 
     @property
     def last_info(self) -> dict[str, Any]:
@@ -236,6 +301,7 @@ class TaskSpaceController(Controller):
             "manipulability": w,
             "saturated": self._saturated,
             "saturation_ratio": self._ratio,
+            "task_deficit": None if self._deficit is None else self._deficit.copy(),
             "torque": self._tau.copy(),
             **self._extra_info,
         }
@@ -270,7 +336,28 @@ class TaskSpaceController(Controller):
             np.clip(u, -m.max_voltage, m.max_voltage, out=u)
         self._ratio = ratio
         self._saturated = ratio < 1.0
+        self._deficit = None
+        if self._saturated and self._back_calculation:
+            self._deficit = self._task_deficit(tau, u, v, m)
         return u
+
+    def _task_deficit(
+        self, tau: np.ndarray, u: np.ndarray, v: np.ndarray, m: MotorArrays
+    ) -> np.ndarray:
+        """``Δv = v_sat − v``: the undelivered torque mapped back into task space.
+
+        The nominal motor delivers ``τ_sat = N Km (u_sat − Kb N q̇)/R − N² Bm q̇`` for the
+        clipped voltage ``u_sat``, so ``Δτ = τ_sat − τ``. A mapping that inverts J
+        (``τ = J⁻¹ v``, J⁺, DLS) gives ``Δv = J Δτ``; Jᵀ (``τ = Jᵀ v``) gives the least
+        squares ``Δv = (Jᵀ)⁺ Δτ``. The PID's back-calculation uses it at the next step.
+        """
+        delivered = m.torque_gain * (u - m.back_emf_gain * v) / m.resistance
+        d_tau = delivered - m.reflected_friction * v - tau
+        J = self._J
+        assert J is not None
+        if self.mapping.inverts:
+            return J @ d_tau
+        return np.linalg.lstsq(J.T, d_tau, rcond=1e-6)[0]
 
 
 __all__ = ["TaskSpaceController"]

@@ -19,22 +19,45 @@ a configuration q. In task coordinates (``ë = −J q̈``)::
 
 With scalar gains (per block of rows: position and orientation rows for Jᵀ, whose
 gains have different units there; a single block for J⁻¹, J⁺ and DLS, whose gains are
-all N·m/rad since ``u = k J⁻¹ e ≈ k δq``) each eigenvalue
-``λ_i`` of ``A`` gives a mode ``s³ + λ_i k_d s² + λ_i k_p s + λ_i k_i``. :func:`suggest`
-takes ``λ_hi`` = the largest eigenvalue and ``λ_lo = max(λ_min, λ_hi / spread)`` and
-places the *slowest* (most inert) mode at natural frequency ω (``bandwidth``) with
-damping ratio ζ::
+all N·m/rad since ``u = k J⁻¹ e ≈ k δq``) each eigenvalue ``λ_i`` of ``A`` gives a mode::
 
-    k_p = ω² / λ_lo,      k_d = 2 ζ ω / λ_lo,      k_i = ρ · λ_lo k_d k_p = 2 ρ ζ ω k_p
+    s³ + λ_i k_d s² + λ_i k_p s + λ_i k_i = s³ + λ_i k_d (s² + (k_p/k_d) s + k_i/k_d)
 
-Mode i then has ``ω_i = ω sqrt(λ_i/λ_lo) ≥ ω`` and ``ζ_i = ζ sqrt(λ_i/λ_lo) ≥ ζ``: every
-direction is at least as fast and as damped as the slowest. ρ (``integral_ratio`` < 1)
-is the fraction of the Routh–Hurwitz limit ``k_i < λ k_d k_p`` of the slowest mode, so
-every mode with ``λ_i > ρ λ_lo`` stays stable with the integral. The fastest damping
-pole is ``λ_hi k_d = 2 ζ ω λ_hi/λ_lo``: if a control period ``dt`` or motor electrical
-time constants ``L/R`` are given, ω is lowered until ``ω T ≤ 0.3`` and
-``λ_hi k_d T ≤ 0.5`` with ``T = max(dt, L/R)``. With motors the reflected rotor
-inertias ``N² J_m`` are added to ``M`` (the plant's armature).
+:func:`suggest` takes ``λ_hi`` = the largest eigenvalue and
+``λ_lo = max(λ_min, λ_hi / spread)`` and places the *slowest* (most inert) mode with
+natural frequency ω (``bandwidth``) and damping ratio ζ of its PD part::
+
+    k_p = ω² / λ_lo,      k_d = 2 ζ ω / λ_lo,      k_i = ρ · λ_lo k_d k_p = 2 ρ ζ ω³ / λ_lo
+
+ρ (``integral_ratio`` < 1) is the fraction of the Routh–Hurwitz limit ``k_i < λ k_d k_p``
+of the slowest mode; every mode with ``λ_i > ρ λ_lo`` stays stable with the integral.
+
+The faster modes are *not* simply faster: as ``λ_i → ∞`` one pole goes to
+``−λ_i k_d`` and the other two go to the zeros of the PID, the roots of
+``s² + (ω / 2ζ) s + ρ ω²``. On an arm with a wide inertia spread (the UR5's wrist joint
+is 100–300 times lighter than its shoulder) those zeros set the convergence rate of most
+directions. The default ``ρ = 1 / (16 ζ²)`` makes them a double real zero at
+``s = −ω / (4ζ)`` (no slow, lightly damped integral tail), and the default ζ = 0.7 gives,
+over every ``λ_i ≥ λ_lo``, a decay rate ≥ 0.25 ω and a damping ratio ≥ 0.68 (the
+earlier ζ = 1, ρ = 0.1 gave complex zeros with real part ω/4 at a 1.4× smaller ω for
+the same ``k_d`` bound below).
+
+Sampling limits: the fastest damping pole is ``λ_peak k_d`` (``λ_peak`` = the largest
+``λ_hi`` over the sampled configurations: the gains are constant while q moves). With a
+control period ``dt`` (zero-order hold, velocity loop ``q̇_{k+1} = (1 − λ k_d dt) q̇_k``,
+unstable beyond 2) or motor electrical time constants ``L/R``, ω is lowered until
+``ω T ≤ 0.3`` and ``λ_peak k_d T ≤ 1`` with ``T = max(dt, L/R)``. With motors the
+reflected rotor inertias ``N² J_m`` are added to ``M`` (the plant's armature).
+
+Why not per-axis (position vs orientation) gains for J⁻¹? With a diagonal task gain
+``D``, ``A D = J M⁻¹ J⁻¹ D`` is similar to ``M⁻¹ (J⁻¹ D J)``, a product of an SPD matrix
+and a non-symmetric one: on the UR5 pose task it has eigenvalues with negative real part
+at ill-conditioned configurations (κ(J) ≳ 100) once D is not a multiple of I. Scalar gains
+keep ``A`` similar to ``M⁻¹`` (all eigenvalues real and positive); the price is that the
+slowest mode is bounded by ``λ_lo k_d ≤ 1 / (κ(M) T)``: a joint-space PID with equal gains
+cannot be fast on both a heavy shoulder and a light wrist. With Jᵀ, ``A D = Λ⁻¹ D`` is
+similar to an SPD matrix for any positive D, so the position and orientation blocks get
+their own gains.
 
 With ``q=None`` the eigenvalues are the medians over the neutral configuration and 15
 seeded random ones (configurations where the mapping fails, e.g. J⁻¹ at a singularity,
@@ -141,8 +164,8 @@ def suggest(
     q: np.ndarray | None = None,
     *,
     bandwidth: float = 10.0,
-    damping_ratio: float = 1.0,
-    integral_ratio: float = 0.1,
+    damping_ratio: float = 0.7,
+    integral_ratio: float | None = None,
     motors: Sequence[DCMotor] | None = None,
     dt: float | None = 1e-3,
     spread: float = 100.0,
@@ -161,9 +184,10 @@ def suggest(
         ω [rad/s], natural frequency of the slowest task mode (an upper bound: it is
         lowered to respect ``dt`` and the motors' ``L/R``).
     damping_ratio :
-        ζ [-] of the slowest mode (the others are more damped).
+        ζ [-] of the PD part of the slowest mode.
     integral_ratio :
-        ρ in (0, 1): ``k_i`` as a fraction of the Routh–Hurwitz limit of the slowest mode.
+        ρ in (0, 1): ``k_i`` as a fraction of the Routh–Hurwitz limit of the slowest mode;
+        default ``min(1 / (16 ζ²), 0.5)`` (double real PID zero at ``s = −ω / (4ζ)``).
     motors :
         The nominal motors (adds ``N² J_m`` to M; their ``L/R`` limits ω).
     dt :
@@ -180,6 +204,8 @@ def suggest(
     """
     omega = _positive("bandwidth", bandwidth)
     zeta = _positive("damping_ratio", damping_ratio)
+    if integral_ratio is None:
+        integral_ratio = min(1.0 / (16.0 * zeta * zeta), 0.5)
     rho = _positive("integral_ratio", integral_ratio)
     if rho >= 1.0:
         raise ParameterError(f"integral_ratio must be < 1 (Routh-Hurwitz margin), got {rho!r}")
@@ -188,10 +214,10 @@ def suggest(
     if motors is not None:
         lag = max(lag, float(max(m.inductance / m.resistance for m in motors)))
     kp, kd, ki = (np.zeros(arm.task_dim) for _ in range(3))
-    for b, lo, hi in zip(modes.blocks, modes.low, modes.high, strict=True):
+    for b, lo, peak in zip(modes.blocks, modes.low, modes.peak, strict=True):
         w = omega
-        if lag > 0:
-            w = min(w, 0.3 / lag, 0.5 * lo / (2.0 * zeta * hi * lag))
+        if lag > 0:  # ω T ≤ 0.3 and λ_peak k_d T ≤ 1 (module docstring)
+            w = min(w, 0.3 / lag, lo / (2.0 * zeta * peak * lag))
         kp[b] = w * w / lo
         kd[b] = 2.0 * zeta * w / lo
         ki[b] = rho * lo * kd[b] * kp[b]

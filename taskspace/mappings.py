@@ -22,11 +22,12 @@ result into a torque is documented in :mod:`taskspace.controller`.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg.lapack as lapack
 
+from ._validation import as_matrix, as_vector
 from .errors import MappingError, ParameterError, SingularJacobianError
 
 Adaptive = Literal["manipulability", "sigma"]
@@ -50,11 +51,28 @@ class Mapping(ABC):
 
     @abstractmethod
     def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """Map the task vector ``f`` (m,) to joint space through ``J`` (m, n): returns (n,)."""
+        """Map the task vector ``f`` (m,) to joint space through ``J`` (m, n): returns (n,).
+
+        The controller's fast path: ``J`` and ``f`` must be finite float64 arrays (not
+        checked). Call the mapping itself, ``mapping(J, f)``, for checked input.
+        """
+
+    def __call__(self, J: Any, f: Any) -> np.ndarray:
+        """Validated form of :meth:`task_to_joint`: lists, integer or strided arrays accepted.
+
+        Raises
+        ------
+        DimensionError
+            If ``J`` is not 2-D or ``f`` does not have one entry per row of ``J``.
+        NonFiniteError
+            If either holds NaN or Inf.
+        """
+        J = as_matrix("J", J)
+        return self.task_to_joint(J, as_vector("f", f, J.shape[0]))
 
     def matrix(self, J: np.ndarray) -> np.ndarray:
         """The (n, m) matrix T(J) with ``task_to_joint(J, f) == T(J) @ f`` (for analysis)."""
-        J = np.asarray(J, dtype=np.float64)
+        J = as_matrix("J", J)
         return np.column_stack([self.task_to_joint(J, col) for col in np.eye(J.shape[0])])
 
     def __repr__(self) -> str:
@@ -76,7 +94,7 @@ class Transpose(Mapping):
         return f @ J
 
     def matrix(self, J: np.ndarray) -> np.ndarray:
-        return np.asarray(J, dtype=np.float64).T.copy()
+        return as_matrix("J", J).T.copy()
 
 
 class Inverse(Mapping):
@@ -251,7 +269,12 @@ class DampedLeastSquares(Mapping):
         return f"DampedLeastSquares(damping={self.damping:g}{extra})"
 
     def damping_squared(self, JJt: np.ndarray) -> float:
-        """λ² for the given ``J Jᵀ`` (m × m) according to the damping rule."""
+        """λ² for the given Gram matrix according to the damping rule.
+
+        ``JJt`` is the smaller of ``J Jᵀ`` (m × m, m ≤ n) and ``Jᵀ J`` (n × n, a tall J):
+        both have the non-zero eigenvalues σ_i², so w = sqrt(det) and σ_min are those of
+        the rank-min(m, n) Jacobian.
+        """
         lam2 = self.damping**2
         if self.adaptive is None:
             return lam2
@@ -266,17 +289,19 @@ class DampedLeastSquares(Mapping):
 
     def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
         m, n = J.shape
-        JJt = J @ J.T
-        lam2 = self.damping_squared(JJt)
-        self.last_damping = float(np.sqrt(lam2))
         if m <= n:
+            JJt = J @ J.T
+            lam2 = self.damping_squared(JJt)
+            self.last_damping = float(np.sqrt(lam2))
             JJt.flat[:: m + 1] += lam2
             c, info = lapack.dpotrf(JJt, lower=1)
             if info != 0:  # λ = 0 at a singular J (adaptive far from threshold): least squares
                 return np.linalg.lstsq(J, f, rcond=None)[0]
             y, _ = lapack.dpotrs(c, f, lower=1)
             return y @ J  # Jᵀ y
-        JtJ = J.T @ J
+        JtJ = J.T @ J  # tall J (more task rows than joints)
+        lam2 = self.damping_squared(JtJ)
+        self.last_damping = float(np.sqrt(lam2))
         JtJ.flat[:: n + 1] += lam2
         c, info = lapack.dpotrf(JtJ, lower=1)
         if info != 0:

@@ -14,7 +14,9 @@
 Nothing is tuned to match the paper's numbers. The paper states no units for its gains,
 no motor data and no figure data; our reading of the gains' units is that of
 :mod:`taskspace.controller` (N·m/rad through J⁻¹, N/m with Jᵀ). Runs that diverge or
-saturate the motors are kept and marked in the table's ``status`` column.
+saturate the motors, and J⁻¹ runs stopped by a singular J
+(:class:`~taskspace.SingularJacobianError`), are kept and marked in the table's
+``status`` column.
 
 Outputs (all under ``out_dir``), for each ``l2`` with tag ``l2_<value>m``:
 ``fig5_desired_x1_<tag>.png``, ``fig6_desired_x2_<tag>.png``, ``fig7_det_j_<tag>.png``,
@@ -34,7 +36,7 @@ import numpy as np
 
 from .arm import Arm
 from .controller import TaskSpaceController
-from .errors import ParameterError, SimulationError
+from .errors import ParameterError, SimulationError, SingularJacobianError
 from .motor import DCMotor
 from .pid import PID
 from .plant import Plant
@@ -97,7 +99,7 @@ class PaperRow(NamedTuple):
     paper_peak_m: float  #: what the paper reports [m]
     peak_voltage_v: float  #: max |motor voltage| applied [V]
     saturated_pct: float  #: share of control periods with a voltage at the rail [%]
-    status: str  #: ``"ok"``, ``"saturated"`` or ``"diverged at t = … s"``
+    status: str  #: ``"ok"``, ``"saturated"``, ``"diverged at t = … s"``, ``"singular J at …"``
 
 
 class PaperStudy(NamedTuple):
@@ -222,6 +224,11 @@ def _run_case(
         if err.result is None or len(err.result) == 0:
             raise
         return err.result, f"diverged at t = {err.time:.3g} s"
+    except SingularJacobianError as err:  # J⁻¹ met a singularity: keep the run so far
+        result = getattr(err, "result", None)
+        if result is None or len(result) == 0:
+            raise
+        return result, f"singular J at t = {getattr(err, 'time', math.nan):.3g} s"
 
 
 def _row(l2: float, case: PaperCase, res: Result, status: str, motor: DCMotor) -> PaperRow:

@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 from scipy.linalg.blas import daxpy as _daxpy
 
-from ._validation import as_vector
+from ._validation import as_vector, positive
 from .errors import DimensionError, ParameterError
 
 AntiWindup = Literal["conditional", "back_calculation", "none"]
@@ -34,7 +34,14 @@ _ANTI_WINDUP = ("conditional", "back_calculation", "none")
 
 
 def _gain(name: str, value: float | np.ndarray) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
+    try:
+        arr = np.asarray(value, dtype=np.float64) if not np.iscomplexobj(value) else None
+    except (TypeError, ValueError) as err:
+        raise ParameterError(
+            f"PID gain {name} must be a number or an array of numbers, got {value!r:.80}"
+        ) from err
+    if arr is None:
+        raise ParameterError(f"PID gain {name} must be real, got {value!r:.80}")
     if arr.ndim > 1:
         raise DimensionError(
             f"PID gain {name} must be a scalar or a 1-D per-axis array, got shape {arr.shape}"
@@ -62,10 +69,14 @@ class PID:
             conditional integration: while saturated, an axis whose error would grow
             ``|∫e|`` further is not integrated (integration that unwinds continues).
         ``"back_calculation"``
-            the integral state bleeds off at rate ``(1 − ratio) / tracking_time``, where
-            ``ratio ∈ [0, 1]`` is the fraction of the command the actuators delivered
-            (1 = unsaturated), passed by the controller:
-            ``İ = e − (1 − ratio) I / T_t``.
+            back-calculation (Åström & Hägglund) from the actuator output: with
+            ``Δv = v_sat − v`` the part of the last task command the actuators did not
+            deliver (passed by the controller as ``deficit``, computed from the clipped
+            motor voltages and mapped back into task space),
+            ``İ = e + Δv / (k_i T_t)``, i.e. the integral term ``k_i I`` is pulled
+            towards the delivered command with time constant ``T_t``. If only a scalar
+            ``ratio`` (delivered / commanded, in [0, 1]) is known, the integral leaks
+            instead: ``İ = e − (1 − ratio) I / T_t``.
         ``"none"``
             plain integration.
     integral_limit :
@@ -152,8 +163,8 @@ class PID:
         if dim is not None:
             if self.dim is not None and dim != self.dim:
                 raise DimensionError(
-                    f"PID has per-axis gains of length {self.dim}, but the task has "
-                    f"{dim} rows; give {dim} gains per axis or scalar gains"
+                    f"PID has per-axis gains (kp, ki, kd) of length {self.dim}, but the task has "
+                    f"{dim} rows; give {dim} gains per axis (shape ({dim},)) or scalar gains"
                 )
             n = dim
         else:
@@ -167,6 +178,7 @@ class PID:
         dt: float,
         saturated: bool = False,
         ratio: float = 1.0,
+        deficit: np.ndarray | None = None,
     ) -> np.ndarray:
         """Advance the integral by one period and return the PID output ``v``.
 
@@ -182,7 +194,11 @@ class PID:
             True if the actuators saturated on the previous command (anti-windup).
         ratio :
             Fraction of the previous command the actuators delivered, in [0, 1]
-            (used by ``"back_calculation"``).
+            (used by ``"back_calculation"`` when ``deficit`` is not given).
+        deficit :
+            ``v_sat − v`` of the previous step, shape ``(task_dim,)`` [gain unit × error
+            unit]: the task-space command the actuators did not deliver (used by
+            ``"back_calculation"``; ``None`` when nothing saturated).
 
         Returns
         -------
@@ -205,8 +221,14 @@ class PID:
             integral += tmp
         else:
             _daxpy(self.error, integral, a=dt)  # ∫e += e dt, in place (one BLAS call)
-        if ratio < 1.0 and self._back_calculation:
-            integral *= max(0.0, 1.0 - (1.0 - max(ratio, 0.0)) * dt / self.tracking_time)
+        if self._back_calculation:
+            if deficit is not None:  # İ = e + Δv / (k_i T_t) on the axes with k_i > 0
+                ki = np.broadcast_to(self.ki, integral.shape)
+                np.divide(deficit, ki * self.tracking_time, out=tmp, where=ki > 0)
+                tmp[ki <= 0] = 0.0
+                _daxpy(tmp, integral, a=dt)
+            elif ratio < 1.0:
+                integral *= max(0.0, 1.0 - (1.0 - max(ratio, 0.0)) * dt / self.tracking_time)
         if self.integral_limit is not None:
             np.clip(integral, -self.integral_limit, self.integral_limit, out=integral)
         if self._scalar:
@@ -220,7 +242,7 @@ class PID:
         """Validated convenience form of :meth:`update` (copies the output)."""
         e = as_vector("e", e)
         e_dot = as_vector("e_dot", e_dot, e.shape[0])
-        return self.update(e, e_dot, dt).copy()
+        return self.update(e, e_dot, positive("dt", dt)).copy()
 
     def scaled(self, factor: float) -> PID:
         """A copy with all three gains multiplied by ``factor`` (same anti-windup)."""

@@ -185,16 +185,19 @@ def _check_integrator(name: str) -> str:
 class _Stepper:
     """Integrates a plant over one control period in ``substeps`` substeps of ``h``.
 
-    The state lives in two ping-pong buffers ``w = [q | v | i | q_m | v_m | τ | q̈ | 1]``
-    (``q_m, v_m`` the extrapolated midpoint state, ``τ`` the substep's joint torque).
-    One substep of the default scheme is
+    The state lives in two ping-pong buffers ``w = [q | v | i | q_m | v_m | τ | u | q̈]``
+    (``q_m, v_m`` the extrapolated midpoint state, ``τ`` the substep's joint torque, ``u``
+    the voltages held over the period; ``i``, ``τ`` and ``u`` are empty for a torque-driven
+    plant, whose held torque is passed to ABA as it is). One substep of the default scheme
+    is
 
-        q̈ = ABA(q_m, v_m, τ);  w[q̈] = q̈;  w_next[:-nv-1] = G w
+        w[q̈] = ABA(q_m, v_m, τ);  w_next[:-nv] = w @ GT
 
     with ``G`` the linear rest of the scheme (including the next substep's midpoint and
-    torque) and its last column the effect of the input held over the period
-    (:meth:`advance`). Continuous or spherical joints (``pin.integrate`` not additive)
-    and ``integrator="rk4"`` go through :meth:`_substep_general` instead.
+    torque, and ``u`` carried over). :meth:`advance` runs the substeps in pairs, one ABA
+    call and one matrix-vector product each, on preallocated views. Continuous or
+    spherical joints (``pin.integrate`` not additive) and ``integrator="rk4"`` go through
+    :meth:`_substep_general` instead.
     """
 
     def __init__(self, plant: Plant, h: float, substeps: int, integrator: str = "semi-implicit"):
@@ -213,26 +216,37 @@ class _Stepper:
                     f"substep h = {h:g} s > 2.5 L/R = {2.5 * tau_e:g} s; use more substeps or "
                     f"integrator='semi-implicit' (exact in the current)"
                 )
-        # buffer layout: q, v, i, qm, vm, tau, a, 1
-        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": nv, "a": nv}
+        # buffer layout: q, v, i, qm, vm, tau, u, a (tau and u only with motors)
+        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": ni, "u": ni, "a": nv}
         self.sl: dict[str, slice] = {}
         start = 0
         for key, size in sizes.items():
             self.sl[key] = slice(start, start + size)
             start += size
-        self.nw = start + 1
-        self.nout = self.sl["a"].start  # rows produced by G
+        self.nw = start
+        self.nout = self.sl["a"].start  # entries produced by G
         self.ns = nq + nv + ni  # the physical state q, v, i
         self.bufs = [np.zeros(self.nw), np.zeros(self.nw)]
-        for b in self.bufs:
-            b[-1] = 1.0
         self.views = [self._views(b) for b in self.bufs]
+        self._phys = [b[: self.ns] for b in self.bufs]
+        # per current buffer c: (w, q_m, v_m, τ, u, head) of c, (w, q_m, v_m, τ, head) of 1 - c
+        self._plans = [
+            (
+                self.bufs[c],
+                *self.views[c][3:],
+                self.bufs[1 - c],
+                *self.views[1 - c][3:6],
+                self.views[1 - c][7],
+            )
+            for c in (0, 1)
+        ]
         self.cur = 0
         self._fast = plant.additive and integrator == "semi-implicit"
         self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
         self.u = np.zeros(nv)
         self._a_prev = np.zeros(nv)
         self._primed = False
+        self.a_slot = self.sl["a"]
         if self._fast:
             self._build_matrices()
 
@@ -245,6 +259,7 @@ class _Stepper:
             b[s["qm"]],
             b[s["vm"]],
             b[s["tau"]],
+            b[s["u"]],
             b[: self.nout],
         )
 
@@ -263,11 +278,10 @@ class _Stepper:
         return E, F, tau_i, tau_v, tau_u
 
     def _build_matrices(self) -> None:
-        """``G`` (stored transposed, for ``w @ GT``) and the input maps, for substep h."""
+        """``G`` (stored transposed, for ``w @ GT``) and ``TT`` (``τ = w @ TT``), for h."""
         s, h, nv = self.sl, self.h, self.nv
         eye = np.eye(nv)
         G = np.zeros((self.nout, self.nw))
-        Gu = np.zeros((self.nout, nv))  # effect of the held input u
         G[s["q"], s["q"]] = eye
         G[s["q"], s["v"]] = h * eye
         G[s["q"], s["a"]] = 0.5 * h * h * eye
@@ -276,32 +290,35 @@ class _Stepper:
         G[s["qm"]] = G[s["q"]] + 0.5 * h * G[s["v"]]
         G[s["vm"]] = G[s["v"]]
         G[s["vm"], s["a"]] += 0.5 * h * eye
-        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (last row: input part)
-        if self.m is None:
-            Gu[s["tau"]] = eye
-            self.TuT = eye.copy()
-        else:
+        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (motors only)
+        if self.m is not None:
             m = self.m
             E, _, tau_i, tau_v, tau_u = self._motor_coefficients()
             G[s["i"], s["i"]] = np.diag(E)
             G[s["i"], s["vm"]] = np.diag(-(1.0 - E) * m.back_emf_gain / m.resistance)
-            Gu[s["i"]] = np.diag((1.0 - E) / m.resistance)
+            G[s["i"], s["u"]] = np.diag((1.0 - E) / m.resistance)
+            G[s["u"], s["u"]] = eye  # the held input is carried to the next substep
             G[s["tau"]] = tau_i[:, None] * G[s["i"]] + tau_v[:, None] * G[s["vm"]]
-            Gu[s["tau"]] = tau_i[:, None] * Gu[s["i"]] + np.diag(tau_u)
+            G[s["tau"], s["u"]] += np.diag(tau_u)
             TT[s["i"]] = np.diag(tau_i)
             TT[s["vm"]] = np.diag(tau_v)
-            self.TuT = np.diag(tau_u)
+            TT[s["u"]] = np.diag(tau_u)
         self.GT = np.ascontiguousarray(G.T)
-        self.GuT = np.ascontiguousarray(Gu.T)
         self.TT = TT
-        self._GT_input, self._TT_input = self.GT[-1], TT[-1]  # rows fed by u
-        self._GT_input_tau = self._GT_input[s["tau"]]
-        self.a_slot = s["a"]
+        self._loop_constants = (
+            self.model,
+            self.data,
+            pin.aba,
+            np.dot,
+            self.GT,
+            self.a_slot,
+            self.substeps,
+        )
 
     # ------------------------------------------------------------------ state i/o
     def set_state(self, state: PlantState) -> None:
         """Load ``state``; the first :meth:`advance` computes its acceleration."""
-        q, v, i, qm, vm, _, _ = self.views[self.cur]
+        q, v, i, qm, vm, *_ = self.views[self.cur]
         q[:], v[:] = state.q, state.v
         if self.ni:
             i[:] = state.current
@@ -313,7 +330,7 @@ class _Stepper:
 
     def _prime(self) -> None:
         """First substep of a run: q̈ at the initial state seeds the midpoint velocity."""
-        q, v, i, _, vm, _, _ = self.views[self.cur]
+        q, v, i, _, vm, *_ = self.views[self.cur]
         if self.m is None:
             tau_now = self.u
         else:
@@ -345,46 +362,62 @@ class _Stepper:
 
     def physical_state(self) -> np.ndarray:
         """``[q, v, i]`` of the current buffer (a view)."""
-        return self.bufs[self.cur][: self.ns]
+        return self._phys[self.cur]
 
     # ------------------------------------------------------------------ stepping
-    def advance(self, u: np.ndarray) -> None:
-        """Advance ``substeps`` substeps under the (already clipped) input ``u``."""
-        self.u[:] = u
-        if not self._primed:
-            self._prime()
+    def advance(self, u: np.ndarray) -> np.ndarray:
+        """Advance ``substeps`` substeps under the (already clipped) input ``u``.
+
+        ``u`` must stay unchanged during the call (a torque-driven plant passes it to ABA
+        as is). Returns :meth:`physical_state`, the view ``[q, v, i]`` of the new state.
+        """
         if not self._fast:
+            self.u[:] = u
+            if not self._primed:
+                self._prime()
             for _ in range(self.substeps):
                 self._substep_general()
-            return
-        GT, dot = self.GT, np.dot
-        bufs, views, cur = self.bufs, self.views, self.cur
-        _, _, _, qm, vm, tau, _ = views[cur]
-        if self.m is None:  # τ = u: copies instead of products
-            self._GT_input_tau[:] = u
-            tau[:] = u
+            return self._phys[self.cur]
+        if not self._primed:
+            self.u[:] = u
+            self._prime()
+        cur = self.cur
+        w0, qm0, vm0, tau0, u0, head0, w1, qm1, vm1, tau1, head1 = self._plans[cur]
+        if self.m is None:  # the held torque goes to ABA as it is
+            tau0 = tau1 = u
         else:
-            dot(u, self.GuT, out=self._GT_input)
-            dot(u, self.TuT, out=self._TT_input)
-            dot(bufs[cur], self.TT, out=tau)
-        model, data, aba = self.model, self.data, pin.aba
-        a_slot, limited = self.a_slot, self._limited
-        for _ in range(self.substeps):
-            w = bufs[cur]
-            w[a_slot] = aba(model, data, qm, vm, tau)
+            u0[:] = u
+            np.dot(w0, self.TT, tau0)  # this substep's torque under the new input
+            if self._limited:
+                self._advance_limited()
+                return self._phys[self.cur]
+        model, data, aba, dot, GT, a, n = self._loop_constants
+        for _ in range(n >> 1):  # two substeps per pass: no buffer swap in the loop
+            w0[a] = aba(model, data, qm0, vm0, tau0)
+            dot(w0, GT, head1)
+            w1[a] = aba(model, data, qm1, vm1, tau1)
+            dot(w1, GT, head0)
+        if n & 1:
+            w0[a] = aba(model, data, qm0, vm0, tau0)
+            dot(w0, GT, head1)
             cur ^= 1
-            _, _, _, qm, vm, tau, head = views[cur]
-            dot(w, GT, out=head)
-            if limited:
-                self._limit_current(cur)
-        self.cur = cur
+            self.cur = cur
+        return self._phys[cur]
 
-    def _limit_current(self, cur: int) -> None:
+    def _advance_limited(self) -> None:
+        """The substeps with a current limit: ``|i| <= max_current`` after each one."""
         assert self.m is not None
-        i, tau = self.views[cur][2], self.views[cur][5]
-        imax = self.m.max_current
-        np.minimum(np.maximum(i, -imax, out=i), imax, out=i)
-        np.dot(self.bufs[cur], self.TT, out=tau)
+        model, data, aba, dot, GT, a = self.model, self.data, pin.aba, np.dot, self.GT, self.a_slot
+        imax, TT, cur = self.m.max_current, self.TT, self.cur
+        for _ in range(self.substeps):
+            w, (_, _, _, qm, vm, tau, _, _) = self.bufs[cur], self.views[cur]
+            w[a] = aba(model, data, qm, vm, tau)
+            cur ^= 1
+            _, _, i, _, _, tau, _, head = self.views[cur]
+            dot(w, GT, out=head)
+            np.minimum(np.maximum(i, -imax, out=i), imax, out=i)
+            dot(self.bufs[cur], TT, out=tau)
+        self.cur = cur
 
     def _derivative(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, ...]:
         if self.m is None:

@@ -72,6 +72,12 @@ class Sensors:
         if p >= 1.0:
             raise ParameterError(f"camera_dropout must be in [0, 1), got {camera_dropout!r}")
         self.camera_dropout = p
+        try:
+            np.random.default_rng(seed)
+        except (TypeError, ValueError) as err:
+            raise ParameterError(
+                f"seed must be None or a non-negative integer, got {seed!r:.80}"
+            ) from err
         self.seed = seed
         self.reset(1e-3)
 

@@ -21,13 +21,20 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ._run_report import warn_about_run
 from ._validation import positive
 from .controller_base import Controller, Measurement
-from .errors import DimensionError, ParameterError, SimulationError, ViewerWarning
+from .errors import (
+    DimensionError,
+    ParameterError,
+    SimulationError,
+    TaskspaceError,
+    ViewerWarning,
+)
 from .plant import Plant, PlantState, _check_integrator, _Stepper
 from .result import Result
 from .sensors import Sensors, as_sensors
-from .trajectories import Trajectory, as_trajectory
+from .trajectories import Reference, Trajectory, as_trajectory
 
 MOTOR_SUBSTEP = 1e-4
 """Longest default physics substep [s] for voltage-driven plants (>= 10 kHz physics)."""
@@ -36,6 +43,7 @@ TORQUE_SUBSTEP = 1e-3
 VIEWER_PERIOD = 1.0 / 30.0
 """Simulated time [s] between two viewer updates."""
 _ABSURD = 1e16  # |state|² beyond this (|q|, |q̇|, |i| ~ 1e8) counts as diverged
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 def default_substeps(plant: Plant, dt: float) -> int:
@@ -99,7 +107,18 @@ def simulate(
     SimulationError
         If the state becomes NaN/Inf or absurdly large, or the controller returns NaN/Inf;
         ``err.time`` is the time and ``err.result`` the :class:`Result` up to the last good
-        sample.
+        sample. Also when the encoders (``sensors``) read NaN/Inf.
+    TaskspaceError
+        Raised by ``controller.step`` (e.g. :class:`~taskspace.SingularJacobianError` from
+        J⁻¹ at a singularity) is re-raised as it is, with ``err.time`` and ``err.result``
+        (the samples before that step) set as for :class:`SimulationError`.
+
+    Warns
+    -----
+    SimulationWarning
+        After the run, if the motor voltage sat at ``±max_voltage`` for 0.1 s or more in
+        total, or the camera gave no finite reading at some instants (dropouts); the
+        message gives the times.
     """
     if not isinstance(plant, Plant):
         raise ParameterError(f"plant must be a taskspace.Plant, got {type(plant).__name__}")
@@ -155,6 +174,21 @@ def simulate(
         "controller": repr(controller),
     }
     result = log.result(last + 1, meta)
+    warn_about_run(
+        result,
+        None if plant.motor_arrays is None else plant.motor_arrays.max_voltage,
+        sens is not None,
+    )
+    if run.raised is not None:  # the controller raised: keep its type, add the time and result
+        err, time = run.raised
+        if hasattr(err, "add_note"):  # Python >= 3.11: shown under the traceback
+            err.add_note(  # type: ignore[attr-defined]
+                f"raised by {type(controller).__name__}.step at t = {time:.6g} s; "
+                f"err.result holds the run up to t = {result.t[-1] if len(result) else 0:.6g} s"
+            )
+        if isinstance(err, TaskspaceError):
+            err.time, err.result = time, result  # type: ignore[attr-defined]
+        raise err
     if run.failure is not None:
         message, time = run.failure
         raise SimulationError(message, time=time, result=result)
@@ -169,10 +203,13 @@ class _Log:
         m, nv = arm.task_dim, plant.nv
         self.plant = plant
         self.sensors = False
-        self.q = np.zeros((n, plant.nq))
-        self.v = np.zeros((n, nv))
-        self.i = np.full((n, nv), np.nan)
-        self.x = np.zeros((n, m))
+        nq, ni = plant.nq, nv if plant.voltage_driven else 0
+        self.state = np.zeros((n, nq + nv + ni))  # rows [q, v, i]: one copy per sample
+        self.q = self.state[:, :nq]
+        self.v = self.state[:, nq : nq + nv]
+        self.i = self.state[:, nq + nv :] if ni else np.full((n, nv), np.nan)
+        self.kinematics = _TaskKinematics(arm, n)
+        self.x = self.kinematics.x
         self.x_des = np.zeros((n, m))
         self.x_meas = np.zeros((n, m))
         self.u = np.full((n, nv), np.nan)
@@ -181,7 +218,9 @@ class _Log:
         plant, arm = self.plant, self.plant.arm
         q, v, x, x_des = self.q[:n], self.v[:n], self.x[:n], self.x_des[:n]
         error = _task_errors(arm, x_des, x)
-        det_j, manip = _jacobian_measures(arm, q)
+        kin = self.kinematics
+        kin.finish(n)
+        det_j, manip = kin.det_j[:n].copy(), kin.manipulability[:n].copy()
         ma = plant.motor_arrays
         if ma is None:
             torque, voltage = self.u[:n].copy(), np.full((n, plant.nv), np.nan)
@@ -215,22 +254,71 @@ def _task_errors(arm: Any, x_des: np.ndarray, x: np.ndarray) -> np.ndarray:
     )
 
 
-def _jacobian_measures(arm: Any, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``det J`` (NaN unless square) and ``sqrt(det(J Jᵀ))`` at every sample."""
-    n, m, nv = len(q), arm.task_dim, arm.nv
-    if n == 0:
-        return np.zeros(0), np.zeros(0)
-    model, data = arm.model, arm.model.createData()
-    rows, frame, lwa = np.asarray(arm.task_rows), arm.ee_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if (np.diff(rows) == 1).all() else rows
-    jacobian = pin.computeFrameJacobian
-    Js = np.full((n, m, nv), np.nan)
-    finite = np.isfinite(q).all(axis=1)
-    for k in np.flatnonzero(finite):
-        Js[k] = jacobian(model, data, q[k], frame, lwa).reshape(6, nv)[index]
-    det_j = np.linalg.det(Js) if m == nv else np.full(n, np.nan)
-    gram = np.linalg.det(Js @ np.swapaxes(Js, 1, 2))
-    return det_j, np.sqrt(np.maximum(gram, 0.0))
+class _TaskKinematics:
+    """The true arm's task position and Jacobian measures at every sample, in one pass.
+
+    :attr:`measure` ``(q, k)`` calls Pinocchio's frame Jacobian (its forward pass also
+    places the end effector), logs ``x(q)`` in row ``k`` of :attr:`x` and returns that
+    row; samples come in order and q is trusted (it comes from the integrator). The frame
+    Jacobians are kept for a block of samples; ``det J`` (square J only) and
+    ``sqrt(det(J Jᵀ))`` are computed per block, vectorized, into :attr:`det_j` and
+    :attr:`manipulability`; :meth:`finish` does the last block.
+    """
+
+    BLOCK = 256
+
+    def __init__(self, arm: Any, n: int) -> None:
+        model, data, frame = arm.model, arm.model.createData(), arm.ee_id
+        jacobian, place, lwa = pin.computeFrameJacobian, pin.updateFramePlacement, _LWA
+        rows = np.asarray(arm.task_rows)
+        m, nv, size = len(rows), arm.nv, self.BLOCK
+        index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if (np.diff(rows) == 1).all() else rows
+        self.index, self.square = index, m == nv
+        self.det_j, self.manipulability = np.full(n, np.nan), np.full(n, np.nan)
+        self.frame_jacobians = J6 = np.empty((size, 6, nv))
+        rows_of = J6[:, :, 0] if nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
+        self.start = 0
+        if isinstance(index, slice) and rows[-1] < 3:  # x = rows of the frame translation
+            P = np.zeros((n, 3))
+            self.x = X = P[:, index]
+
+            def measure(q: np.ndarray, k: int) -> np.ndarray:
+                j = k - self.start
+                if j == size:
+                    self._reduce(k)
+                    self.start, j = k, 0
+                rows_of[j] = jacobian(model, data, q, frame, lwa)
+                P[k] = place(model, data, frame).translation
+                return X[k]
+
+        else:  # orientation rows or non-contiguous rows
+            self.x = X = np.zeros((n, m))
+            task_position = arm.task_position
+
+            def measure(q: np.ndarray, k: int) -> np.ndarray:
+                j = k - self.start
+                if j == size:
+                    self._reduce(k)
+                    self.start, j = k, 0
+                rows_of[j] = jacobian(model, data, q, frame, lwa)
+                xk = X[k]
+                xk[:] = task_position(q)
+                return xk
+
+        self.measure = measure
+
+    def _reduce(self, end: int) -> None:
+        start = self.start
+        Js = self.frame_jacobians[: end - start][:, self.index]
+        if self.square:
+            self.det_j[start:end] = np.linalg.det(Js)
+        gram = np.linalg.det(Js @ Js.transpose(0, 2, 1))
+        self.manipulability[start:end] = np.sqrt(np.maximum(gram, 0.0))
+
+    def finish(self, n: int) -> None:
+        """Compute the measures of the samples ``start … n-1`` (the last block)."""
+        if n > self.start:
+            self._reduce(n)
 
 
 class _Run:
@@ -252,6 +340,7 @@ class _Run:
         self.stepper, self.log, self.sensors, self.viewer = stepper, log, sensors, viewer
         self.progress = progress
         self.failure: tuple[str, float] | None = None
+        self.raised: tuple[Exception, float] | None = None
         self.view_every = max(1, round(VIEWER_PERIOD / dt))
 
     def _bar(self, total: int) -> Any:
@@ -302,35 +391,46 @@ class _Run:
 
     def _loop(self, n_steps: int, bar: Any) -> int:
         log, stepper, sens, nv = self.log, self.stepper, self.sensors, self.plant.nv
-        ctrl_step, sample, dt = self.controller.step, self.traj.sample, self.dt
-        task_position = _task_position_function(self.plant.arm)
-        Q, V, I, X, XM, XD, U = log.q, log.v, log.i, log.x, log.x_meas, log.x_des, log.u
+        ctrl_step, dt, viewer = self.controller.step, self.dt, self.viewer
+        view_every = self.view_every
+        task_position = log.kinematics.measure
+        S, Q, V, XM, U = log.state, log.q, log.v, log.x_meas, log.u
+        refs = _References(self.traj, dt, n_steps + 1, log.x_des)
+        block, first, end = refs.block, 0, 0
+        advance, s = stepper.advance, stepper.physical_state()
         ma = self.plant.motor_arrays
-        clip = voltage_driven = ma is not None
+        clip = ma is not None
         vmax = ma.max_voltage if ma is not None else np.zeros(nv)
         vmin = -vmax
         shape, ndarray, isfinite = (nv,), np.ndarray, math.isfinite
-        minimum, maximum = np.minimum, np.maximum
+        minimum, maximum, new = np.minimum, np.maximum, tuple.__new__
         chunk = max(1, n_steps // 100)
         for k in range(n_steps + 1):
             t = k * dt
-            qk, vk, xk = Q[k], V[k], X[k]
-            q_now, v_now, i_now = stepper.physical_views()
-            qk[:] = q_now
-            vk[:] = v_now
-            if voltage_driven:
-                I[k] = i_now
-            xk[:] = task_position(qk)
+            S[k] = s
+            qk, vk = Q[k], V[k]
+            xk = task_position(qk, k)  # writes X[k] (and J of sample k)
             if sens is None:
-                meas = Measurement(t, qk, vk, xk)
+                meas = new(Measurement, (t, qk, vk, xk))
             else:
                 qm, vm = sens.measure_joints(qk, vk)
+                if not isfinite(qm.dot(qm) + vm.dot(vm)):
+                    self.failure = (
+                        f"the encoders gave a non-finite reading at t = {t:.6g} s: "
+                        f"q = {qm}, v = {vm}",
+                        t,
+                    )
+                    return k - 1
                 xm = XM[k]
                 xm[:] = sens.measure_task(t, xk)
                 meas = Measurement(t, qm, vm, xm)
-            ref = sample(t)
-            XD[k] = ref.x
-            u = ctrl_step(meas, ref, dt)
+            if k == end:
+                block, first, end = refs.fill(k)
+            try:
+                u = ctrl_step(meas, block[k - first], dt)
+            except Exception as err:  # e.g. SingularJacobianError: re-raised with the time
+                self.raised = (err, t)
+                return k - 1
             if u.__class__ is not ndarray or u.shape != shape:
                 u = self._coerce(u, t)
             uk = U[k]
@@ -338,20 +438,17 @@ class _Run:
                 minimum(maximum(u, vmin, out=uk), vmax, out=uk)
             else:
                 uk[:] = u
-            if self.viewer is not None and k % self.view_every == 0:
+            if viewer is not None and k % view_every == 0:
                 self._show(t, k)
-            if not isfinite(uk.dot(uk)):
-                self.failure = (
-                    f"{type(self.controller).__name__} returned a non-finite "
-                    f"{self.plant.input_name} command at t = {t:.6g} s: {np.asarray(u)}",
-                    t,
-                )
-                return k
+                viewer = self.viewer  # None once it has failed
             if k == n_steps:
+                if not isfinite(uk.dot(uk)):
+                    return self._bad_command(u, t, k)
                 break
-            stepper.advance(uk)
-            s = stepper.physical_state()
+            s = advance(uk)  # a non-finite command makes the state non-finite: caught below
             if not s.dot(s) < _ABSURD:
+                if not isfinite(uk.dot(uk)):
+                    return self._bad_command(u, t, k)
                 self.failure = (
                     f"the simulation diverged between t = {t:.6g} s and t = {t + dt:.6g} s "
                     f"(state {'NaN/Inf' if not np.isfinite(s).all() else 'beyond 1e8'}); "
@@ -365,21 +462,37 @@ class _Run:
             bar.update(n_steps - bar.n)
         return n_steps
 
+    def _bad_command(self, u: Any, t: float, k: int) -> int:
+        self.failure = (
+            f"{type(self.controller).__name__} returned a non-finite "
+            f"{self.plant.input_name} command at t = {t:.6g} s: {np.asarray(u)}",
+            t,
+        )
+        return k
 
-def _task_position_function(arm: Any) -> Any:
-    """A fast ``q -> x(q)`` for the loop (no validation: q comes from the integrator)."""
-    model, data, frame = arm.model, arm.model.createData(), arm.ee_id
-    fk, place = pin.forwardKinematics, pin.updateFramePlacement
-    rows = np.asarray(arm.task_rows)
-    if (rows < 3).all():
-        index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if (np.diff(rows) == 1).all() else rows
 
-        def position(q: np.ndarray) -> np.ndarray:
-            fk(model, data, q)
-            return place(model, data, frame).translation[index]
+class _References:
+    """The trajectory sampled ahead in blocks (``sample_many``): one ``Reference`` per step.
 
-        return position
-    return arm.task_position
+    Sample ``k`` is the reference at ``t_k = k dt`` (``trajectory.sample(k * dt)``); its
+    ``x`` is a row of the log's ``x_des``, written here.
+    """
+
+    BLOCK = 256
+
+    def __init__(self, traj: Trajectory, dt: float, n: int, x_des: np.ndarray) -> None:
+        self.traj, self.dt, self.n, self.x_des = traj, dt, n, x_des
+        self.block: list[Reference] = []
+
+    def fill(self, k: int) -> tuple[list[Reference], int, int]:
+        """Sample ``t_k … t_k+BLOCK-1``: the references, ``k`` and the end index."""
+        end = min(k + self.BLOCK, self.n)
+        ref = self.traj.sample_many(np.arange(k, end) * self.dt)
+        x = self.x_des[k:end]
+        x[:] = ref.x
+        new = tuple.__new__
+        self.block = [new(Reference, r) for r in zip(x, ref.xd, ref.xdd, strict=True)]
+        return self.block, k, end
 
 
 __all__ = ["Measurement", "PlantState", "default_substeps", "simulate"]

@@ -39,7 +39,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import ParameterError, TaskspaceWarning
+from ._run_report import SATURATION_WARNING_TIME
+from .errors import ParameterError, SimulationWarning, TaskspaceWarning
 from .sweep_run import RunSpec, run_spec
 
 if TYPE_CHECKING:
@@ -218,17 +219,46 @@ def sweep(
     writer = _Writer(path, truncate=not resume)
     bar = _bar(progress, len(order), len(rows))
     try:
-        for spec, row in _execute(todo, runner, scheduler, workers):
-            row = {**row, "run_id": spec.run_id}
-            rows[spec.run_id] = row
-            writer.write(row)
-            if bar is not None:
-                bar.update(1)
+        with warnings.catch_warnings():
+            if scheduler == "serial":  # one summary below instead of a warning per run
+                warnings.simplefilter("ignore", SimulationWarning)
+            for spec, row in _execute(todo, runner, scheduler, workers):
+                row = {**row, "run_id": spec.run_id}
+                rows[spec.run_id] = row
+                writer.write(row)
+                if bar is not None:
+                    bar.update(1)
     finally:
         writer.close()
         if bar is not None:
             bar.close()
-    return SweepResult([rows[rid] for rid in order], path)
+    result = SweepResult([rows[rid] for rid in order], path)
+    _warn_saturation(result.rows)
+    return result
+
+
+def _warn_saturation(rows: list[dict[str, Any]]) -> None:
+    """One :class:`SimulationWarning` for the runs whose motor voltage sat at its limit.
+
+    Counted like :func:`taskspace.simulate`'s per-run warning (which the sweep's runs do
+    not show): at least :data:`SATURATION_WARNING_TIME` at ±max_voltage in total.
+    """
+    saturated = [
+        r
+        for r in rows
+        if r.get("saturation") is not None
+        and r["saturation"] * r.get("samples", 0) * r.get("dt", 0.0)
+        >= SATURATION_WARNING_TIME - 1e-12
+    ]
+    if saturated:
+        warnings.warn(
+            f"{len(saturated)} of {len(rows)} runs had a motor voltage at ±max_voltage for "
+            f">= {SATURATION_WARNING_TIME:g} s in total (row field 'saturation': the share of "
+            "control periods); the commanded torque was not delivered there (check the gains "
+            "or the trajectory)",
+            SimulationWarning,
+            stacklevel=3,
+        )
 
 
 def _bar(progress: bool, total: int, initial: int) -> Any:
@@ -281,7 +311,7 @@ def _executor(scheduler: Any, workers: int | None, n_runs: int) -> Iterator[Exec
         n = workers if workers is not None else (os.cpu_count() or 1)
         if n < 1:
             raise ParameterError(f"workers must be >= 1, got {workers!r}")
-        pool = ProcessPoolExecutor(max_workers=min(n, n_runs))
+        pool = ProcessPoolExecutor(max_workers=min(n, n_runs), initializer=_quiet_worker)
         ok = False
         try:
             yield pool
@@ -303,6 +333,11 @@ def _executor(scheduler: Any, workers: int | None, n_runs: int) -> Iterator[Exec
             f"scheduler must be None, 'processes', 'serial', a Dask address 'tcp://HOST:PORT', "
             f"a distributed.Client or a concurrent.futures.Executor, got {scheduler!r}"
         )
+
+
+def _quiet_worker() -> None:
+    """Process-pool initializer: no per-run SimulationWarning (the sweep sums them up)."""
+    warnings.simplefilter("ignore", SimulationWarning)
 
 
 def _dask_client(address: str) -> Any:

@@ -31,7 +31,7 @@ import numpy as np
 
 from .arm import Arm
 from .controller import TaskSpaceController
-from .errors import ParameterError, SimulationError, TaskspaceError
+from .errors import ParameterError, TaskspaceError
 from .gains import suggest
 from .motor import DCMotor
 from .pid import PID
@@ -250,9 +250,11 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
         The resolved spec fields plus ``run_id``, ``status`` (``"ok"``, ``"diverged"`` —
         the simulator stopped on NaN/Inf or the peak error exceeds ``diverge_error`` —
         or ``"failed"``: the controller could not run, e.g. J⁻¹ of a rectangular J),
-        ``diverged`` (bool), ``diverge_time`` [s], ``max_error`` / ``rms_error`` /
-        ``final_error`` [m] (true task error, eq. 16), ``late_max_error`` [m] (peak over the
-        second half of the run, after the start transient), ``saturation`` (fraction of
+        ``diverged`` (bool), ``diverge_time`` [s] (where the simulator stopped: NaN/Inf
+        state, or a controller error mid-run such as J⁻¹ at a singularity),
+        ``max_error`` / ``rms_error`` / ``final_error`` [m] (true task error, eq. 16),
+        ``late_max_error`` [m] (peak over the second half of the run, after the start
+        transient), ``saturation`` (fraction of
         control periods with a clipped motor voltage; None without motors),
         ``min_manipulability`` of the true arm, ``kp``/``ki``/``kd`` used, ``message``,
         ``wall_time`` [s] and ``sim_rate`` (simulated s per wall s).
@@ -327,10 +329,11 @@ def _simulate(spec: RunSpec, row: dict[str, Any]) -> tuple[Any, float | None, st
     sensors = Sensors(camera_noise=spec.noise, seed=noise_seed(spec.seed)) if spec.noise else None
     try:
         return simulate(plant, ctrl, path, spec.duration, spec.dt, q0, sensors=sensors), None, None
-    except SimulationError as err:
-        if err.result is None:
-            raise
-        return err.result, err.time, str(err)
+    except TaskspaceError as err:  # stopped mid-run (NaN/Inf, J⁻¹ at a singularity): diverged
+        result, time_ = getattr(err, "result", None), getattr(err, "time", None)
+        if result is None or time_ is None or len(result) == 0:
+            raise  # nothing ran: a failed run
+        return result, float(time_), f"{type(err).__name__}: {err}"
 
 
 _SUMMARY_KEYS = (

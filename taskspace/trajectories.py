@@ -62,7 +62,14 @@ class Reference(NamedTuple):
     xdd: np.ndarray
 
 
+def _not_a_number(value: Any) -> bool:
+    """Strings, booleans and complex numbers, which ``float()`` would convert or truncate."""
+    return isinstance(value, (str, bytes, bool, np.bool_)) or np.iscomplexobj(value)
+
+
 def _time(t: Any) -> float:
+    if _not_a_number(t):
+        raise TrajectoryError(f"time t must be a number [s], got {t!r:.80}")
     try:
         tf = float(t)
     except (TypeError, ValueError) as err:
@@ -73,13 +80,18 @@ def _time(t: Any) -> float:
 
 
 def _times(ts: Any) -> np.ndarray:
-    arr = np.asarray(ts, dtype=np.float64).reshape(-1)
+    try:
+        arr = np.asarray(ts, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError) as err:
+        raise TrajectoryError(f"times ts must be numbers [s], got {ts!r:.80}") from err
     if not np.isfinite(arr).all():
         raise TrajectoryError("times ts passed to sample_many must all be finite [s]")
     return arr
 
 
 def _positive(name: str, value: Any, owner: str) -> float:
+    if _not_a_number(value):
+        raise TrajectoryError(f"{owner}: {name} must be a number, got {value!r:.80}")
     try:
         x = float(value)
     except (TypeError, ValueError) as err:
@@ -180,7 +192,7 @@ class Fixed(Trajectory):
     """
 
     def __init__(self, x: Any) -> None:
-        self.x = as_vector("Fixed target x", x)
+        self.x = as_vector("Fixed target x", x).copy()  # own copy: the caller's stays writable
         self.x.setflags(write=False)
         self.dim = int(self.x.shape[0])
         self.duration = None
@@ -436,7 +448,8 @@ class Waypoints(Trajectory):
         self.times = as_vector("Waypoints times", times)
         if self.times.shape[0] != n:
             raise DimensionError(
-                f"Waypoints: {n} points but {self.times.shape[0]} times; give one time per point"
+                f"Waypoints times must have shape ({n},), one time per point, got "
+                f"{self.times.shape[0]} times for {n} points"
             )
         if n < 2:
             raise TrajectoryError(f"Waypoints needs at least 2 points, got {n}")
@@ -615,8 +628,8 @@ class PaperTwoLink(Trajectory):
         self.l1 = _positive("l1 [m]", l1, owner)
         self.l2 = _positive("l2 [m]", l2, owner)
         self.duration = self._T = _positive("duration [s]", duration, owner)
-        self.start_elbow = float(start_elbow)
-        self.end_elbow = float(end_elbow)
+        self.start_elbow = float(as_vector("start_elbow", start_elbow, 1)[0])
+        self.end_elbow = float(as_vector("end_elbow", end_elbow, 1)[0])
         if not 0.0 < self.start_elbow < 0.5 * math.pi:
             raise TrajectoryError(
                 f"{owner}: start_elbow must be in (0, π/2) [rad], got {start_elbow!r}"

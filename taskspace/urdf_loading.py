@@ -42,9 +42,13 @@ def read_urdf_text(path_or_text: str | Path) -> tuple[str, str]:
             f"expected a URDF file path or URDF text, got {type(path_or_text).__name__}"
         )
     path = Path(path_or_text)
+    if path.is_dir():
+        raise UrdfError(f"URDF path {str(path)!r} is a directory; pass the .urdf file inside it")
     if not path.is_file():
-        hint = " (it is a directory)" if path.is_dir() else ""
-        raise UrdfError(f"URDF file not found: {str(path)!r}{hint}; pass a path to a .urdf file")
+        raise UrdfError(
+            f"URDF file {str(path)!r} does not exist (text not starting with '<' is read as a "
+            "file path); check the path, or pass the URDF XML itself"
+        )
     size = path.stat().st_size
     if size > MAX_URDF_BYTES:
         raise UrdfError(

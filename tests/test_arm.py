@@ -238,8 +238,19 @@ def test_with_link_errors_by_joint_name() -> None:
 
 
 def test_missing_file_is_a_urdf_error(tmp_path) -> None:
-    with pytest.raises(ts.UrdfError, match="not found"):
+    with pytest.raises(ts.UrdfError, match="does not exist"):
         ts.Arm.from_urdf(tmp_path / "nope.urdf")
+
+
+@pytest.mark.parametrize("text", ["nope.urdf", "robot", "  my_arm.urdf", "package://arm.urdf"])
+def test_a_string_that_is_neither_xml_nor_a_file_says_the_file_does_not_exist(
+    text, tmp_path, monkeypatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ts.UrdfError, match=r"URDF file .* does not exist"):
+        ts.Arm.from_urdf(text)
+    with pytest.raises(ts.UrdfError, match="is a directory"):
+        ts.Arm.from_urdf(str(tmp_path))
 
 
 def test_malformed_xml_is_a_urdf_error() -> None:

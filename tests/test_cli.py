@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 
@@ -227,7 +228,9 @@ def test_argparse_usage_errors_exit_2(argv, elsewhere, capsys):
     with pytest.raises(SystemExit) as exc:
         run(*argv)
     assert exc.value.code == 2
-    assert "usage:" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("taskspace: error: ") and err.count("\n") == 1, err
+    assert "--help" in err
 
 
 def test_no_command_prints_help(capsys):
@@ -270,24 +273,59 @@ def test_missing_files_and_arm_exit_2(tmp_path, capsys):
     assert run("paper", "--out", str(tmp_path / "file")) == 2
 
 
-def test_taskspace_error_exit_1(tmp_path, capsys):
-    assert (
-        run(
-            "simulate",
-            "--example",
-            "panda",
-            "--mapping",
-            "inverse",
-            "--duration",
-            "0.1",
-            "--out",
-            str(tmp_path / "o"),
-            "--quiet",
-        )
-        == 1
-    )
+def _one_line_error(capsys) -> str:
     err = capsys.readouterr().err
-    assert "MappingError" in err and "square" in err and "Traceback" not in err
+    assert err.startswith("taskspace: error: ") and err.count("\n") == 1, err
+    assert "Traceback" not in err
+    return err
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["simulate", "--example", "nosuch"], "taskspace examples"),  # bad example name
+        (["simulate", "--example", "ur5", "--ee", "nosuch"], "--ee"),  # unknown frame
+        (["compare", "--example", "ur5", "--ee", "nosuch"], "--ee"),
+        (["sweep", "--arm", "nosuch", "--seeds", "1"], "available"),
+        (["sweep", "--arm", "nope.urdf", "--seeds", "1"], "does not exist"),
+        (["simulate", "--example", "panda", "--mapping", "inverse"], "square"),  # 3x7 J
+        (["simulate", "--two-link", "--duration", "0.0005"], "whole number"),
+    ],
+)
+def test_bad_names_and_values_exit_2_with_one_line(argv, expected, tmp_path, elsewhere, capsys):
+    assert run(*argv, "--out", str(tmp_path / "o"), "--quiet") == 2
+    assert expected in _one_line_error(capsys)
+    assert not (tmp_path / "o" / "sweep.jsonl").exists()  # sweep: refused before any run
+
+
+def test_bad_csv_exit_2(tmp_path, capsys):
+    out = str(tmp_path / "o")
+    bad = tmp_path / "nan.csv"
+    bad.write_text("q0,q1,x0,x1\n0.1,0.5,nan,0.3\n0.2,0.7,1.3,0.4\n")
+    assert run("identify", "--two-link", "--csv", str(bad), "--out", out) == 2
+    assert "NaN" in _one_line_error(capsys)
+    short = tmp_path / "short.csv"
+    short.write_text("q0,q1,x0,x1\n0.1,0.5,1.4\n")
+    assert run("identify", "--two-link", "--csv", str(short), "--out", out) == 2
+    assert "numbers in all columns" in _one_line_error(capsys)
+    wrong = tmp_path / "wrong.csv"  # two position columns for a 3-D position task
+    wrong.write_text("q0,q1,q2,q3,q4,q5,x0,x1\n" + "0.1,0.2,0.3,0.4,0.5,0.6,0.1,0.2\n" * 3)
+    assert run("identify", "--example", "ur5", "--csv", str(wrong), "--out", out) == 2
+    assert "shape" in _one_line_error(capsys)
+
+
+def test_runtime_failures_exit_1(tmp_path, capsys):
+    out = str(tmp_path / "o")
+    # a simulation that diverges (absurd gain) is a failure of the run, not of the command line
+    assert run("simulate", "--two-link", "--kp", "1e9", "--duration", "0.3", "--out", out) == 1
+    assert "diverged" in _one_line_error(capsys)
+    # q2 = 0 in every sample: only l1 + l2 is seen (eq. 11-12)
+    q = np.column_stack([np.linspace(0.0, 1.0, 8), np.zeros(8)])
+    x = 1.5 * np.column_stack([np.cos(q[:, 0]), np.sin(q[:, 0])])
+    path = tmp_path / "degenerate.csv"
+    np.savetxt(path, np.hstack([q, x]), delimiter=",", header="q0,q1,x0,x1", comments="")
+    assert run("identify", "--two-link", "--csv", str(path), "--out", out) == 1
+    _one_line_error(capsys)
 
 
 def test_python_m_and_entry_point(tmp_path):
@@ -312,19 +350,67 @@ def test_python_m_and_entry_point(tmp_path):
         text=True,
         timeout=60,
     )
-    assert done.returncode == 1
-    assert "MappingError" in done.stderr and "Traceback" not in done.stderr
+    assert done.returncode == 2
+    assert done.stderr.startswith("taskspace: error: ") and "square" in done.stderr
+    assert "Traceback" not in done.stderr
 
 
-@pytest.mark.parametrize("command", ["paper", "simulate", "compare", "identify", "examples"])
-def test_help_texts(command, capsys):
+@pytest.mark.parametrize("command", ["paper", "simulate", "compare", "identify", "sweep"])
+def test_help_says_what_it_does_with_an_example_and_what_it_writes(command, capsys):
     with pytest.raises(SystemExit) as exc:
         run(command, "--help")
     assert exc.value.code == 0
     text = capsys.readouterr().out
-    assert len(text) > 100 and "usage:" in text
+    assert "usage:" in text and "examples:" in text and "writes into --out:" in text
+    assert f"  taskspace {command} " in text  # a worked command line
+    assert "--out" in text and max(len(line) for line in text.splitlines()) <= 100
+
+
+def test_help_of_examples_command(capsys):
+    with pytest.raises(SystemExit) as exc:
+        run("examples", "--help")
+    assert exc.value.code == 0 and "example-robot-data" in capsys.readouterr().out
 
 
 def test_examples_command(capsys):
     assert run("examples") == 0
     assert "ur5" in capsys.readouterr().out
+
+
+def test_sweep(tmp_path, elsewhere, capsys):
+    out = tmp_path / "sw"
+    argv = ["sweep", "--link-error", "0", "0.02", "--seeds", "2", "--duration", "0.2"]
+    assert run(*argv, "--scheduler", "serial", "--out", str(out)) == 0
+    rows = [json.loads(line) for line in (out / "sweep.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 * 2 * 2  # mappings (inverse, transpose) x link errors x seeds
+    assert {r["mapping"] for r in rows} == {"inverse", "transpose"}
+    assert all(np.isfinite(r["rms_error"]) for r in rows)
+    # the exact arm (link error 0) tracks better than one with 2 % link errors, per mapping
+    for mapping in ("inverse", "transpose"):
+        err = {
+            e: [r["rms_error"] for r in rows if r["mapping"] == mapping and r["link_error"] == e]
+            for e in (0.0, 0.02)
+        }
+        assert max(err[0.0]) < min(err[0.02])
+    assert (out / "sweep.png").stat().st_size > 1000
+    captured = capsys.readouterr()
+    assert "median rms_error" in captured.out
+    assert "run/s" not in captured.err  # stderr is not a terminal here: no progress bar
+
+
+def test_simulate_two_link_honours_task(tmp_path, elsewhere):
+    out = tmp_path / "p"
+    argv = ["simulate", "--two-link", "--task", "position", "--duration", "0.2", "--quiet"]
+    assert run(*argv, "--out", str(out)) == 0
+    assert ts.Result.load(out / "simulate.npz").x.shape[1] == 3
+
+
+def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, capsys):
+    argv = ["simulate", "--two-link", "--duration", "0.2", "--out", str(tmp_path / "o")]
+    assert run(*argv) == 0  # captured stderr is not a terminal: no bar
+    assert "step/s" not in capsys.readouterr().err
+    monkeypatch.setattr("taskspace.cli._stderr_is_terminal", lambda: True)
+    assert run(*argv) == 0
+    assert "step/s" in capsys.readouterr().err
+    assert run(*argv, "--quiet") == 0
+    assert "step/s" not in capsys.readouterr().err

@@ -90,3 +90,17 @@ def test_link_errors_change_the_outcome():
 def test_empty_mappings_refused():
     with pytest.raises(ParameterError, match="mappings"):
         compare_mappings("panda", mappings=())
+
+
+def test_joint_segment_path_velocity_is_the_true_arm_twist():
+    """ẋ = J q̇ (angular rows: ω) and ẍ match finite differences of the path (pose task)."""
+    arm = ts.Arm.from_example("ur5", task="pose")
+    q0 = np.array([0.0, -1.2, 1.6, -1.9, -1.5708, 0.0])
+    path = near_singular_path(arm, q0, q0 + np.array([0, 0, -1.0, 0.5, 0, 0]), 2.0)
+    h = 1e-5
+    for t in (0.3, 0.7, 1.4):
+        ref, a, b = path.sample(t), path.sample(t - h), path.sample(t + h)
+        # position rows: plain derivative; angular rows: ω from log₃(R(t+h) R(t−h)ᵀ)/(2h)
+        fd = arm.task_difference(b.x, a.x) / (2 * h)
+        np.testing.assert_allclose(ref.xd, fd, atol=1e-6)
+        np.testing.assert_allclose(ref.xdd, (b.xd - a.xd) / (2 * h), atol=1e-4)

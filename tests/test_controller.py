@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import taskspace as ts
@@ -124,6 +125,38 @@ def test_camera_dropout_falls_back_to_model_kinematics() -> None:
     np.testing.assert_allclose(outs[0], outs[1])
 
 
+def test_set_arm_swaps_the_model_and_keeps_the_pid_state() -> None:
+    """The hook for on-line identification: J, FK and g from the new arm, integral kept."""
+    old, new = ts.Arm.two_link(), ts.Arm.two_link(l1=1.03, l2=0.49)
+    q, v = np.array([0.4, 1.1]), np.zeros(2)  # v = 0: e, ė (hence the PID state) do not
+    ref = _reference(old.task_position(q) + 0.01)  # depend on the model, only J⁻¹ and g do
+
+    def two_steps(first: ts.Arm, second: ts.Arm, x: np.ndarray) -> np.ndarray:
+        ctrl = ts.TaskSpaceController(first, ts.PID(100.0, 50.0, 10.0), "inverse")
+        ctrl.reset(ts.Plant(first))
+        ctrl.step(Measurement(0.0, q, v, x), ref, 1e-3)
+        ctrl.set_arm(second)
+        assert ctrl.arm is second
+        return ctrl.step(Measurement(1e-3, q, v, x), ref, 1e-3)
+
+    x = old.task_position(q)  # the camera
+    np.testing.assert_allclose(two_steps(old, new, x), two_steps(new, new, x), atol=1e-12)
+    assert np.abs(two_steps(old, new, x) - two_steps(old, old, x)).max() > 1e-3
+    # without the camera (NaN) the controller uses the forward kinematics of the new model
+    meas = Measurement(0.0, q, v, np.full(2, np.nan))
+    swapped, fresh = (ts.TaskSpaceController(a, ts.PID(100.0), "inverse") for a in (old, new))
+    swapped.set_arm(new)
+    for ctrl in (swapped, fresh):
+        ctrl.reset(ts.Plant(new))
+    np.testing.assert_allclose(swapped.step(meas, ref, 1e-3), fresh.step(meas, ref, 1e-3))
+
+
+def test_set_arm_refuses_a_different_arm_or_task() -> None:
+    ctrl = ts.TaskSpaceController(ts.Arm.two_link(), ts.PID(1.0), "transpose")
+    with pytest.raises(ts.DimensionError, match="same joints and task"):
+        ctrl.set_arm(_arm("ur5", "position"))
+
+
 def test_inverse_refuses_rectangular_jacobian() -> None:
     arm = _arm("panda", "position")
     with pytest.raises(MappingError, match=r"square Jacobian.*3x7"):
@@ -133,34 +166,46 @@ def test_inverse_refuses_rectangular_jacobian() -> None:
 
 
 # ------------------------------------------------------------------ closed-loop tests
-CASES = [("two_link", "xy", m) for m in MAPPINGS] + [
-    ("ur5", "position", "transpose"),
-    ("ur5", "position", "pinv"),
-    ("ur5", "position", "dls"),
-    ("ur5", "pose", "transpose"),
-    ("ur5", "pose", "inverse"),
-    ("ur5", "pose", "pinv"),
-    ("ur5", "pose", "dls"),
-    ("panda", "position", "transpose"),
-    ("panda", "position", "pinv"),
-    ("panda", "position", "dls"),
-]
+ARMS = [("two_link", "xy"), ("ur5", "position"), ("ur5", "pose"), ("panda", "position")]
+CASES = [(name, task, m) for name, task in ARMS for m in MAPPINGS]
+
+
+def _step_target(arm: ts.Arm, q0: np.ndarray) -> np.ndarray:
+    """5 cm along each position row (and 0.05 rad about each axis for a pose task)."""
+    target = arm.task_position(q0)
+    step = np.array([0.05, -0.05, 0.05])
+    rows = np.asarray(arm.task_rows)
+    lin, ang = np.flatnonzero(rows < 3), np.flatnonzero(rows >= 3)
+    target[lin] += step[: lin.size]
+    if ang.size == 3:  # rotate the target orientation by exp₃(step) in the world frame
+        target[ang] = pin.log3(pin.exp3(step) @ pin.exp3(target[ang]))
+    return target
 
 
 @pytest.mark.parametrize(("name", "task", "mapping"), CASES)
 def test_converges_to_task_target_with_suggested_gains(name: str, task: str, mapping: str) -> None:
+    """Every mapping, every arm and task, gains from gains.suggest: e → 0 in 5 s.
+
+    J⁻¹ on a rectangular task (UR5 "position" 3×6, Panda "position" 3×7) is refused, both
+    by gains.suggest and by the controller.
+    """
     arm = _arm(name, task)
+    if mapping == "inverse" and arm.task_dim != arm.nv:
+        with pytest.raises(MappingError, match="square"):
+            ts.gains.suggest(arm, mapping)
+        with pytest.raises(MappingError, match=rf"square Jacobian.*{arm.task_dim}x{arm.nv}"):
+            ts.TaskSpaceController(arm, ts.PID(1.0), mapping)
+        return
     q0 = np.array([0.3, 1.2]) if name == "two_link" else arm.random_configuration(3)
-    target = arm.task_position(q0)
-    target[: 3 if arm.task_dim >= 3 else 2] += np.array([0.05, -0.05, 0.05])[: min(3, arm.task_dim)]
-    slow = task == "pose" and mapping != "transpose"  # scalar joint gains on a 150:1 inertia spread
-    duration = 8.0 if slow else 4.0
+    target = _step_target(arm, q0)
     redundant = arm.task_dim < arm.nv
-    res = _run(arm, mapping, q0, target, duration, joint_damping=1.0 if redundant else 0.0)
+    res = _run(arm, mapping, q0, target, 5.0, joint_damping=1.0 if redundant else 0.0)
     err = np.linalg.norm(res.error, axis=1)
     assert np.isfinite(res.q).all()
-    assert err[-1] < 2e-3, f"final error {err[-1]:.2e} m"
-    assert err[-200:].max() < 0.05 * err[0]
+    assert err[0] > 0.07
+    assert err[-1] < 3e-3 * err[0], f"final error {err[-1]:.2e}"  # < 0.3 mm for 9 cm
+    assert err[-500:].max() < 1e-2 * err[0]  # settled, not passing through zero
+    assert err.max() < 1.5 * err[0]  # no large excursion on the way
 
 
 def test_transpose_starting_exactly_at_singularity_stays_finite_and_converges() -> None:
@@ -171,24 +216,46 @@ def test_transpose_starting_exactly_at_singularity_stays_finite_and_converges() 
     res = _run(arm, "transpose", q0, target, 4.0)
     err = np.linalg.norm(res.error, axis=1)
     assert np.isfinite(res.torque).all() and np.isfinite(res.q).all()
-    assert err[-1] < 2e-3
+    assert np.abs(res.torque).max() < 1e3  # bounded: Jᵀ needs no inverse
+    assert err[0] > 0.7
+    assert err[-1] < 1e-4 * err[0]
     with pytest.raises((SingularJacobianError, ts.SimulationError)):
         _run(arm, "inverse", q0, target, 0.1)
 
 
 @pytest.mark.parametrize("voltage", [False, True], ids=["torque", "voltage"])
-@pytest.mark.parametrize("mapping", ["transpose", "inverse"])
+@pytest.mark.parametrize("mapping", MAPPINGS)
 def test_regulation_with_gravity_compensation_has_zero_steady_state_error(
     mapping: str, voltage: bool
 ) -> None:
+    """Section 5 / conclusion: in regulation the position error goes to zero."""
     arm = _arm("two_link", "xy")
     motors = [ts.DCMotor.paper_default()] * 2 if voltage else None
     q0 = np.array([0.3, 1.2])
     target = arm.task_position(np.array([0.5, 0.9]))
     res = _run(arm, mapping, q0, target, 4.0, motors=motors)
     err = np.linalg.norm(res.error, axis=1)
-    assert err[-1] < 1e-4
-    assert err[-500:].max() < 1e-3
+    assert err[0] > 0.15
+    assert err[-1] < 1e-4 * err[0]  # < 18 µm, and still falling:
+    assert err[-1] < 0.3 * err[-1000]
+
+
+@pytest.mark.parametrize("mapping", ["transpose", "inverse"])
+def test_integral_removes_the_offset_of_a_wrong_gravity_model(mapping: str) -> None:
+    """The model's m2 is 1 kg, the true arm's 1.5 kg: PD (k_i = 0) keeps a steady offset,
+    the PID's integral drives it to zero (the zero steady-state error of section 5)."""
+    model, true = _arm("two_link", "xy"), ts.Arm.two_link(m2=1.5)
+    q0 = np.array([0.3, 1.2])
+    target = model.task_position(q0)
+    pid = ts.gains.suggest(model, mapping)
+    pd = ts.PID(pid.kp, 0.0, pid.kd)
+    finals = {}
+    for key, gains in (("pid", pid), ("pd", pd)):
+        res = _run(model, mapping, q0, target, 6.0, true_arm=true, pid=gains)
+        finals[key] = np.linalg.norm(res.error[-300:], axis=1)
+    assert finals["pd"].min() > 1e-3  # the gravity error Δg holds the arm off the target
+    assert np.ptp(finals["pd"]) < 1e-3 * finals["pd"].max()  # ... steadily
+    assert finals["pid"][-1] < 1e-3 * finals["pd"][-1]
 
 
 @pytest.mark.parametrize(
@@ -197,42 +264,99 @@ def test_regulation_with_gravity_compensation_has_zero_steady_state_error(
         ("two_link", "xy", "transpose"),
         ("two_link", "xy", "inverse"),
         ("ur5", "position", "transpose"),
+        ("ur5", "pose", "inverse"),
         ("panda", "position", "dls"),
+        ("panda", "position", "transpose"),
     ],
 )
 def test_converges_with_link_errors_in_true_arm(name: str, task: str, mapping: str) -> None:
+    """True arm: 1 cm / 0.01 rad placement errors; the controller keeps the nominal arm."""
     model = _arm(name, task)
-    true = model.with_link_errors(std=0.02, seed=7)
+    true = model.with_link_errors(std=0.01, seed=7)
     q0 = np.array([0.3, 1.2]) if name == "two_link" else model.random_configuration(3)
-    target = true.task_position(q0)
-    target[:2] += 0.04
+    target = _step_target(true, q0)
     res = _run(
         model,
         mapping,
         q0,
         target,
-        4.0,
+        5.0,
         true_arm=true,
         joint_damping=1.0 if model.task_dim < model.nv else 0.0,
     )
     err = np.linalg.norm(res.error, axis=1)  # measured (camera) error on the true arm
-    assert err[-1] < 2e-3
+    # the model's forward kinematics is off by 2-7 cm: a loop closed on the model FK
+    # could not get closer than that
+    fk_offset = np.linalg.norm(true.task_position(res.q[-1]) - model.task_position(res.q[-1]))
+    assert fk_offset > 0.02
+    assert err[-1] < 5e-3 * err[0]
+    assert err[-1] < 0.01 * fk_offset
+
+
+def test_nominal_motor_data_may_differ_from_the_plant() -> None:
+    """Controller motors 20 % off in R and Km (voltage model wrong): still e → 0."""
+    arm = _arm("two_link", "xy")
+    true_motor = ts.DCMotor.paper_default()
+    nominal = dataclasses.replace(
+        true_motor,
+        resistance=1.2 * true_motor.resistance,
+        torque_constant=0.8 * true_motor.torque_constant,
+    )
+    q0 = np.array([0.3, 1.2])
+    target = arm.task_position(np.array([0.5, 0.9]))
+    pid = ts.gains.suggest(arm, "transpose", motors=[nominal] * 2)
+    ctrl = ts.TaskSpaceController(arm, pid, "transpose", motors=[nominal] * 2)
+    res = ts.simulate(ts.Plant(arm, [true_motor] * 2), ctrl, target, 4.0, 1e-3, q0)
+    err = np.linalg.norm(res.error, axis=1)
+    assert ctrl.output == "voltage"
+    assert err[-1] < 1e-4 * err[0]
 
 
 def test_anti_windup_bounds_overshoot_after_voltage_saturation() -> None:
+    """A 1.2 rad move on ±10 V motors: the rails saturate; without anti-windup the
+    integral winds up (31 % overshoot, still 9 cm off after 4 s); conditional integration
+    and back-calculation from the clipped voltages keep it below 1 % and converge."""
     arm = _arm("two_link", "xy")
     motor = dataclasses.replace(ts.DCMotor.paper_default(), max_voltage=10.0)
     q0 = np.array([0.3, 1.2])
     x0, target = arm.task_position(q0), arm.task_position(np.array([1.2, 0.6]))
     base = ts.gains.suggest(arm, "transpose", motors=[motor] * 2)
     overshoot, final = {}, {}
-    for aw in ("none", "conditional"):
+    for aw in ("none", "conditional", "back_calculation"):
         pid = ts.PID(base.kp, base.ki, base.kd, anti_windup=aw)  # type: ignore[arg-type]
-        res = _run(arm, "transpose", q0, target, 4.0, motors=[motor] * 2, pid=pid)
+        with pytest.warns(ts.SimulationWarning, match="saturated"):
+            res = _run(arm, "transpose", q0, target, 4.0, motors=[motor] * 2, pid=pid)
         assert np.mean(np.abs(res.voltage) >= 10.0 - 1e-9) > 0.2  # the rails do saturate
         d = target - x0
         overshoot[aw] = float(((res.x - x0) @ d / (d @ d)).max() - 1.0)
         final[aw] = float(np.linalg.norm(res.error[-1]))
     assert overshoot["none"] > 0.2  # without anti-windup the integral winds up
-    assert overshoot["conditional"] < 0.05
-    assert final["conditional"] < 1e-3
+    assert final["none"] > 0.02
+    for aw in ("conditional", "back_calculation"):
+        assert overshoot[aw] < 0.01, (aw, overshoot[aw])
+        assert final[aw] < 1e-3, (aw, final[aw])
+
+
+@pytest.mark.parametrize("mapping", ["transpose", "inverse"])
+def test_back_calculation_deficit_is_the_undelivered_task_command(mapping: str) -> None:
+    """T(J) (v + Δv) + g(q) equals the torque the clipped voltages deliver (nominal motor)."""
+    arm = _arm("two_link", "xy")
+    motor = dataclasses.replace(ts.DCMotor.paper_default(), max_voltage=2.0)
+    q, v = np.array([0.4, 1.1]), np.array([0.2, -0.3])
+    x = arm.task_position(q)
+    pid = ts.PID(300.0, 50.0, 20.0, anti_windup="back_calculation")
+    ctrl = ts.TaskSpaceController(arm, pid, mapping)
+    ctrl.reset(ts.Plant(arm, [motor] * 2))
+    volts = ctrl.step(Measurement(0.0, q, v, x), _reference(x + np.array([0.05, -0.05])), 1e-3)
+    info = ctrl.last_info
+    assert info["saturated"] and info["task_deficit"] is not None
+    n, km, kb = motor.gear_ratio, motor.torque_constant, motor.back_emf_constant
+    r = motor.resistance
+    delivered = n * km * (volts - kb * n * v) / r - motor.reflected_friction * v  # steady state
+    np.testing.assert_allclose(
+        [motor.voltage_for_torque(delivered[k], v[k]) for k in range(2)], volts, rtol=1e-12
+    )
+    J, g = arm.jacobian(q), arm.gravity(q)
+    f = ts.make_mapping(mapping).matrix(J)  # T(J)
+    f_cmd = np.linalg.solve(f, info["torque"] - g)  # the PID output v
+    np.testing.assert_allclose(f @ (f_cmd + info["task_deficit"]) + g, delivered, rtol=1e-9)

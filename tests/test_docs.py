@@ -141,3 +141,53 @@ def test_getting_started_matches_the_readme() -> None:
     index = (DOCS / "index.md").read_text(encoding="utf-8")
     for command in commands:
         assert command in index, f"docs/index.md lacks the README's command {command!r}"
+
+
+_DIRECTIVE = re.compile(r"^:::\s+(\S+)\s*\n((?:[ \t]+.*\n?)*)", re.MULTILINE)
+
+
+def _api_directives() -> dict[str, list[str] | None]:
+    """``::: path`` of docs/api/*.md → its ``members`` list (None: all public members)."""
+    found: dict[str, list[str] | None] = {}
+    for page in sorted((DOCS / "api").glob("*.md")):
+        for m in _DIRECTIVE.finditer(page.read_text(encoding="utf-8")):
+            members = re.search(r"members:\s*(\[.*?\]|false)", m.group(2))
+            if members is None:
+                found[m.group(1)] = None
+            elif members.group(1) == "false":
+                found[m.group(1)] = []
+            else:
+                found[m.group(1)] = [n.strip() for n in members.group(1)[1:-1].split(",")]
+    return found
+
+
+def test_api_reference_covers_the_public_api() -> None:
+    """Every name in ``taskspace.__all__`` is rendered by some ``:::`` directive."""
+    import inspect
+
+    import taskspace as ts
+
+    directives = _api_directives()
+    missing = []
+    for name in ts.__all__:
+        if name.startswith("__"):
+            continue
+        obj = getattr(ts, name)
+        if inspect.ismodule(obj):
+            if not any(d == obj.__name__ or d.startswith(obj.__name__ + ".") for d in directives):
+                missing.append(name)
+            continue
+        module, qualname = obj.__module__, obj.__qualname__
+        members = directives.get(module, [])
+        if f"{module}.{qualname}" not in directives and (
+            module not in directives or (members is not None and qualname not in members)
+        ):
+            missing.append(f"{name} ({module}.{qualname})")
+    assert not missing, f"not in the API reference (docs/api/*.md): {missing}"
+
+
+def test_every_page_is_in_the_nav() -> None:
+    nav = (ROOT / "mkdocs.yml").read_text(encoding="utf-8").split("\nnav:", 1)[1]
+    pages = {str(p.relative_to(DOCS)) for p in DOCS.rglob("*.md")}
+    missing = sorted(p for p in pages if p not in nav)
+    assert not missing, f"pages missing from the nav of mkdocs.yml: {missing}"

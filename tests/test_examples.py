@@ -14,6 +14,28 @@ SCRIPTS = sorted(EXAMPLES.glob("*.py"))
 EXTRA_ARGS = {"meshcat_live.py": ["--duration", "0.5", "--speed", "10"]}
 
 
+def _check_identify_then_control(out: str) -> None:
+    """Identified models beat the nominal one when the encoders close the loop; the Panda
+    calibration predicts held-out positions to < 0.1 mm RMS from 50 poses."""
+    rows = {
+        line.split("|")[1].strip(): [float(v) for v in line.split("|")[2:-1]]
+        for line in out.splitlines()
+        if line.startswith("| ") and line.split("|")[2].strip()[:1].isdigit()
+    }
+    assert set(rows) == {"nominal", "offline fit", "online RLS"}, out
+    final = {label: vals[2] for label, vals in rows.items()}  # encoders: final error [mm]
+    assert final["nominal"] > 10.0 and final["offline fit"] < 1.0 and final["online RLS"] < 1.0
+    held_out = [
+        float(line.split("held-out RMS ")[1].split()[0])
+        for line in out.splitlines()
+        if " 50 select_poses" in line
+    ]
+    assert held_out and held_out[0] < 0.1, out
+
+
+CHECKS = {"identify_then_control.py": _check_identify_then_control}
+
+
 def _argv(script: Path, tmp_path: Path) -> list[str]:
     argv = [sys.executable, str(script)]
     if '"--quick"' in script.read_text(encoding="utf-8"):
@@ -30,6 +52,8 @@ def test_there_are_examples():
         "ur5_transpose.py",
         "panda_redundant.py",
         "compare_mappings.py",
+        "identify_then_control.py",
+        "meshcat_live.py",
     } <= names
 
 
@@ -44,3 +68,5 @@ def test_example_runs(script, tmp_path):
     )
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip(), "an example should print what it shows"
+    if script.name in CHECKS:
+        CHECKS[script.name](done.stdout)

@@ -80,7 +80,8 @@ def test_motors_add_reflected_inertia_and_limit_the_bandwidth() -> None:
     assert float(geared.kp) > 2 * float(free.kp)  # N² Jm ≈ 0.78 kg·m² per joint
     fast = ts.gains.suggest(arm, "transpose", q, bandwidth=1e4, dt=1e-3)
     lam = ts.gains.task_modes(arm, "transpose", q)
-    assert lam.high[0] * float(fast.kd) * 1e-3 <= 0.5 + 1e-12
+    # the fastest damping pole of the zero-order-hold loop: λ_peak k_d dt ≤ 1 (bound active)
+    assert lam.peak[0] * float(fast.kd) * 1e-3 == pytest.approx(1.0)
 
 
 def test_errors() -> None:
@@ -93,3 +94,53 @@ def test_errors() -> None:
         ts.gains.suggest(arm, integral_ratio=2.0)
     with pytest.raises(MappingError, match="fails at every"):
         ts.gains.suggest(arm, "inverse", q=np.array([0.3, 0.0]))  # singular q
+
+
+def test_default_design_every_mode_decays_at_a_quarter_of_the_bandwidth() -> None:
+    """Default ζ = 0.7, ρ = 1/(16ζ²): modes λ ∈ [λ_lo, 10⁶ λ_lo] decay ≥ 0.25 ω, ζ ≥ 0.68."""
+    arm = ts.Arm.two_link()
+    q = np.array([0.3, 1.2])
+    omega = 4.0
+    pid = ts.gains.suggest(arm, "inverse", q, bandwidth=omega, dt=None, spread=1e9)
+    lam_lo = ts.gains.task_modes(arm, "inverse", q, spread=1e9).low[0]
+    kp, ki, kd = (float(g) for g in (pid.kp, pid.ki, pid.kd))
+    # PID zeros: a double real zero at s = −ω/(4ζ)
+    np.testing.assert_allclose(np.roots([kd, kp, ki]), [-omega / 2.8] * 2, rtol=1e-6)
+    for r in np.concatenate([np.linspace(1.0, 10.0, 50), np.logspace(1, 6, 50)]):
+        lam = r * lam_lo
+        p = np.roots([1.0, lam * kd, lam * kp, lam * ki])
+        assert -p.real.max() >= 0.25 * omega * (1 - 1e-3)
+        assert (-p.real / np.abs(p)).min() >= 0.68
+    # the former design ζ = 1, ρ = 0.1 with the same k_d (same sampling bound) has ω' = K/2
+    # and a worst mode decaying at only ω'/4 = 0.7 × (0.25 ω)
+    w_old = lam_lo * kd / 2.0
+    kp_o, kd_o = w_old**2 / lam_lo, 2.0 * w_old / lam_lo
+    ki_o = 0.1 * lam_lo * kd_o * kp_o
+    worst = min(
+        -np.roots([1.0, r * lam_lo * kd_o, r * lam_lo * kp_o, r * lam_lo * ki_o]).real.max()
+        for r in np.logspace(0, 6, 200)
+    )
+    assert worst == pytest.approx(w_old / 4, rel=0.01)
+    assert worst < 0.72 * 0.25 * omega
+
+
+def test_diagonal_task_gains_can_destabilise_the_inverse_mapping() -> None:
+    """Why J⁻¹ gets one scalar gain: eig(J M⁻¹ J⁻¹ D) leaves the right half plane for
+    D = diag(d_pos I₃, d_ang I₃) at some UR5 configurations, never for D = I (≈ eig M⁻¹)."""
+    arm = ts.Arm.from_example("ur5", task="pose")
+    rng = np.random.default_rng(0)
+    D = np.diag([1.0, 1.0, 1.0, 0.05, 0.05, 0.05])
+    unstable = 0
+    for _ in range(15):
+        q = arm.random_configuration(rng)
+        J, M = arm.jacobian(q), arm.mass_matrix(q)
+        if np.linalg.cond(J) > 1e6:
+            continue
+        A = J @ np.linalg.solve(M, np.linalg.inv(J))
+        np.testing.assert_allclose(
+            np.sort(np.linalg.eigvals(A).real),
+            np.sort(np.linalg.eigvalsh(np.linalg.inv(M))),
+            rtol=1e-6,
+        )
+        unstable += bool((np.linalg.eigvals(A @ D).real < 0).any())
+    assert unstable > 0

@@ -8,7 +8,7 @@ import pytest
 import taskspace as ts
 from taskspace.errors import MappingError, SingularJacobianError
 
-SHAPES = [(2, 2), (3, 7), (6, 6), (3, 6)]
+SHAPES = [(2, 2), (3, 7), (6, 6), (3, 6), (6, 4), (1, 3)]  # square, wide, tall
 ALL = [
     ts.PseudoInverse(),
     ts.DampedLeastSquares(damping=0.05),
@@ -149,3 +149,18 @@ def test_dls_parameter_errors() -> None:
         ts.DampedLeastSquares(0.1, adaptive="sigma")
     with pytest.raises(ts.ParameterError, match="adaptive"):
         ts.DampedLeastSquares(0.1, adaptive="trace")  # type: ignore[arg-type]
+
+
+def test_adaptive_damping_of_a_tall_jacobian_uses_its_singular_values() -> None:
+    """6×4 J of full column rank: det(J Jᵀ) = 0 always, the rule must use σ(J) instead."""
+    U, _ = np.linalg.qr(np.random.default_rng(5).normal(size=(6, 6)))
+    V, _ = np.linalg.qr(np.random.default_rng(6).normal(size=(4, 4)))
+    s = np.array([2.0, 1.5, 1.0, 0.8])
+    J = U[:, :4] @ np.diag(s) @ V.T
+    for rule in ("manipulability", "sigma"):
+        dls = ts.DampedLeastSquares(0.1, adaptive=rule, threshold=0.5)  # type: ignore[arg-type]
+        dls.task_to_joint(J, np.ones(6))
+        assert dls.last_damping == 0.0  # σ_min = 0.8, w = 2.4: far from singular
+    dls = ts.DampedLeastSquares(0.1, adaptive="sigma", threshold=1.0)
+    dls.task_to_joint(J, np.ones(6))
+    assert dls.last_damping == pytest.approx(0.1 * np.sqrt(1 - 0.8**2))

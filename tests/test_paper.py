@@ -110,3 +110,16 @@ def test_comparisons(full_study):
 def test_empty_l2_refused(tmp_path):
     with pytest.raises(ParameterError, match="l2_values"):
         run_paper_study(tmp_path, l2_values=())
+
+
+def test_fast_motion_saturates_and_a_singular_inverse_run_is_kept(tmp_path):
+    """A 1 s motion on the 5 m arm: the rails saturate and set 1 with J⁻¹ drifts into the
+    singularity (SingularJacobianError); the run is kept in the table, not raised."""
+    study = run_paper_study(
+        tmp_path, l2_values=(5.0,), duration=1.0, hold=0.5, cases=PAPER_CASES[:1], figures=False
+    )
+    (row,) = study.rows
+    assert row.status.startswith("singular J at t = ")
+    assert row.saturated_pct > 10.0
+    assert len(study.results[(5.0, "set1_inverse")]) > 100
+    assert (tmp_path / "paper_table.csv").is_file()

@@ -100,3 +100,22 @@ def test_zero_copy_inputs_give_the_same_output() -> None:
     np.testing.assert_allclose(
         a.update(a.error, a.error_rate, 0.01), b.update(e, e_dot, 0.01), rtol=1e-15
     )
+
+
+def test_back_calculation_from_the_undelivered_command() -> None:
+    """İ = e + Δv / (k_i T_t), Δv = v_sat − v (per axis; axes with k_i = 0 untouched)."""
+    ki, tt, dt = np.array([2.0, 0.0]), 0.5, 0.01
+    pid = ts.PID(kp=1.0, ki=ki, anti_windup="back_calculation", tracking_time=tt)
+    e, deficit = np.array([0.3, 0.3]), np.array([-4.0, -4.0])
+    pid.update(e, np.zeros(2), dt)
+    before = pid.integral.copy()
+    pid.update(e, np.zeros(2), dt, saturated=True, ratio=0.5, deficit=deficit)
+    np.testing.assert_allclose(pid.integral - before, [(0.3 - 4.0 / (2.0 * tt)) * dt, 0.3 * dt])
+    # in steady saturation the integral term k_i I settles where the deficit balances e:
+    # e + Δv/(k_i T_t) = 0 with Δv = v_sat − (k_p e + k_i I)
+    pid = ts.PID(kp=1.0, ki=2.0, anti_windup="back_calculation", tracking_time=tt)
+    v_sat, e1 = 1.0, np.array([0.3])
+    out = pid.update(e1, np.zeros(1), dt).copy()
+    for _ in range(3000):
+        out = pid.update(e1, np.zeros(1), dt, True, 0.5, np.array([v_sat]) - out).copy()
+    np.testing.assert_allclose(out, v_sat + 2.0 * tt * e1, rtol=1e-6)

@@ -59,3 +59,22 @@ def test_report_shapes_and_error_path(
     other = ts.TaskSpaceController(ts.Arm.from_example("ur5"), ts.PID(1.0))
     with pytest.raises(ts.DimensionError, match="does not match"):
         ts.stability.evaluate(res, other)
+
+
+def test_tracking_violates_31_while_the_path_moves() -> None:
+    """Section 5: in tracking q is not constant, there is "no guaranty to satisfy (31)", and
+    the tracking error is not zero. Along a moving path (31) fails at most samples, j⁻ᵀu is
+    large; once the path stops the error and j⁻ᵀu fall towards zero."""
+    arm = ts.Arm.two_link(1.0, 0.5)
+    ctrl = ts.TaskSpaceController(arm, ts.gains.suggest(arm, "transpose"), "transpose")
+    traj = ts.trajectories.paper_two_link(1.0, 0.5, 2.0)
+    q0 = ts.trajectories.paper_two_link_start_q(1.0, 0.5)
+    res = ts.simulate(ts.Plant(arm), ctrl, traj, 3.0, 1e-3, q0)
+    rep = ts.stability.evaluate(res, ctrl)
+    moving, resting = (res.t > 0.1) & (res.t < 1.9), res.t > 2.9
+    err = np.linalg.norm(res.error, axis=1)
+    assert rep.holds_31[moving].mean() < 0.2
+    assert err[moving].max() > 1e-3  # tracking error is not zero
+    assert err[-1] < 0.2 * err[moving].max()  # ... but regulation drives it down
+    assert rep.norm_j_dot_u[resting].max() < 1e-3 * rep.norm_j_dot_u[moving].max()
+    assert rep.fraction()["31"] == pytest.approx(np.mean(rep.holds_31))

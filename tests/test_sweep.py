@@ -7,6 +7,11 @@ import functools
 import json
 import math
 import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +19,7 @@ import numpy as np
 import pytest
 
 import taskspace as ts
-from taskspace.errors import ParameterError
+from taskspace.errors import ParameterError, SimulationWarning
 from taskspace.sweep import load_rows, sweep, sweep_grid
 from taskspace.sweep_cli import add_sweep_parser, run_sweep_command
 from taskspace.sweep_run import RunSpec, length_scales, run_spec
@@ -143,6 +148,26 @@ def test_failed_and_diverged_runs_are_rows() -> None:
     assert wild["status"] == "diverged" and wild["diverged"] is True
 
 
+def test_a_singular_start_fails_and_names_the_error() -> None:
+    """J⁻¹ of the stretched (singular) arm: nothing runs, the row says why."""
+    row = run_spec(RunSpec(mapping="inverse", trajectory="hold", duration=0.1))
+    assert row["status"] == "failed" and row["samples"] == 0
+    assert row["message"].startswith("SingularJacobianError")
+
+
+@pytest.mark.parametrize("scheduler", ["serial", None])
+def test_saturated_runs_give_one_warning_for_the_sweep(scheduler: str | None) -> None:
+    """Not one SimulationWarning per run: one summary, the rows keep the share."""
+    saturating = RunSpec(gains=PAPER_GAINS, link_error=0.1, seed=3, duration=0.3)
+    specs = [saturating, RunSpec(gains=PAPER_GAINS, duration=0.3)]
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        res = sweep(specs, out=None, scheduler=scheduler, workers=2, progress=False)
+    sim = [w for w in caught if issubclass(w.category, SimulationWarning)]
+    assert len(sim) == 1 and "1 of 2 runs" in str(sim[0].message)
+    assert res.rows[0]["saturation"] * 0.3 >= 0.1 and res.rows[1]["saturation"] == 0.0
+
+
 def test_camera_noise_is_seeded() -> None:
     a = run_spec(RunSpec(noise=1e-3, seed=5, duration=0.2, gains=PAPER_GAINS))
     b = run_spec(RunSpec(noise=1e-3, seed=5, duration=0.2, gains=PAPER_GAINS))
@@ -158,16 +183,68 @@ def test_processes_equal_serial(serial_rows: list[dict[str, Any]], tmp_path: Pat
     assert physics(load_rows(tmp_path / "p.jsonl")[r["run_id"]] for r in serial_rows) == serial_rows
 
 
-def test_dask_local_cluster_equals_serial(serial_rows: list[dict[str, Any]]) -> None:
+@pytest.mark.timeout(120)
+def test_dask_local_cluster_equals_serial(
+    serial_rows: list[dict[str, Any]], tmp_path: Path
+) -> None:
+    """A distributed.LocalCluster on loopback TCP (worker threads: CI-sized, nothing leaks).
+
+    The cluster is reached three ways: a Client, its ``tcp://127.0.0.1:PORT`` address, and
+    ``taskspace sweep --scheduler tcp://…``; every one gives the serial rows.
+    """
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+        n_workers=2,
+        threads_per_worker=1,
+        processes=False,
+        protocol="tcp",
+        host="127.0.0.1",
+        dashboard_address=None,
     ) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
         with distributed.Client(cluster) as client:
             by_client = sweep(SPECS, out=None, scheduler=client, progress=False)
-        by_address = sweep(SPECS, out=None, scheduler=cluster.scheduler_address, progress=False)
+        by_address = sweep(SPECS, out=tmp_path / "d.jsonl", scheduler=address, progress=False)
+        cli = _sweep_cli(tmp_path / "cli", "--scheduler", address)
+        assert run_sweep_command(cli) == 0
     assert physics(by_client) == serial_rows
     assert physics(by_address) == serial_rows
+    for written in (tmp_path / "d.jsonl", tmp_path / "cli" / "sweep.jsonl"):
+        by_id = load_rows(written)  # in the order the runs finished
+        assert physics(by_id[r["run_id"]] for r in serial_rows) == serial_rows
+
+
+def _sweep_cli(out: Path, *extra: str) -> argparse.Namespace:
+    """``taskspace sweep`` arguments of the SPECS grid (plus ``extra``), writing to ``out``."""
+    parser = argparse.ArgumentParser()
+    add_sweep_parser(parser.add_subparsers(dest="command"))
+    return parser.parse_args(
+        [
+            "sweep",
+            "--mapping",
+            "inverse",
+            "transpose",
+            "--link-error",
+            "0",
+            "0.05",
+            "--seeds",
+            "2",
+            "--duration",
+            "0.2",
+            "--kp",
+            "2000",
+            "--ki",
+            "10000",
+            "--kd",
+            "100",
+            "--out",
+            str(out),
+            "--quiet",
+            "--no-plot",
+            *extra,
+        ]
+    )
 
 
 # ----------------------------------------------------------------------------- resuming
@@ -200,6 +277,74 @@ def test_interrupted_sweep_resumes_without_redoing(
     assert not set(redone) & set(kept)
     assert physics(resumed) == serial_rows
     assert len(load_rows(out)) == len(SPECS)
+
+
+KILLED_CHILD = """
+import sys, time
+from pathlib import Path
+import taskspace as ts
+from taskspace.sweep import load_rows
+from taskspace.sweep_run import run_spec
+
+out, flag, k, scheduler = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+specs = ts.sweep_grid(mapping=["inverse", "transpose"], link_error=[0.0, 0.05],
+                      seed=range(2), duration=0.2, gains=(2000.0, 10000.0, 100.0))
+
+def runner(spec):  # once k rows are on disk, the next run hangs until the test kills us
+    if len(load_rows(out)) >= k:
+        flag.touch()
+        time.sleep(600)
+    return run_spec(spec)
+
+ts.sweep(specs, out=out, scheduler=None if scheduler == "processes" else scheduler,
+         workers=2, progress=False, runner=runner)
+"""
+
+
+@pytest.mark.timeout(240)
+@pytest.mark.parametrize("scheduler", ["serial", "processes"])
+def test_a_killed_sweep_process_resumes_without_redoing(
+    scheduler: str, tmp_path: Path, serial_rows: list[dict[str, Any]]
+) -> None:
+    """SIGKILL the whole sweep (process group) in the middle of a run, then resume.
+
+    The rows on disk before the kill come back byte for byte (same wall times: not
+    rerun), and only the missing runs execute.
+    """
+    out, flag, log = tmp_path / "sweep.jsonl", tmp_path / "stuck", tmp_path / "executions.txt"
+    k = 3
+    assert [s.run_id for s in SPECS] == [r["run_id"] for r in serial_rows]
+    child = subprocess.Popen(
+        [sys.executable, "-c", KILLED_CHILD, str(out), str(flag), str(k), scheduler],
+        start_new_session=True,  # its own process group: the pool workers die with it
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 180
+        while not flag.exists():
+            assert child.poll() is None, child.communicate()[1][-2000:]
+            assert time.monotonic() < deadline, "the child sweep never reached its k-th run"
+            time.sleep(0.05)
+    finally:
+        os.killpg(child.pid, signal.SIGKILL)
+        child.communicate(timeout=60)
+    before = out.read_text()
+    kept = load_rows(out)
+    assert len(kept) >= k and set(kept) < {s.run_id for s in SPECS}
+    if scheduler == "serial":
+        assert list(kept) == [s.run_id for s in SPECS[:k]]
+    resumed = sweep(
+        SPECS,
+        out=out,
+        scheduler="serial",
+        progress=False,
+        runner=functools.partial(counting_runner, str(log), None, "interrupt"),
+    )
+    assert sorted(executions(log)) == sorted(s.run_id for s in SPECS if s.run_id not in kept)
+    assert out.read_text().startswith(before)  # the finished rows are untouched
+    assert physics(resumed) == serial_rows
+    assert len(out.read_text().splitlines()) == len(SPECS)
 
 
 def test_a_cut_last_line_is_ignored_and_dropped(

@@ -28,7 +28,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from .._validation import as_matrix, positive
-from ..errors import DimensionError, IdentificationError, NonFiniteError
+from ..errors import DimensionError, IdentificationError, NonFiniteError, ParameterError
 from ._chain import Chain
 from .fit import Fit, analyse, describe_direction
 
@@ -64,7 +64,13 @@ class _Data:
         self.x = x
         self.R: np.ndarray | None = None
         if orientation is not None:
-            o = np.asarray(orientation, dtype=float)
+            try:
+                o = np.asarray(orientation, dtype=float)
+            except (TypeError, ValueError) as err:
+                raise DimensionError(
+                    f"orientation must be (N, 3, 3) rotation matrices or (N, 3) rotation "
+                    f"vectors [rad], got {type(orientation).__name__}"
+                ) from err
             if o.shape == (N, 3):
                 o = np.array([pin.exp3(v) for v in as_matrix("orientation", o, 3, N)])
             elif o.shape != (N, 3, 3):
@@ -152,8 +158,17 @@ def kinematics(
     DimensionError, NonFiniteError
         On a shape mismatch or NaN / Inf in the data.
     """
+    from ..arm import Arm as _Arm  # runtime import (the module imports Arm for typing only)
+
+    if not isinstance(model_arm, _Arm):
+        raise ParameterError(f"model_arm must be a taskspace.Arm, got {type(model_arm).__name__}")
     w = positive("orientation_weight", orientation_weight)
     positive("rcond", rcond)
+    tolerance = positive("tolerance", tolerance)
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
+        raise ParameterError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")
+    if max_iterations < 1:
+        raise ParameterError(f"max_iterations must be >= 1, got {max_iterations!r}")
     data = _Data(model_arm, q, x, orientation)
     chain = Chain(model_arm)
     names = chain.names

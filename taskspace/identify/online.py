@@ -68,7 +68,7 @@ class OnlineLinkLengths:
         max_trace: float | None = None,
         base_offset: bool = False,
     ) -> None:
-        lam = float(forgetting)
+        lam = positive("forgetting", forgetting)
         if not 0.0 < lam <= 1.0:
             raise ParameterError(f"forgetting must be in (0, 1], got {forgetting!r}")
         if not isinstance(n_links, (int, np.integer)) or n_links < 1:
@@ -113,7 +113,14 @@ class OnlineLinkLengths:
             The updated parameter estimate (a copy), shape (n [+ 2],).
         """
         q = as_vector("q", q, self.n_links)
-        xv = np.asarray(x, dtype=float).reshape(-1)
+        try:
+            if np.iscomplexobj(x):
+                raise TypeError("complex")
+            xv = np.asarray(x, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as err:
+            raise DimensionError(
+                f"x must be real numbers of shape (2,) (X1, X2 of eq. 6) [m], got {x!r:.80}"
+            ) from err
         if xv.shape != (2,):
             raise DimensionError(f"x must have shape (2,) (X1, X2 of eq. 6), got {np.shape(x)}")
         if not np.isfinite(xv).all():

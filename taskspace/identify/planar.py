@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._validation import as_matrix
-from ..errors import DimensionError, IdentificationError, ParameterError
+from .._validation import as_matrix, positive
+from ..errors import DimensionError, IdentificationError
 from .fit import Fit, analyse, analyse_normal, describe_direction
 
 if TYPE_CHECKING:
@@ -109,8 +109,7 @@ def link_lengths(q: Any, x: Any, base_offset: bool = False, *, rcond: float = 1e
         On a shape mismatch or NaN / Inf in the data.
     """
     q, x = check_samples(q, x)
-    if not rcond > 0:
-        raise ParameterError(f"rcond must be > 0, got {rcond!r}")
+    rcond = positive("rcond", rcond)
     N, n = q.shape
     p = n + 2 * base_offset
     names = parameter_names(n, base_offset)
