@@ -77,6 +77,7 @@ class BackAndForth(Trajectory):
         self.path = path
         self.dim = path.dim
         self.duration = None
+        assert path.duration is not None  # a paper path always ends (min-jerk)
         self._T = float(path.duration)
 
     def sample(self, t: float) -> Reference:

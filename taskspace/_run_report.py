@@ -27,7 +27,8 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def _longest(mask: np.ndarray, t: np.ndarray, dt: float) -> tuple[float, float]:
     start, end = _runs(mask)
     j = int(np.argmax(end - start))
-    return float(t[start[j]]), float(t[end[j] - 1] + dt)
+    stop = float(t[end[j]]) if end[j] < len(t) else float(t[-1])  # the run's end at most
+    return float(t[start[j]]), stop
 
 
 def saturation_message(

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import argparse
 import csv
+import glob
 import os
+import re
 import sys
 import textwrap
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -110,24 +112,12 @@ writes into --out:
   NAME.png     tracking error against link error per mapping (unless --no-plot)
 """
 
-_SWEEP_HELP = {
-    "mapping": "task-to-joint mappings to run (default: inverse transpose)",
-    "seeds": "Monte Carlo draws of the link errors and noise per grid point (%(default)s)",
-    "first_seed": "seed of the first draw (%(default)s); draws use first-seed ... + seeds - 1",
-    "ki": "PID ki values of the gain grid (N/(m·s) with transpose, N·m/(rad·s) otherwise)",
-    "kd": "PID kd values of the gain grid (N·s/m with transpose, N·m·s/rad otherwise)",
-    "trajectory": "desired motion: paper (two-link only), circle of radius --amplitude, hold "
-    "(a step of --amplitude on the first task row), or auto (paper for two_link, else circle)",
-}
 
 
 def _describe_sweep(p: argparse.ArgumentParser) -> None:
-    """Examples, outputs and the missing option helps of ``taskspace sweep``'s --help."""
+    """Examples and outputs in ``taskspace sweep``'s --help (option helps: sweep_cli.py)."""
     p.epilog = SWEEP_EPILOG
     p.formatter_class = _HelpFormatter
-    for action in p._actions:
-        if action.help is None and action.dest in _SWEEP_HELP:
-            action.help = _SWEEP_HELP[action.dest]
     p.set_defaults(func=cmd_sweep)
 
 
@@ -136,9 +126,33 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep_cli import run_sweep_command, specs_from_args
     from .sweep_run import nominal_arm
 
+    from .gains import joint_damping
+    from .sweep_run import start_and_path
+
     args.quiet = not _progress(args)  # no bar unless stderr is a terminal
-    specs = specs_from_args(args)
-    nominal_arm(specs[0])  # raises for an unknown --arm, --ee or --task, before any run
+    _positive_option("--duration", args.duration)
+    _positive_option("--dt", args.dt)
+    auto_damping = args.joint_damping is None
+    if auto_damping:
+        args.joint_damping = 0.0
+    try:
+        specs = specs_from_args(args)
+        spec = specs[0].resolved()
+        arm = nominal_arm(spec)  # raises for an unknown --arm, --ee or --task, before any run
+        start_and_path(spec, arm)  # --trajectory paper on another arm
+    except TaskspaceError as err:  # in command-line terms: RunSpec.link_error -> --link-error
+        raise UsageError(
+            re.sub(r"RunSpec\.(\w+)", lambda m: "--" + m[1].replace("_", "-"), str(err))
+            .replace("trajectory='", "--trajectory '")
+            .replace("'circle' or 'hold'", "circle or hold")
+        ) from err
+    if "inverse" in args.mapping and arm.task_dim != arm.nv:
+        raise UsageError(
+            f"--mapping inverse needs a square Jacobian; arm {arm.name} with task {spec.task} "
+            f"has J {arm.task_dim}x{arm.nv}: drop inverse, or choose a task with {arm.nv} rows"
+        )
+    if auto_damping:  # the default of simulate and compare too
+        args.joint_damping = joint_damping(arm, args.dt, start_and_path(spec, arm)[0])
     return run_sweep_command(args)
 
 
@@ -175,11 +189,26 @@ def _out_dir(value: str) -> Path:
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {value!r} exists and is not a folder; pick a folder name")
     out.mkdir(parents=True, exist_ok=True)
+    _refuse_links_out(out, out.iterdir())
     return out
 
 
+def _refuse_links_out(out: Path, paths: Iterable[Path]) -> None:
+    """Refuse symbolic links in ``out`` that lead outside it (writing would follow them)."""
+    for path in paths:
+        if path.is_symlink() and not path.resolve().is_relative_to(out):
+            raise UsageError(
+                f"{str(path)!r} is a symbolic link to {str(path.resolve())!r}, outside --out "
+                f"{str(out)!r}; outputs would be written through it: remove it or pick "
+                "another --out"
+            )
+
+
 def output_path(out: Path, name: str) -> Path:
-    """``out / name`` resolved; refuse a name that leaves ``out`` (``../``, absolute paths)."""
+    """``out / name`` resolved; refuse a name that leaves ``out`` (``../``, absolute paths).
+
+    Also refused: an existing ``name.*`` that is a symbolic link leading outside ``out``.
+    """
     target = (out / name).resolve()
     if target == out or not target.is_relative_to(out):
         raise UsageError(
@@ -187,6 +216,7 @@ def output_path(out: Path, name: str) -> Path:
             "give a plain file name such as 'run' (no '..', no absolute path)"
         )
     target.parent.mkdir(parents=True, exist_ok=True)
+    _refuse_links_out(out, target.parent.glob(glob.escape(target.name) + ".*"))
     return target
 
 
@@ -348,17 +378,25 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     )
     motors = [DCMotor.paper_default()] * arm.nv if args.motors else None
     pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)
+    if args.kp is None or args.ki is None or args.kd is None:
+        _warn_lowered_bandwidth(arm, args.mapping, pid, motors, args.bandwidth, args.dt)
     if args.kp is not None or args.ki is not None or args.kd is not None:
         pid = PID(
             pid.kp if args.kp is None else args.kp,
             pid.ki if args.ki is None else args.ki,
             pid.kd if args.kd is None else args.kd,
         )
-    ctrl = TaskSpaceController(
-        arm, pid, mapping=args.mapping, gravity=True, joint_damping=args.joint_damping
-    )
     q0 = _start_configuration(arm)
+    damping = (
+        gains.joint_damping(arm, args.dt, q0, motors=motors)
+        if args.joint_damping is None
+        else args.joint_damping
+    )
+    ctrl = TaskSpaceController(
+        arm, pid, mapping=args.mapping, gravity=True, joint_damping=damping
+    )
     traj = _trajectory(args.trajectory, arm, true_arm.task_position(q0), args.size, args.duration)
+    _warn_unreachable(arm, traj, args.duration)
     viewer = _viewer(arm) if args.meshcat else None
     try:
         res = simulate(
@@ -390,6 +428,53 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reach(arm: Any) -> float:
+    """Upper bound [m] of the end effector's distance from joint 1: the sum of the link
+    lengths ``Σ ‖p_i‖`` of the placements after the first (revolute joints only; inf with
+    a prismatic joint)."""
+    if any("Prismatic" in arm.model.joints[j].shortname() for j in range(1, arm.model.njoints)):
+        return float("inf")
+    return float(sum(np.linalg.norm(p.translation) for p in arm.link_placements()[1:]))
+
+
+def _warn_unreachable(arm: Any, traj: Any, duration: float) -> None:
+    """Warn when the desired path leaves the arm's workspace (farther than its reach)."""
+    linear = np.flatnonzero(np.asarray(arm.task_rows) < 3)
+    if linear.size == 0:
+        return
+    base = arm.link_placements()[0].translation[np.asarray(arm.task_rows)[linear]]
+    ref = traj.sample_many(np.linspace(0.0, duration, 201))
+    distance = float(np.max(np.linalg.norm(np.asarray(ref.x)[:, linear] - base, axis=1)))
+    reach = _reach(arm)
+    if distance > reach:
+        print(
+            f"{PROG}: warning: the desired path leaves the workspace of {arm.name}: it goes "
+            f"{distance:.3g} m from the first joint, the arm reaches at most {reach:.3g} m; "
+            "the error cannot go to zero there: use a smaller --size",
+            file=sys.stderr,
+        )
+
+
+def _warn_lowered_bandwidth(
+    arm: Any, mapping: str, pid: Any, motors: Any, bandwidth: float, dt: float
+) -> None:
+    """Say so when gains.suggest had to lower ω below --bandwidth (sampling / motor limits)."""
+    from .gains import task_modes
+
+    modes = task_modes(arm, mapping, motors=motors)
+    kp = np.broadcast_to(np.asarray(pid.kp, dtype=float), (arm.task_dim,))
+    used = min(float(np.sqrt(kp[b[0]] * lo)) for b, lo in zip(modes.blocks, modes.low))
+    if used < 0.999 * bandwidth:
+        print(
+            f"{PROG}: warning: --bandwidth {bandwidth:g} rad/s lowered to {used:.3g} rad/s by "
+            f"gains.suggest: with --dt {dt:g} s the fastest mode of this arm and mapping would "
+            "be unstable (λ_peak k_d dt ≤ 1"
+            + (", and ω L/R ≤ 0.3 for the motors" if motors else "")
+            + "); a smaller --dt allows more, or set --kp/--ki/--kd",
+            file=sys.stderr,
+        )
+
+
 def _viewer(arm: Any) -> Any:
     from .viewer import MeshcatViewer
 
@@ -404,14 +489,26 @@ def cmd_compare(args: argparse.Namespace) -> int:
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
     arm = _load_arm(args, default_example="ur5")
+    _positive_option("--duration", args.duration)
+    _positive_option("--dt", args.dt)
+    mappings = args.mappings
+    if mappings is None:  # default: every mapping the task's Jacobian admits
+        mappings = [m for m in MAPPING_CHOICES if m != "inverse" or arm.task_dim == arm.nv]
+        if "inverse" not in mappings:
+            print(
+                f"inverse: not applicable, J is {arm.task_dim}x{arm.nv} (J⁻¹ needs a square "
+                "J; not run; pass --mappings inverse ... to see the refusal)"
+            )
     comp = compare_mappings(
         arm,
-        mappings=args.mappings,
+        mappings=mappings,
+        q0=_start_configuration(arm),
         duration=args.duration,
         dt=args.dt,
         link_error_std=args.link_errors,
         seed=args.seed,
         motors=args.motors,
+        joint_damping=args.joint_damping,
         progress=_progress(args),
     )
     md = stem.with_suffix(".md")
@@ -440,7 +537,14 @@ def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
     def columns(prefix: str) -> list[int]:
         found = {int(h[1:]): k for k, h in enumerate(head) if h[:1] == prefix and h[1:].isdigit()}
-        return [found[i] for i in range(len(found)) if i in found]
+        if sorted(found) != list(range(len(found))):
+            given = ", ".join(f"{prefix}{i}" for i in sorted(found))
+            raise UsageError(
+                f"--csv {str(path)!r}: the {prefix} columns must be numbered from 0 without "
+                f"gaps ({prefix}0, {prefix}1, …); found {given}"
+                + (f": rename them {prefix}0 … {prefix}{len(found) - 1}" if 0 not in found else "")
+            )
+        return [found[i] for i in range(len(found))]
 
     qi, xi = columns("q"), columns("x")
     if not qi or not xi:
@@ -466,15 +570,62 @@ def _identify_functions() -> tuple[Any, Any]:
     return kinematics, link_lengths
 
 
+def _identify_samples(args: argparse.Namespace, arm: Any, q: np.ndarray, x: np.ndarray) -> Any:
+    """Check the CSV's columns against the arm and task; the joint configurations (N, nq).
+
+    One column per joint in the model's order (``arm.joint_names``); for an arm with
+    continuous joints (nq > nv) either the nv joint angles or the nq configuration
+    values (cos θ, sin θ per continuous joint).
+    """
+    import pinocchio as pin
+
+    csv_name = f"--csv {args.csv!r}"
+    rows = np.asarray(arm.task_rows)
+    if args.two_link and args.task != "xy":
+        raise UsageError(
+            f"--two-link identify fits L1, L2 to the positions X1, X2 (eq. 10): --task must be "
+            f"xy, got {args.task}"
+        )
+    if np.any(rows >= 3):
+        raise UsageError(
+            f"identify reads positions only (columns x0, x1[, x2]); --task {args.task} has "
+            "orientation rows, which the CSV cannot hold: use --task position (or xy)"
+        )
+    if x.shape[1] != rows.size:
+        raise UsageError(
+            f"{csv_name} has {x.shape[1]} position columns (x0 … x{x.shape[1] - 1}), but "
+            f"--task {args.task} measures {rows.size}; use --task "
+            f"{'xy' if x.shape[1] == 2 else 'position'} or fix the columns"
+        )
+    joints = ", ".join(arm.joint_names)
+    if q.shape[1] == arm.nq:
+        return q
+    if q.shape[1] == arm.nv:  # joint angles of continuous joints: to (cos θ, sin θ)
+        neutral = pin.neutral(arm.model)
+        return np.array([pin.integrate(arm.model, neutral, qk) for qk in q])
+    continuous = (
+        f" ({arm.nq} configuration values: cos θ, sin θ for each continuous joint, or "
+        f"{arm.nv} angles)"
+        if arm.nq != arm.nv
+        else ""
+    )
+    raise UsageError(
+        f"{csv_name} has {q.shape[1]} joint columns (q0 … q{q.shape[1] - 1}), but arm "
+        f"{arm.name} has {arm.nv} joints{continuous}, in this order: {joints}"
+    )
+
+
 def cmd_identify(args: argparse.Namespace) -> int:
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
     q, x = read_samples_csv(_input_file(args.csv, "--csv"))
     kinematics, link_lengths = _identify_functions()
+    arm = _load_arm(args)
+    q = _identify_samples(args, arm, q, x)
     if args.two_link:
         fit = link_lengths(q, x)
     else:
-        fit = kinematics(_load_arm(args), q, x)
+        fit = kinematics(arm, q, x)
     urdf = fit.arm.to_urdf(stem.with_suffix(".urdf"))
     report = stem.with_name(stem.name + "_report.txt")
     report.write_text(fit.summary() + "\n", encoding="utf-8")
@@ -484,6 +635,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------- parser
+JOINT_DAMPING_HELP = (
+    "D [N·m·s/rad]: -D q̇ on the joint torques, damps a redundant arm's self-motion; "
+    "default auto (taskspace.gains.joint_damping: 0 if the task has as many rows as the arm "
+    "has joints, else min(1, 0.5 λ_min(M) / dt), stable on light arms such as so101)"
+)
+
+
+def _joint_damping_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--joint-damping", type=float, default=None, metavar="D", help=JOINT_DAMPING_HELP
+    )
+
+
 def _common(p: argparse.ArgumentParser, name: str) -> None:
     p.add_argument(
         "--out", required=True, metavar="DIR", help="folder for every file written (created)"
@@ -603,12 +767,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--kd", type=float, help="override K_D (N·s/m with transpose, N·m·s/rad otherwise)"
     )
-    p.add_argument(
-        "--joint-damping",
-        type=float,
-        default=1.0,
-        help="D [N·m·s/rad] on joint speeds (%(default)s)",
-    )
+    _joint_damping_option(p)
     p.add_argument(
         "--meshcat", action="store_true", help="show the run live in meshcat (prints the URL)"
     )
@@ -631,9 +790,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--mappings",
         nargs="+",
         choices=MAPPING_CHOICES,
-        default=list(MAPPING_CHOICES),
+        default=None,
         metavar="MAPPING",
-        help="mappings to compare, among inverse pinv dls transpose (default all four)",
+        help="mappings to compare, among inverse pinv dls transpose (default all four; "
+        "inverse only when J is square, i.e. the task has as many rows as the arm has joints)",
     )
     p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (%(default)s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
@@ -646,6 +806,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
     p.add_argument("--motors", action="store_true", help="drive the joints through PMDC motors")
+    _joint_damping_option(p)
     _common(p, "compare")
     p.set_defaults(func=cmd_compare)
 
@@ -655,10 +816,21 @@ def build_parser() -> argparse.ArgumentParser:
         description="Fit the arm's kinematic parameters to samples of joint angles and measured "
         "end-effector positions (least squares, paper section 3) and write the identified arm as "
         "NAME.urdf plus NAME_report.txt into --out. The CSV needs a header naming joint columns "
-        "q0, q1, … [rad] and position columns x0, x1[, x2] [m], one sample per line, e.g.\n"
+        "q0, q1, … [rad] and position columns x0, x1[, x2] [m], numbered from 0, one sample "
+        "per line, e.g. (two-link, a true arm with L1 = 1.03 m, L2 = 0.49 m)\n"
         "  q0,q1,x0,x1\n  0.1,0.5,1.4293,0.3795\n"
-        "With --two-link the link lengths of eq. (10) are fitted directly; otherwise the nominal "
-        "arm (--urdf/--example) is corrected.",
+        "Joint columns follow the joint order of the model, base to tip (the order of "
+        "Arm.joint_names and of `taskspace simulate`'s q0, q1, … columns); a continuous "
+        "joint takes one angle column, or give all nq configuration values (cos θ, sin θ "
+        "per continuous joint). Positions are of the end-effector frame (--ee) in the world "
+        "frame, which is the URDF's root (base) link frame; x0, x1, x2 = x, y, z (--task "
+        "position, default) or x, y (--task xy). Orientation columns are not read, so --task "
+        "pose is refused.\n"
+        "With --two-link the link lengths of eq. (10) are fitted directly: q0 = q1 of the "
+        "paper, the first link's angle from the x axis (X1, horizontal), q1 = q2, the second "
+        "link's angle relative to the first; x0, x1 = X1, X2 = L1 cos q1 + L2 cos(q1 + q2), "
+        "L1 sin q1 + L2 sin(q1 + q2) (eq. 6) in the vertical plane of motion. Otherwise the "
+        "nominal arm (--urdf/--example) is corrected.",
         epilog=IDENTIFY_EPILOG,
         formatter_class=_HelpFormatter,
     )
@@ -715,7 +887,9 @@ def _run(args: argparse.Namespace) -> int:
     except UsageError as err:
         return _fail(2, str(err))
     except TaskspaceError as err:
-        return _fail(1 if isinstance(err, RUNTIME_ERRORS) else 2, str(err) + _hint(err))
+        message = re.sub(r"mapping='(\w+)'", r"--mapping \1", str(err))  # CLI syntax
+        message = re.sub(r"'(inverse|pinv|dls|transpose)'", r"\1", message)
+        return _fail(1 if isinstance(err, RUNTIME_ERRORS) else 2, message + _hint(err))
     except OSError as err:
         return _fail(1, f"{err.strerror or err} ({err.filename or 'file system'})")
     except KeyboardInterrupt:
@@ -735,12 +909,26 @@ def _hint(err: TaskspaceError) -> str:
         return " (`taskspace examples` lists the robots --example accepts)"
     if isinstance(err, FrameNotFoundError):
         return " -- pass one of these links with --ee"
+    if type(err) is SimulationError:  # diverged (not a failed sweep)
+        return (
+            " -- on the command line: a smaller --dt (the physics substeps follow it), a "
+            "lower --bandwidth or --kp/--ki/--kd, or a smaller --joint-damping"
+        )
+    if isinstance(err, SingularJacobianError):
+        return " -- on the command line: --mapping dls or --mapping transpose"
     return ""
 
 
 def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
-    """Warnings as ``taskspace: warning: ...`` lines (no source file and line)."""
-    print(f"{PROG}: warning: {message}", file=sys.stderr)
+    """Warnings as one ``taskspace: warning: ...`` line (no source file and line)."""
+    line = "; ".join(part.strip() for part in str(message).splitlines() if part.strip())
+    print(f"{PROG}: warning: {line}", file=sys.stderr)
+
+
+def _positive_option(option: str, value: float) -> None:
+    """Refuse a negative, zero or non-finite value of a time option (exit code 2)."""
+    if not (np.isfinite(value) and value > 0):
+        raise UsageError(f"{option} must be a positive number of seconds, got {value:g}")
 
 
 def _fail(code: int, message: str) -> int:

@@ -34,6 +34,7 @@ from .arm import Arm
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
 from .errors import MappingError, ParameterError, SimulationError, SingularJacobianError
+from .gains import joint_damping as suggested_joint_damping
 from .gains import suggest
 from .motor import DCMotor
 from .plant import Plant
@@ -218,7 +219,7 @@ def compare_mappings(
     trajectory: Trajectory | None = None,
     motors: bool = False,
     bandwidth: float = 10.0,
-    joint_damping: float = 1.0,
+    joint_damping: float | None = None,
     singular_fraction: float = 0.1,
     progress: bool | Callable[[str], None] = False,
 ) -> Comparison:
@@ -250,7 +251,9 @@ def compare_mappings(
     bandwidth :
         ω [rad/s] passed to :func:`taskspace.gains.suggest`.
     joint_damping :
-        D [N·m·s/rad] of the controllers (damps self-motion of redundant arms).
+        D [N·m·s/rad] of the controllers (damps self-motion of redundant arms); ``None``
+        for :func:`taskspace.gains.joint_damping` (0 without self-motion, else at most
+        1 N·m·s/rad and stable at ``dt`` on light arms).
     singular_fraction :
         How near the singularity the default path goes (see :func:`near_singular_configuration`).
     progress :
@@ -270,6 +273,8 @@ def compare_mappings(
         else near_singular_path(true_arm, start, q_near, n * dt)
     )
     drive = [DCMotor.paper_default()] * model.nv if motors else None
+    if joint_damping is None:
+        joint_damping = suggested_joint_damping(model, dt, start, motors=drive)
     bar, say = _progress(progress, len(mappings))
     rows: list[CompareRow] = []
     results: dict[str, Result] = {}

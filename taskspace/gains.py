@@ -51,8 +51,9 @@ reflected rotor inertias ``N² J_m`` are added to ``M`` (the plant's armature).
 
 Why not per-axis (position vs orientation) gains for J⁻¹? With a diagonal task gain
 ``D``, ``A D = J M⁻¹ J⁻¹ D`` is similar to ``M⁻¹ (J⁻¹ D J)``, a product of an SPD matrix
-and a non-symmetric one: on the UR5 pose task it has eigenvalues with negative real part
-at ill-conditioned configurations (κ(J) ≳ 100) once D is not a multiple of I. Scalar gains
+and a non-symmetric one: on the UR5 pose task with ``D = diag(I₃, 0.05 I₃)`` (orientation
+rows 20 times softer) it has eigenvalues with negative real part at ill-conditioned
+configurations (κ(J) ≳ 100), i.e. the loop is unstable there. Scalar gains
 keep ``A`` similar to ``M⁻¹`` (all eigenvalues real and positive); the price is that the
 slowest mode is bounded by ``λ_lo k_d ≤ 1 / (κ(M) T)``: a joint-space PID with equal gains
 cannot be fast on both a heavy shoulder and a light wrist. With Jᵀ, ``A D = Λ⁻¹ D`` is
@@ -226,6 +227,45 @@ def suggest(
     return PID(kp, ki, kd)
 
 
+def joint_damping(
+    arm: Arm,
+    dt: float | None = 1e-3,
+    q: np.ndarray | None = None,
+    *,
+    motors: Sequence[DCMotor] | None = None,
+    ceiling: float = 1.0,
+    fraction: float = 0.5,
+) -> float:
+    """A joint damping ``D`` [N·m·s/rad] for ``TaskSpaceController(joint_damping=D)``.
+
+    ``D`` damps the self-motion of a redundant arm (task rows < joints), which the task
+    PID cannot see; an arm without self-motion gets ``D = 0`` (the paper's control law).
+    The controller applies ``−D q̇`` once per control period (zero-order hold), so a
+    joint of inertia ``m`` sees the velocity loop ``q̇_{k+1} = (1 − D dt / m) q̇_k``,
+    unstable beyond ``D dt / m = 2``. With ``λ_min`` the smallest eigenvalue of ``M(q)``
+    (plus the motors' ``N² J_m``) over the neutral, ``q`` and 8 seeded random
+    configurations::
+
+        D = min(ceiling, fraction · λ_min / dt)
+
+    ``ceiling`` = 1 N·m·s/rad suits the UR5 and the Panda; the ``fraction`` 0.5 keeps
+    ``D dt / λ_min ≤ 0.5`` on light arms (the SO-101's wrist, λ_min ≈ 4e-5 kg·m²,
+    gets D = 0.02 at dt = 1 ms, where D = 1 diverges within 15 ms).
+    """
+    if arm.task_dim >= arm.nv:
+        return 0.0
+    ceiling, fraction = _positive("ceiling", ceiling), _positive("fraction", fraction)
+    if dt is None:
+        return ceiling
+    rng = np.random.default_rng(0)
+    configs = [arm.neutral()] + [arm.random_configuration(rng) for _ in range(8)]
+    if q is not None:
+        configs.append(arm.check_q(q))
+    armature = np.diag(_armature(arm, motors))
+    lam = min(float(np.linalg.eigvalsh(arm.mass_matrix(c) + armature)[0]) for c in configs)
+    return float(min(ceiling, fraction * lam / _positive("dt", dt)))
+
+
 def _positive(name: str, value: float) -> float:
     x = float(value)
     if not np.isfinite(x) or x <= 0:
@@ -233,4 +273,4 @@ def _positive(name: str, value: float) -> float:
     return x
 
 
-__all__ = ["TaskModes", "suggest", "task_modes"]
+__all__ = ["TaskModes", "joint_damping", "suggest", "task_modes"]

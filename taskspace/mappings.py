@@ -347,8 +347,9 @@ def make_mapping(spec: str | Mapping) -> Mapping:
         if key in _NAMES:
             return _NAMES[key]()
     raise MappingError(
-        f"unknown mapping {spec!r}; valid names are {sorted(_NAMES)} "
-        "(or pass a Mapping instance such as DampedLeastSquares(damping=0.05))"
+        f"unknown mapping {spec!r}; valid names are {sorted(_NAMES)} (aliases: "
+        f"{', '.join(f'{k}={v}' for k, v in _ALIASES.items())}; "
+        "or pass a Mapping instance such as DampedLeastSquares(damping=0.05))"
     )
 
 

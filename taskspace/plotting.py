@@ -35,16 +35,23 @@ def plot_result(result: Result, path: str | Path | None = None) -> Figure:
     axes = fig.subplots(3, 2, sharex=True)
     t = result.t
     ax = axes[0, 0]
-    for k in range(result.x.shape[1]):
-        (line,) = ax.plot(t, result.x[:, k], label=f"x{k + 1}")
-        ax.plot(t, result.x_des[:, k], "--", color=line.get_color(), label=f"x{k + 1} desired")
-    ax.set_ylabel("task position")
+    x, x_des = result.x, result.x_des
+    angular = np.flatnonzero(np.asarray(result.meta.get("task_rows", []), dtype=int) >= 3)
+    if angular.size == 3 and x.shape[1] >= 6:  # rotation vector: no ±π jumps on the plot
+        x, x_des = x.copy(), x_des.copy()
+        x[:, angular], x_des[:, angular] = unwrap_rotation_vectors(x[:, angular]), (
+            unwrap_rotation_vectors(x_des[:, angular])
+        )
+    for k in range(x.shape[1]):  # labels as the CSV columns: x0, x1, …
+        (line,) = ax.plot(t, x[:, k], label=f"x{k}")
+        ax.plot(t, x_des[:, k], "--", color=line.get_color(), label=f"x{k} desired")
+    ax.set_ylabel("task position" + (" (rotation vector unwrapped)" if angular.size else ""))
     ax.legend(fontsize="small")
     ax = axes[0, 1]
     ax.plot(t, result.error_norm)
     ax.set_ylabel("‖e‖ task error")
     ax = axes[1, 0]
-    ax.plot(t, result.q, label=[f"q{k + 1}" for k in range(result.q.shape[1])])
+    ax.plot(t, result.q, label=[f"q{k}" for k in range(result.q.shape[1])])
     ax.set_ylabel("joint angle [rad]")
     ax.legend(fontsize="small")
     ax = axes[1, 1]
@@ -76,4 +83,23 @@ def plot_result(result: Result, path: str | Path | None = None) -> Figure:
     return fig
 
 
-__all__ = ["plot_result"]
+def unwrap_rotation_vectors(r: np.ndarray) -> np.ndarray:
+    """Rotation vectors (N, 3) made continuous in time, for plotting.
+
+    ``r = θ n`` and ``(θ − 2π k) n`` (integer k) are the same rotation; log₃ returns
+    ``θ ≤ π``, so a rotation passing θ = π jumps to the opposite side. Each sample is
+    replaced by the equivalent vector ``r + 2π k r/‖r‖`` closest to the previous one.
+    """
+    out = np.array(r, dtype=float)
+    for i in range(1, len(out)):
+        theta = float(np.linalg.norm(out[i]))
+        if not (np.isfinite(theta) and np.isfinite(out[i - 1]).all()) or theta < 1e-9:
+            continue
+        n = out[i] / theta
+        k = np.arange(-2, 3)[:, None]
+        candidates = out[i] + 2.0 * np.pi * k * n
+        out[i] = candidates[np.argmin(np.linalg.norm(candidates - out[i - 1], axis=1))]
+    return out
+
+
+__all__ = ["plot_result", "unwrap_rotation_vectors"]

@@ -6,10 +6,17 @@ The controller runs every control period ``dt`` and its command is held constant
 ``t_k = k dt``:
 
 1. the true state is logged and measured (encoders, camera: :class:`~taskspace.Sensors`);
-2. the trajectory gives the reference ``(x_d, ẋ_d, ẍ_d)`` at ``t_k``;
+   one frame-Jacobian pass gives ``x(q_k)`` and ``J(q_k)`` of the true arm (``det J`` and
+   the manipulability are computed from the kept Jacobians per block of samples);
+2. the trajectory gives the reference ``(x_d, ẋ_d, ẍ_d)`` at ``t_k`` (sampled ahead in
+   blocks with ``sample_many``, so it must be a function of ``t`` alone);
 3. ``u_k = controller.step(meas, ref, dt)`` (protocol in :mod:`taskspace.controller_base`);
    voltages are clipped to ``±max_voltage`` by the plant;
-4. the plant is advanced to ``t_k+1`` under ``u_k``.
+4. the plant is advanced to ``t_k+1`` under ``u_k`` and the new state checked (a non-finite
+   command shows up there as a non-finite state and is reported as the command's fault).
+
+Everything is preallocated: the loop validates nothing the integrator produced and calls
+Pinocchio once per substep (ABA) plus once per sample (frame Jacobian).
 """
 
 from __future__ import annotations

@@ -17,9 +17,11 @@ What :func:`evaluate` computes
 ------------------------------
 Along a :class:`~taskspace.Result` it reconstructs ``u(t) = τ(t) − g(q) + D q̇`` (the
 mapped PID part of the applied joint torque; ``g`` of the controller's model arm if its
-gravity compensation is on), the task force ``v(t) = J⁻ᵀ u`` (``J⁺ᵀ`` for a rectangular
-J), its rate by finite differences in time, and reports each term and whether
-(28)-(31) hold at each sample.
+gravity compensation is on), the task-space PID output ``v(t) = T(J)⁺ u`` with ``T(J)``
+the controller's mapping — ``J⁻ᵀ u`` for Jᵀ as in the paper (``J⁺ᵀ u`` for a rectangular
+J), ``J u`` for J⁻¹, the same formulas with ``T(J)⁺`` for J⁺ and DLS — its rate
+``v̇ = T⁺ u̇ + (d/dt T⁺) u`` by finite differences in time, and reports each term and
+whether (28)-(31) hold at each sample. "``J⁻ᵀ``" in the field names stands for ``T⁺``.
 
 Honest notes on the derivation
 ------------------------------
@@ -103,7 +105,7 @@ def evaluate(result: Any, controller: TaskSpaceController, *, tol: float = 1e-9)
     -------
     StabilityReport
     """
-    arm, pid = controller.arm, controller.pid
+    arm, pid, mapping = controller.arm, controller.pid, controller.mapping
     t = np.asarray(result.t, dtype=np.float64)
     q, v = np.asarray(result.q), np.asarray(result.v)
     e = np.asarray(result.error, dtype=np.float64)
@@ -121,7 +123,7 @@ def evaluate(result: Any, controller: TaskSpaceController, *, tol: float = 1e-9)
         J = arm.jacobian(q[k])
         if controller.gravity:
             u[k] -= pin.computeGeneralizedGravity(arm.model, arm.data, q[k])
-        Jit[k] = np.linalg.pinv(J).T  # = J⁻ᵀ for a square non-singular J
+        Jit[k] = np.linalg.pinv(mapping.matrix(J))  # Jᵀ: J⁻ᵀ (J⁺ᵀ if rectangular); J⁻¹: J
     e_dot = np.gradient(e, t, axis=0)
     u_dot = np.gradient(u, t, axis=0)
     Jit_dot = np.gradient(Jit, t, axis=0)

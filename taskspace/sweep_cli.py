@@ -19,7 +19,7 @@ import itertools
 from pathlib import Path
 from typing import Any
 
-from .errors import ParameterError
+from .errors import ParameterError, SimulationError
 from .sweep import DEFAULT_OUT, sweep, sweep_grid
 from .sweep_run import TRAJECTORIES
 
@@ -31,20 +31,29 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="gain grids and Monte Carlo over link-length errors and camera noise",
         description="Run a grid of closed-loop simulations (every combination of the listed "
         "values) and summarise tracking error against model error per mapping. Rows are "
-        "written to --out as runs finish; rerunning resumes.",
+        "written to --out as runs finish; rerunning resumes. Model error here is --link-error, "
+        "a *relative* std of the link lengths (0.02 = 2 %), unlike the --link-errors σ [m] "
+        "of simulate and compare.",
     )
     p.add_argument(
         "--arm",
         default="two_link",
-        help="two_link (the paper's arm), an example-robot-data name or a URDF path",
+        help="two_link (the paper's arm), an example-robot-data name (`taskspace examples`) "
+        "or a URDF path; the other commands spell these --two-link, --example, --urdf "
+        "(default %(default)s)",
     )
     p.add_argument("--ee", default=None, help="end-effector frame (default: the arm's)")
-    p.add_argument("--task", default=None, help="xy | position | pose (default: xy for two_link)")
+    p.add_argument(
+        "--task",
+        default=None,
+        help="xy | position | pose (default: xy for two_link, else position)",
+    )
     p.add_argument(
         "--mapping",
         nargs="+",
         default=["inverse", "transpose"],
         choices=["inverse", "pinv", "dls", "transpose"],
+        help="task-to-joint mappings to run (default: inverse transpose)",
     )
     p.add_argument(
         "--link-error",
@@ -52,40 +61,89 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=float,
         default=[0.0, 0.01, 0.02, 0.05, 0.1],
         metavar="EPS",
-        help="relative std of the true link lengths (0.02 = 2 %%)",
-    )
-    p.add_argument("--seeds", type=int, default=10, help="Monte Carlo draws per grid point")
-    p.add_argument("--first-seed", type=int, default=0)
-    p.add_argument(
-        "--noise", nargs="+", type=float, default=[0.0], metavar="M", help="camera noise std [m]"
+        help="relative std of the true link lengths: L_true = L (1 + ε N(0, 1)), 0.02 = 2 %% "
+        "(not the σ [m] of simulate/compare --link-errors) (default: 0 0.01 0.02 0.05 0.1)",
     )
     p.add_argument(
-        "--kp", nargs="+", type=float, help="PID kp values (with --ki, --kd): a gain grid"
+        "--seeds",
+        type=int,
+        default=10,
+        help="Monte Carlo draws of the link errors and noise per grid point (%(default)s)",
     )
-    p.add_argument("--ki", nargs="+", type=float)
-    p.add_argument("--kd", nargs="+", type=float)
-    p.add_argument("--duration", type=float, default=2.0, help="simulated time per run [s]")
-    p.add_argument("--dt", type=float, default=1e-3, help="control period [s]")
+    p.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        help="seed of the first draw (%(default)s); draws use first-seed … + seeds - 1",
+    )
+    p.add_argument(
+        "--noise",
+        nargs="+",
+        type=float,
+        default=[0.0],
+        metavar="M",
+        help="camera noise std [m] (default 0)",
+    )
+    p.add_argument(
+        "--kp",
+        nargs="+",
+        type=float,
+        help="PID kp values (with --ki, --kd): a gain grid (N/m with transpose, N·m/rad "
+        "otherwise; default: taskspace.gains.suggest per mapping)",
+    )
+    p.add_argument(
+        "--ki",
+        nargs="+",
+        type=float,
+        help="PID ki values of the gain grid (N/(m·s) with transpose, N·m/(rad·s) otherwise)",
+    )
+    p.add_argument(
+        "--kd",
+        nargs="+",
+        type=float,
+        help="PID kd values of the gain grid (N·s/m with transpose, N·m·s/rad otherwise)",
+    )
+    p.add_argument(
+        "--duration", type=float, default=2.0, help="simulated time per run [s] (%(default)s)"
+    )
+    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
     p.add_argument(
         "--motors",
         choices=["auto", "on", "off"],
         default="auto",
-        help="PMDC motors (auto: on for two_link)",
+        help="PMDC motors (default auto: on for two_link, off otherwise)",
     )
-    p.add_argument("--trajectory", choices=TRAJECTORIES, default="auto")
-    p.add_argument("--amplitude", type=float, default=0.05, help="circle radius / step [m]")
-    p.add_argument("--joint-damping", type=float, default=0.0, help="D [N·m·s/rad]")
+    p.add_argument(
+        "--trajectory",
+        choices=TRAJECTORIES,
+        default="auto",
+        help="desired motion: paper (two-link only), circle of radius --amplitude, hold "
+        "(a step of --amplitude on the first task row), or auto (default: paper for "
+        "two_link, else circle)",
+    )
+    p.add_argument(
+        "--amplitude", type=float, default=0.05, help="circle radius / step [m] (%(default)s)"
+    )
+    p.add_argument(
+        "--joint-damping",
+        type=float,
+        default=None,
+        metavar="D",
+        help="D [N·m·s/rad] on joint speeds; default auto, as simulate and compare "
+        "(taskspace.gains.joint_damping: 0 for two_link, whose task uses every joint)",
+    )
     p.add_argument(
         "--scheduler",
         default="processes",
-        help="processes | serial | a Dask scheduler address tcp://HOST:PORT",
+        help="processes | serial | a Dask scheduler address tcp://HOST:PORT "
+        "(default %(default)s)",
     )
     p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
     p.add_argument(
         "--out",
-        default=str(DEFAULT_OUT.parent),
+        required=True,
         metavar="DIR",
-        help="folder for NAME.jsonl and NAME.png (created; default %(default)s)",
+        help="folder for NAME.jsonl and NAME.png (created)",
     )
     p.add_argument(
         "--name",
@@ -97,7 +155,7 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--value",
         default="rms_error",
         choices=["max_error", "rms_error", "final_error", "late_max_error"],
-        help="error measure in the table and the figure",
+        help="error measure in the table and the figure (default %(default)s)",
     )
     p.add_argument("--no-resume", action="store_true", help="overwrite --out instead of resuming")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -158,11 +216,26 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     if _gains(args) is not None:
         by.insert(1, "gains")
     print(res.table(by, args.value))
-    print(f"{res!r}\nwrote {rows_path}")
+    status = [r.get("status") for r in res.rows]
+    print(
+        f"{len(status)} runs: {status.count('ok')} ok, {status.count('diverged')} diverged, "
+        f"{status.count('failed')} failed"
+    )
+    print(f"wrote {rows_path.resolve()}")
+    failed = [r for r in res.rows if r.get("status") == "failed"]
+    if failed and len(failed) == len(res.rows):
+        raise SweepFailed(
+            f"all {len(failed)} runs failed; the first: {failed[0].get('message', '?')} "
+            f"(every row's message is in {rows_path.resolve()})"
+        )
     if not args.no_plot:
         res.plot(plot_path, args.value)
-        print(f"wrote {plot_path}")
+        print(f"wrote {plot_path.resolve()}")
     return 0
+
+
+class SweepFailed(SimulationError):
+    """Every run of a sweep failed (exit code 1 on the command line)."""
 
 
 __all__ = ["add_sweep_parser", "run_sweep_command", "specs_from_args"]

@@ -46,7 +46,11 @@ def plot_sweep(
         colors.setdefault(mapping, line.get_color())
         ax_err.fill_between(eps, lo, hi, color=line.get_color(), alpha=0.15)
         ax_bad.plot(eps, 100.0 * bad, style, marker="o", color=line.get_color(), label=label)
-    ax_err.set_yscale("log")
+    medians = np.array([a["median"] for a in agg], dtype=float)
+    if np.any(np.isfinite(medians) & (medians > 0)):
+        ax_err.set_yscale("log")
+    else:  # every run failed or diverged: nothing on a log axis, say so
+        ax_err.text(0.5, 0.5, "no finished run to plot", ha="center", transform=ax_err.transAxes)
     ax_err.set_xlabel("link-length error ε [%] (std of L_true / L_nominal - 1)")
     ax_err.set_ylabel(f"{value.replace('_', ' ')} [m] (median, 10-90 %)")
     ax_err.set_title("Tracking error vs model error")

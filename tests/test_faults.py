@@ -239,12 +239,7 @@ def test_unstable_gains_with_motors_saturate_and_are_reported() -> None:
     pid = ts.PID(5e7, 0.0, 0.0)
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
-        try:
-            res = _run(
-                "transpose", ARM.task_position(np.array([0.6, 0.9])), 2.0, motors=True, pid=pid
-            )
-        except ts.SimulationError as err:  # a divergence is reported too: fine
-            assert err.result is not None and _physical(err.result, True) == []
-            return
+        res = _run("transpose", ARM.task_position(np.array([0.6, 0.9])), 2.0, motors=True, pid=pid)
     assert _physical(res, True) == []
-    assert any("saturated" in m for m in _simulation_warnings(record))
+    (message,) = _simulation_warnings(record)
+    assert "saturated" in message and "longest from t = 0 s to t = 2 s" in message

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -260,3 +262,23 @@ def test_rk4_and_default_agree_with_motors(arm: ts.Arm, motors: list[ts.DCMotor]
         finals.append(s.state())
     np.testing.assert_allclose(finals[0].q, finals[1].q, atol=1e-7)
     np.testing.assert_allclose(finals[0].current, finals[1].current, atol=1e-6)
+
+
+def test_current_limit_same_on_fast_and_general_paths(
+    arm: ts.Arm, motors: list[ts.DCMotor]
+) -> None:
+    """|i| <= max_current after every substep, with τ recomputed from the clipped current."""
+    limited = [dataclasses.replace(m, max_current=0.2) for m in motors]
+    plant = ts.Plant(arm, limited)
+    fast, slow = _Stepper(plant, 1e-4, 10), _Stepper(plant, 1e-4, 10)
+    slow._fast = False
+    u = np.array([12.0, -12.0])
+    for s in (fast, slow):
+        s.set_state(plant.state0([0.3, -0.4]))
+        for _ in range(20):
+            s.advance(u)
+    a, b = fast.state(), slow.state()
+    np.testing.assert_allclose(np.abs(a.current), 0.2, rtol=1e-12)  # held at the limit
+    np.testing.assert_allclose(a.q, b.q, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(a.v, b.v, rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(a.current, b.current, rtol=1e-10, atol=1e-13)

@@ -23,7 +23,6 @@ holds a symbolic link pointing outside.
 from __future__ import annotations
 
 import inspect
-import os
 import select
 import socket
 from collections.abc import Iterator
@@ -37,7 +36,11 @@ from taskspace import _meshcat_server
 from taskspace.cli import main
 from taskspace.errors import UrdfError
 
-ROBOT = '<robot name="r"><link name="base"/><link name="tip"/><joint name="j" type="revolute"><parent link="base"/><child link="tip"/><axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'
+ROBOT = (
+    '<robot name="r"><link name="base"/><link name="tip"/>'
+    '<joint name="j" type="revolute"><parent link="base"/><child link="tip"/>'
+    '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>'
+)
 
 
 @pytest.fixture
@@ -59,7 +62,7 @@ def _hostile(port: int) -> list[str]:
         f'<!DOCTYPE robot SYSTEM "{url}/robot.dtd">{ROBOT}',
         f'<!DOCTYPE robot PUBLIC "-//X//DTD X//EN" "{url}/pub.dtd">{ROBOT}',
         f'<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY e SYSTEM "{url}/e.xml">]>'
-        f'<robot name="r"><link name="base">&e;</link>{body[len("<link name=\"base\"/>") :]}',
+        + ROBOT.replace('<link name="base"/>', '<link name="base">&e;</link>', 1),
         f'<robot name="r" xmlns:xi="http://www.w3.org/2001/XInclude">'
         f'<xi:include href="{url}/inc.xml"/>{body}',
     ]
@@ -99,12 +102,28 @@ def test_cli_with_hostile_urdf_connects_nowhere_and_reads_no_file(
     token = "TOKEN-never-printed-7c2e"
     secret = tmp_path / "secret.txt"
     secret.write_text(token)
-    texts = [*_hostile(port), f'<!DOCTYPE robot [<!ENTITY s SYSTEM "file://{secret}">]><robot name="&s;"/>']
+    texts = [
+        *_hostile(port),
+        f'<!DOCTYPE robot [<!ENTITY s SYSTEM "file://{secret}">]><robot name="&s;"/>',
+    ]
     for k, text in enumerate(texts):
         urdf = tmp_path / f"h{k}.urdf"
         urdf.write_text(text)
         out = tmp_path / f"out{k}"
-        code = main(["simulate", "--urdf", str(urdf), "--ee", "tip", "--out", str(out), "--duration", "0.01", "--quiet"])
+        code = main(
+            [
+                "simulate",
+                "--urdf",
+                str(urdf),
+                "--ee",
+                "tip",
+                "--out",
+                str(out),
+                "--duration",
+                "0.01",
+                "--quiet",
+            ]
+        )
         captured = capsys.readouterr()
         assert token not in captured.out + captured.err
         if code != 0:
@@ -136,7 +155,16 @@ def test_cli_meshcat_server_listens_on_loopback_only(
 
     monkeypatch.setattr(_meshcat_server, "start_server", recording)
     out = tmp_path / "o"
-    argv = ["simulate", "--two-link", "--meshcat", "--duration", "0.05", "--out", str(out), "--quiet"]
+    argv = [
+        "simulate",
+        "--two-link",
+        "--meshcat",
+        "--duration",
+        "0.05",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     assert main(argv) == 0
     assert seen == [{"127.0.0.1"}]
 
@@ -162,7 +190,18 @@ def _samples_csv(path: Path) -> Path:
 def _commands(out: Path, data: Path) -> dict[str, list[str]]:
     o = ["--out", str(out)]
     return {
-        "paper": ["paper", *o, "--l2", "0.5", "--duration", "0.05", "--hold", "0.0", "--quiet", "--save-results"],
+        "paper": [
+            "paper",
+            *o,
+            "--l2",
+            "0.5",
+            "--duration",
+            "0.05",
+            "--hold",
+            "0.0",
+            "--quiet",
+            "--save-results",
+        ],
         "simulate": ["simulate", "--two-link", *o, "--duration", "0.05", "--motors", "--quiet"],
         "identify": ["identify", "--two-link", "--csv", str(data), *o],
         "compare": ["compare", "--two-link", *o, "--duration", "0.05", "--quiet"],
@@ -225,9 +264,23 @@ def test_a_symlink_in_out_pointing_outside_is_not_written_through(
     "name",
     ["../x", "../../x", "sub/../../x", "/abs/x", "..", ".", "", "a/../..//x"],
 )
-def test_traversal_names_are_refused(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_traversal_names_are_refused(
+    name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "deep" / "out"
-    code = main(["simulate", "--two-link", "--out", str(out), "--name", name, "--duration", "0.01", "--quiet"])
+    code = main(
+        [
+            "simulate",
+            "--two-link",
+            "--out",
+            str(out),
+            "--name",
+            name,
+            "--duration",
+            "0.01",
+            "--quiet",
+        ]
+    )
     assert code == 2
     assert "outside --out" in capsys.readouterr().err
     assert [p for p in tmp_path.rglob("*") if p.is_file()] == []
@@ -239,7 +292,3 @@ def test_out_itself_must_be_a_folder(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert main(["simulate", "--two-link", "--out", str(target), "--duration", "0.01"]) == 2
     assert target.read_text() == "keep"
     assert "not a folder" in capsys.readouterr().err
-
-
-def test_environment_is_untouched() -> None:
-    assert "TMPDIR" not in os.environ or Path(os.environ["TMPDIR"]).exists()

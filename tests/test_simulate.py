@@ -335,3 +335,77 @@ def test_pose_task_and_rectangular_jacobian() -> None:
     res = ts.simulate(ts.Plant(arm), Recorder(), np.zeros(3), 0.05, q0=[0.3, 0.5])
     assert np.isnan(res.det_j).all()
     np.testing.assert_allclose(res.manipulability[0], arm.manipulability([0.3, 0.5]))
+
+
+class SampleOnly(ts.Trajectory):
+    """A trajectory with only ``sample`` (the base ``sample_many`` loops over it)."""
+
+    dim, duration = 2, None
+
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def sample(self, t: float) -> ts.Reference:
+        self.calls += 1
+        s, c = np.sin(3.0 * t), np.cos(3.0 * t)
+        return ts.Reference(
+            np.array([1.0 + 0.1 * s, 0.5 * c]),
+            np.array([0.3 * c, -1.5 * s]),
+            np.array([-0.9 * s, -4.5 * c]),
+        )
+
+
+class RefRecorder(Recorder):
+    def step(self, meas: ts.Measurement, ref: ts.Reference, dt: float) -> np.ndarray:
+        self.refs.append(ref)
+        return self.u
+
+    def reset(self, plant: ts.Plant) -> None:
+        super().reset(plant)
+        self.refs: list[ts.Reference] = []
+
+
+def test_references_are_sample_at_k_dt_across_blocks(arm: ts.Arm) -> None:
+    """The loop samples ahead in blocks; each step still gets sample(k dt), kept intact."""
+    traj, ctrl = SampleOnly(), RefRecorder()
+    res = ts.simulate(ts.Plant(arm), ctrl, traj, 0.6, q0=[0.3, 0.5])  # 601 > two blocks
+    assert len(ctrl.refs) == 601 and traj.calls == 601
+    for k in (0, 255, 256, 511, 512, 600):
+        want = traj.sample(k * 1e-3)
+        for got, exp in zip(ctrl.refs[k], want, strict=True):
+            np.testing.assert_array_equal(got, exp)
+        np.testing.assert_array_equal(res.x_des[k], want.x)
+    # references handed out earlier are not overwritten by later blocks
+    np.testing.assert_array_equal(ctrl.refs[3].xd, traj.sample(3e-3).xd)
+
+
+@pytest.mark.parametrize("task", ["xy", "position"])
+def test_det_j_and_manipulability_at_every_sample(arm: ts.Arm, task: str) -> None:
+    """Computed per block of samples from the loop's Jacobians: equal to arm.jacobian(q)."""
+    true = arm.copy(task=task)
+    res = ts.simulate(ts.Plant(true), TaskPD(true, 50.0, 5.0), true.task_position([0.9, 1.2]),
+                      0.6, q0=[0.3, 0.5])  # fmt: skip
+    for k in (0, 1, 255, 256, 257, 600):
+        J = true.jacobian(res.q[k])
+        if task == "xy":
+            assert res.det_j[k] == pytest.approx(np.linalg.det(J), rel=1e-12, abs=1e-15)
+        else:
+            assert np.isnan(res.det_j[k])
+        assert res.manipulability[k] == pytest.approx(true.manipulability(res.q[k]), rel=1e-12)
+        np.testing.assert_allclose(res.x[k], true.task_position(res.q[k]), atol=1e-15)
+
+
+def test_non_finite_voltage_stops_with_partial_result(arm: ts.Arm, motor_plant: ts.Plant) -> None:
+    """NaN voltages pass the clip as NaN; the run stops at that instant, as for torques."""
+    ctrl = Returns(np.array([0.0, np.nan]), after=0.0195)
+    with pytest.raises(ts.SimulationError, match=r"non-finite voltage command at t = 0.02 s"):
+        ts.simulate(motor_plant, ctrl, np.zeros(2), 0.1, q0=[0.3, 0.5])
+
+
+def test_non_finite_command_at_the_last_instant(arm: ts.Arm) -> None:
+    ctrl = Returns(np.array([np.inf, 0.0]), after=0.0095)
+    with pytest.raises(
+        ts.SimulationError, match=r"non-finite torque command at t = 0.01 s"
+    ) as info:
+        ts.simulate(ts.Plant(arm), ctrl, np.zeros(2), 0.01, q0=[0.3, 0.5])
+    assert len(info.value.result) == 11

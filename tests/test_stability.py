@@ -78,3 +78,22 @@ def test_tracking_violates_31_while_the_path_moves() -> None:
     assert err[-1] < 0.2 * err[moving].max()  # ... but regulation drives it down
     assert rep.norm_j_dot_u[resting].max() < 1e-3 * rep.norm_j_dot_u[moving].max()
     assert rep.fraction()["31"] == pytest.approx(np.mean(rep.holds_31))
+
+
+@pytest.mark.parametrize("mapping", ["transpose", "inverse", "dls"])
+def test_reconstructed_pid_output_satisfies_27_for_every_mapping(mapping: str) -> None:
+    """v = T(J)⁺ u recovers the PID output, so V̇ = ėᵀv̇ − ėᵀK̂_P ė (27) holds numerically;
+    with a wrong reconstruction (J⁻ᵀ u under J⁻¹) it does not."""
+    arm = ts.Arm.two_link()
+    q0 = np.array([0.3, 1.2])
+    target = arm.task_position(np.array([0.5, 0.9]))
+    ctrl = ts.TaskSpaceController(arm, ts.gains.suggest(arm, mapping), mapping)
+    res = ts.simulate(ts.Plant(arm), ctrl, target, 1.0, 1e-3, q0)
+    rep = ts.stability.evaluate(res, ctrl)
+    resid = rep.V_dot - (rep.drive - rep.dissipation)
+    assert np.abs(resid[20:-5]).max() < 0.01 * np.abs(rep.V_dot).max()  # past the step
+    if mapping == "inverse":  # the paper's J⁻ᵀ reading applied to a J⁻¹ loop is wrong
+        wrong = ts.TaskSpaceController(arm, ctrl.pid, "transpose")
+        bad = ts.stability.evaluate(res, wrong)
+        resid = bad.V_dot - (bad.drive - bad.dissipation)
+        assert np.abs(resid[20:-5]).max() > 0.05 * np.abs(bad.V_dot).max()

@@ -41,8 +41,9 @@ class Fit:
         every joint placement from the nominal arm.
     std_errors :
         One-sigma standard errors, shape (p,): √diag(σ̂² (AᵀA)⁻¹) with
-        σ̂² = RSS / (m − r). NaN for parameters held fixed because the data do not
-        determine them (``estimated`` is False there).
+        σ̂² = RSS / (m − r), of the minimum-norm estimate for parameters determined
+        only in a combination. NaN for parameters held fixed because they have no
+        effect on the data (``estimated`` is False there).
     names :
         Parameter names, e.g. ``"L1"`` or ``"panda_joint3.y"``.
     rank :
@@ -102,10 +103,20 @@ class Fit:
             f"observability index {self.observability_index:.3g}, "
             f"residual RMS {self.residual_rms:.3g} m"
         ]
-        for name, value, std, est in zip(
-            self.names, self.parameters, self.std_errors, self.estimated, strict=True
+        alone = np.asarray(self.extra.get("determined", self.estimated), dtype=bool)
+        if not alone.all():
+            lines.append(
+                "  (± one-sigma standard error; where the data determine only combinations of "
+                "parameters (marked 'in a combination'; the undetermined combinations are "
+                "listed as 'unidentifiable') the estimate is the one closest to the nominal "
+                "arm; 'fixed' parameters have no effect on the data)"
+            )
+        for name, value, std, est, det in zip(
+            self.names, self.parameters, self.std_errors, self.estimated, alone, strict=True
         ):
-            tag = f"± {std:.3g}" if est else "(fixed: not determined by the data)"
+            tag = f"± {std:.3g}" if est else "(fixed: no effect on the data)"
+            if est and not det:
+                tag += " (in a combination)"
             lines.append(f"  {name:>24s} = {value: .9g} {tag}")
         lines.extend(f"  unidentifiable: {u}" for u in self.unidentifiable)
         return "\n".join(lines)

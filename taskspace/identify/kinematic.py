@@ -148,7 +148,10 @@ def kinematics(
     Fit
         ``parameters`` are the deviations δ (p = 6(n + 1)) named
         ``"<joint>.x|y|z|rx|ry|rz"`` and ``"<ee>.…"``; ``estimated`` marks the
-        r identified ones; ``arm`` is ``model_arm`` with the identified placements.
+        parameters the data move (alone or in a combination; ``extra["determined"]``
+        those determined alone), ``std_errors`` the standard errors of this
+        minimum-norm estimate (NaN for parameters without effect on the data);
+        ``arm`` is ``model_arm`` with the identified placements.
 
     Raises
     ------
@@ -203,8 +206,11 @@ def kinematics(
     V_row, V_null = Vt[:rank].T, Vt[rank:].T
     cov_s = sigma2 * (V_row / s[:rank] ** 2) @ V_row.T
     cov = cov_s / np.outer(info.scale, info.scale)
+    # a parameter with a component in a determined direction is estimated (possibly only
+    # in a combination with others); one with no component there has no effect: fixed
     determined = np.linalg.norm(V_null, axis=1) < 1e-6
-    std = np.where(determined, np.sqrt(np.clip(np.diag(cov), 0.0, None)), np.nan)
+    estimated = np.linalg.norm(V_row, axis=1) > 1e-6
+    std = np.where(estimated, np.sqrt(np.clip(np.diag(cov), 0.0, None)), np.nan)
     rms = float(np.sqrt(np.mean(np.sum(ep**2, axis=1))))
     orms = float("nan")
     if data.R is not None:
@@ -221,11 +227,16 @@ def kinematics(
         residual_rms=rms,
         arm=chain.identified_arm(),
         covariance=cov,
-        estimated=determined,
+        estimated=estimated,
         unidentifiable=_explain(V_null, info.scale, names),
         n_samples=data.q.shape[0],
         orientation_rms=orms,
-        extra={"iterations": iterations, "singular_values": s, "nominal": model_arm},
+        extra={
+            "iterations": iterations,
+            "singular_values": s,
+            "nominal": model_arm,
+            "determined": determined,
+        },
     )
 
 
