@@ -21,14 +21,22 @@ Measures and their references (the setups are the other scripts', imported from 
     python benchmarks/run.py [--quick] [--repeat 5] [--duration 10] [--clock cpu|wall] [--no-rtb]
 """
 
+# ruff: noqa: E402  (the BLAS thread count must be set before numpy is imported)
 from __future__ import annotations
+
+import os
+
+# One BLAS thread unless the caller says otherwise (set before numpy loads OpenBLAS): on the
+# 2-core machine OpenBLAS's own threads made the 300-pose Panda fit 3× slower in wall time
+# (192 vs 66 ms) and inflate CPU time by spinning; one thread also makes CPU time = wall time.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import argparse
 import datetime
 import functools
 import importlib.util
 import math
-import os
 import platform
 import re
 import statistics
@@ -508,7 +516,8 @@ def machine() -> str:
         pass
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    return f"{now}; {cpu}, {os.cpu_count()} cores, load average {load:.1f}"
+    threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
+    return f"{now}; {cpu}, {os.cpu_count()} cores, load average {load:.1f}, BLAS threads {threads}"
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -15,12 +15,20 @@ machine); sweep figures are wall-clock (parallelism is the point) and depend on 
     python benchmarks/scaling.py [--chain 2 4 8 16 32 64] [--sweep 8 32 128 512] [--repeat 5]
 """
 
+# ruff: noqa: E402  (the BLAS thread count must be set before numpy is imported)
 from __future__ import annotations
+
+import os
+
+# One BLAS thread unless the caller says otherwise (set before numpy loads OpenBLAS): on the
+# 2-core machine OpenBLAS's own threads made the 300-pose Panda fit 3× slower in wall time
+# (192 vs 66 ms) and inflate CPU time by spinning; one thread also makes CPU time = wall time.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 import argparse
 import importlib.util
 import math
-import os
 import sys
 import tempfile
 import time

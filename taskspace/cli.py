@@ -113,7 +113,6 @@ writes into --out:
 """
 
 
-
 def _describe_sweep(p: argparse.ArgumentParser) -> None:
     """Examples and outputs in ``taskspace sweep``'s --help (option helps: sweep_cli.py)."""
     p.epilog = SWEEP_EPILOG
@@ -123,11 +122,9 @@ def _describe_sweep(p: argparse.ArgumentParser) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``taskspace sweep``: check the arm first (a bad name is a usage error), then run."""
-    from .sweep_cli import run_sweep_command, specs_from_args
-    from .sweep_run import nominal_arm
-
     from .gains import joint_damping
-    from .sweep_run import start_and_path
+    from .sweep_cli import run_sweep_command, specs_from_args
+    from .sweep_run import nominal_arm, start_and_path
 
     args.quiet = not _progress(args)  # no bar unless stderr is a terminal
     _positive_option("--duration", args.duration)
@@ -392,9 +389,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if args.joint_damping is None
         else args.joint_damping
     )
-    ctrl = TaskSpaceController(
-        arm, pid, mapping=args.mapping, gravity=True, joint_damping=damping
-    )
+    ctrl = TaskSpaceController(arm, pid, mapping=args.mapping, gravity=True, joint_damping=damping)
     traj = _trajectory(args.trajectory, arm, true_arm.task_position(q0), args.size, args.duration)
     _warn_unreachable(arm, traj, args.duration)
     viewer = _viewer(arm) if args.meshcat else None
@@ -409,6 +404,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             viewer=viewer,
             progress=_progress(args),
         )
+        if viewer is not None:
+            _keep_viewer_open(viewer, res, args.meshcat_wait)
     finally:
         if viewer is not None:
             viewer.close()
@@ -463,7 +460,7 @@ def _warn_lowered_bandwidth(
 
     modes = task_modes(arm, mapping, motors=motors)
     kp = np.broadcast_to(np.asarray(pid.kp, dtype=float), (arm.task_dim,))
-    used = min(float(np.sqrt(kp[b[0]] * lo)) for b, lo in zip(modes.blocks, modes.low))
+    used = min(float(np.sqrt(kp[b[0]] * lo)) for b, lo in zip(modes.blocks, modes.low, strict=True))
     if used < 0.999 * bandwidth:
         print(
             f"{PROG}: warning: --bandwidth {bandwidth:g} rad/s lowered to {used:.3g} rad/s by "
@@ -473,6 +470,19 @@ def _warn_lowered_bandwidth(
             + "); a smaller --dt allows more, or set --kp/--ki/--kd",
             file=sys.stderr,
         )
+
+
+def _keep_viewer_open(viewer: Any, res: Any, wait: str) -> None:
+    """After the run: replay it in the viewer until Ctrl-C (``--meshcat-wait``)."""
+    if wait == "no" or (wait == "auto" and not sys.stdin.isatty()):
+        print("meshcat: run finished, viewer closed (--meshcat-wait yes keeps it open)")
+        return
+    print(f"meshcat: run finished; replaying it at {viewer.url}, Ctrl-C to close", flush=True)
+    try:
+        while True:
+            viewer.play(res)
+    except KeyboardInterrupt:
+        print("meshcat: closed")
 
 
 def _viewer(arm: Any) -> Any:
@@ -733,7 +743,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=TRAJECTORY_CHOICES,
         default="circle",
         help="circle of radius --size through the start, line of length --size, or a "
-        "fixed target --size away; line and step head towards the base (default circle)",
+        "fixed target --size away; line and fixed head towards the base (default circle)",
     )
     p.add_argument(
         "--size",
@@ -770,6 +780,13 @@ def build_parser() -> argparse.ArgumentParser:
     _joint_damping_option(p)
     p.add_argument(
         "--meshcat", action="store_true", help="show the run live in meshcat (prints the URL)"
+    )
+    p.add_argument(
+        "--meshcat-wait",
+        choices=("auto", "yes", "no"),
+        default="auto",
+        help="after a --meshcat run, keep the viewer open replaying the run until Ctrl-C: "
+        "yes, no, or auto (default: yes when stdin is a terminal)",
     )
     _common(p, "simulate")
     p.set_defaults(func=cmd_simulate)

@@ -24,6 +24,7 @@ which is recorded too. Nothing is hidden: a failed run is a row with its status.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
@@ -310,7 +311,7 @@ def _progress(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=total, unit="run", desc="compare")
-        return bar, bar.write
+        return bar, lambda line: bar.write(line, file=sys.stderr)  # not into stdout
     return None, lambda _line: None
 
 

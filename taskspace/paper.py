@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -206,7 +207,7 @@ def _progress(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=total, unit="run", desc="paper study")
-        return bar, bar.write
+        return bar, lambda line: bar.write(line, file=sys.stderr)  # not into stdout
     return None, lambda _line: None
 
 

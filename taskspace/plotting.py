@@ -39,8 +39,9 @@ def plot_result(result: Result, path: str | Path | None = None) -> Figure:
     angular = np.flatnonzero(np.asarray(result.meta.get("task_rows", []), dtype=int) >= 3)
     if angular.size == 3 and x.shape[1] >= 6:  # rotation vector: no ±π jumps on the plot
         x, x_des = x.copy(), x_des.copy()
-        x[:, angular], x_des[:, angular] = unwrap_rotation_vectors(x[:, angular]), (
-            unwrap_rotation_vectors(x_des[:, angular])
+        x[:, angular], x_des[:, angular] = (
+            unwrap_rotation_vectors(x[:, angular]),
+            (unwrap_rotation_vectors(x_des[:, angular])),
         )
     for k in range(x.shape[1]):  # labels as the CSV columns: x0, x1, …
         (line,) = ax.plot(t, x[:, k], label=f"x{k}")

@@ -352,7 +352,18 @@ def _dask_client(address: str) -> Any:
         raise ParameterError(
             "a Dask scheduler needs the 'distributed' package: pip install 'taskspace[sweep]'"
         ) from err
-    return Client(address)
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT)
+    except OSError as err:  # nothing listening there, or not a Dask scheduler
+        raise ParameterError(
+            f"cannot reach a Dask scheduler at {address!r} within {CONNECT_TIMEOUT:g} s ({err}); "
+            "start one (`dask scheduler`, then `dask worker ADDRESS`) or use the scheduler "
+            "'processes'"
+        ) from None
+
+
+CONNECT_TIMEOUT = 5.0
+"""Seconds to wait for a Dask scheduler to answer before giving up."""
 
 
 # ----------------------------------------------------------------------------- results

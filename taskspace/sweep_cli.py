@@ -135,8 +135,7 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--scheduler",
         default="processes",
-        help="processes | serial | a Dask scheduler address tcp://HOST:PORT "
-        "(default %(default)s)",
+        help="processes | serial | a Dask scheduler address tcp://HOST:PORT (default %(default)s)",
     )
     p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
     p.add_argument(
@@ -224,7 +223,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     print(f"wrote {rows_path.resolve()}")
     failed = [r for r in res.rows if r.get("status") == "failed"]
     if failed and len(failed) == len(res.rows):
-        raise SweepFailed(
+        raise SweepFailedError(
             f"all {len(failed)} runs failed; the first: {failed[0].get('message', '?')} "
             f"(every row's message is in {rows_path.resolve()})"
         )
@@ -234,7 +233,7 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     return 0
 
 
-class SweepFailed(SimulationError):
+class SweepFailedError(SimulationError):
     """Every run of a sweep failed (exit code 1 on the command line)."""
 
 

@@ -311,7 +311,7 @@ def test_bad_csv_exit_2(tmp_path, capsys):
     wrong = tmp_path / "wrong.csv"  # two position columns for a 3-D position task
     wrong.write_text("q0,q1,q2,q3,q4,q5,x0,x1\n" + "0.1,0.2,0.3,0.4,0.5,0.6,0.1,0.2\n" * 3)
     assert run("identify", "--example", "ur5", "--csv", str(wrong), "--out", out) == 2
-    assert "shape" in _one_line_error(capsys)
+    assert "2 position columns" in _one_line_error(capsys)
 
 
 def test_runtime_failures_exit_1(tmp_path, capsys):
@@ -414,3 +414,264 @@ def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, capsys):
     assert "step/s" in capsys.readouterr().err
     assert run(*argv, "--quiet") == 0
     assert "step/s" not in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- tryout findings (round 2)
+EXAMPLE_ROBOTS = sorted(__import__("taskspace.examples", fromlist=["EXAMPLES"]).EXAMPLES)
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+@pytest.mark.parametrize("robot", EXAMPLE_ROBOTS)
+def test_simulate_defaults_work_on_every_example_robot(robot, tmp_path, elsewhere):
+    """Finding 2: defaults (auto joint damping) stay finite and track the 5 cm circle."""
+    out = tmp_path / robot
+    assert (
+        run("simulate", "--example", robot, "--duration", "0.5", "--quiet", "--out", str(out)) == 0
+    )
+    res = ts.Result.load(out / "simulate.npz")
+    assert np.all(np.isfinite(res.q)) and np.all(np.isfinite(res.torque))
+    assert res.max_error() < 0.1  # [m]: the circle's diameter; D = 1 diverged to 1e8 here
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+def test_auto_joint_damping_is_stable_at_dt():
+    """D = 0 without self-motion; else D dt / λ_min(M) ≤ 0.5 (the explicit damping loop)."""
+    assert ts.gains.joint_damping(ts.Arm.two_link(), 1e-3) == 0.0
+    for robot in ("so101", "xarm7", "ur5", "panda"):
+        arm = ts.Arm.from_example(robot)
+        d = ts.gains.joint_damping(arm, 1e-3)
+        lam = np.linalg.eigvalsh(arm.mass_matrix(arm.neutral()))[0]
+        assert 0.0 < d <= 1.0 and d * 1e-3 / lam <= 0.5 + 1e-12
+    assert ts.gains.joint_damping(ts.Arm.from_example("ur5"), 1e-3) == 1.0  # the old default
+
+
+def test_divergence_hint_names_cli_options(tmp_path, capsys):
+    argv = ["simulate", "--example", "so101", "--joint-damping", "1", "--duration", "0.1"]
+    assert run(*argv, "--quiet", "--out", str(tmp_path)) == 1
+    err = _one_line_error(capsys)
+    assert "diverged" in err and "--dt" in err and "--joint-damping" in err
+
+
+@pytest.mark.parametrize("option", ["--duration", "--dt"])
+def test_compare_refuses_non_positive_times(option, tmp_path, capsys):
+    assert run("compare", option, "-1", "--out", str(tmp_path), "--quiet") == 2
+    assert option in _one_line_error(capsys)
+
+
+def test_compare_default_skips_inverse_on_rectangular_j(tmp_path, capsys):
+    assert run("compare", "--duration", "0.3", "--quiet", "--out", str(tmp_path)) == 0
+    out = capsys.readouterr().out
+    assert "inverse: not applicable, J is 3x6" in out
+    assert "refused" not in (tmp_path / "compare.md").read_text()
+
+
+def test_compare_two_link_starts_near_not_at_the_singularity(tmp_path):
+    argv = ["compare", "--two-link", "--mappings", "inverse", "--duration", "0.5", "--quiet"]
+    assert run(*argv, "--out", str(tmp_path)) == 0
+    row = next(csv.DictReader((tmp_path / "compare.csv").open()))
+    assert row["status"] == "ok"  # J⁻¹ used to stop at t = 0 (neutral q2 = 0)
+    assert 0 < float(row["min_manipulability"]) < 0.5
+
+
+def _ur5_csv(path, n=40, noise=1e-5):
+    nominal = ts.Arm.from_example("ur5")
+    true_arm = nominal.with_link_errors(std=(0.002, 0.002), seed=2)
+    rng = np.random.default_rng(5)
+    q = np.array([true_arm.random_configuration(rng) for _ in range(n)])
+    x = np.array([true_arm.task_position(qi) for qi in q]) + rng.normal(0, noise, (n, 3))
+    names = [f"q{i}" for i in range(6)] + ["x0", "x1", "x2"]
+    np.savetxt(path, np.hstack([q, x]), delimiter=",", header=",".join(names), comments="")
+    return path
+
+
+def test_identify_report_shows_errors_of_determined_parameters(tmp_path, capsys):
+    """Finding 4: rank 27 of 42 on the UR5 → 27+ parameters with ±, few 'fixed'."""
+    data = _ur5_csv(tmp_path / "s.csv")
+    assert run("identify", "--example", "ur5", "--csv", str(data), "--out", str(tmp_path)) == 0
+    report = (tmp_path / "identified_report.txt").read_text()
+    rank = int(report.split("rank ")[1].split(" ")[0])
+    lines = [ln for ln in report.splitlines() if " = " in ln]
+    assert len(lines) == 42 and rank == 27
+    with_std = [ln for ln in lines if "±" in ln]
+    fixed = [ln for ln in lines if "fixed" in ln]
+    assert len(with_std) >= rank and len(with_std) + len(fixed) == 42
+    assert all(float(ln.split("± ")[1].split()[0]) > 0 for ln in with_std)
+
+
+def _write_csv(path, header, rows):
+    path.write_text(",".join(header) + "\n" + "\n".join(",".join(map(str, r)) for r in rows))
+    return path
+
+
+@pytest.mark.parametrize(
+    ("argv", "header", "expected"),
+    [
+        (["--two-link"], ["q0", "q1", "q2", "x0", "x1"], "3 joint columns"),
+        (["--two-link"], ["q1", "q2", "x1", "x2"], "numbered from 0"),
+        (["--two-link", "--task", "pose"], ["q0", "q1", "x0", "x1"], "--task must be xy"),
+        (["--example", "ur5", "--task", "pose"], [f"q{i}" for i in range(6)] + ["x0"], "pose"),
+        (["--example", "ur5"], [f"q{i}" for i in range(6)] + ["x0", "x1"], "--task xy"),
+        (["--example", "double_pendulum_continuous"], ["q0", "x0", "x1", "x2"], "cos θ, sin θ"),
+    ],
+)
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+def test_identify_input_mistakes_are_named(argv, header, expected, tmp_path, capsys):
+    rows = [[0.1 * (k + 1) * (i + 1) for i in range(len(header))] for k in range(12)]
+    data = _write_csv(tmp_path / "s.csv", header, rows)
+    code = run("identify", *argv, "--csv", str(data), "--out", str(tmp_path / "o"))
+    assert code == 2
+    assert expected in _one_line_error(capsys)
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+def test_identify_continuous_joints_take_angle_columns(tmp_path):
+    arm = ts.Arm.from_example("double_pendulum_continuous")
+    true_arm = arm.with_link_errors(length_scale=[1.02, 0.97])
+    rng = np.random.default_rng(1)
+    angles = rng.uniform(-np.pi, np.pi, (30, arm.nv))
+    import pinocchio as pin
+
+    x = [
+        true_arm.task_position(pin.integrate(arm.model, pin.neutral(arm.model), a)) for a in angles
+    ]
+    data = tmp_path / "s.csv"
+    np.savetxt(data, np.hstack([angles, x]), delimiter=",", header="q0,q1,x0,x1,x2", comments="")
+    argv = ["identify", "--example", "double_pendulum_continuous", "--csv", str(data)]
+    assert run(*argv, "--out", str(tmp_path / "o")) == 0
+
+
+def test_identify_help_states_order_frame_and_angles(capsys):
+    with pytest.raises(SystemExit):
+        main(["identify", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for phrase in ("joint order", "world frame", "relative to the first", "numbered from 0"):
+        assert phrase in text
+
+
+def test_lowered_bandwidth_is_reported(tmp_path, capsys):
+    argv = ["simulate", "--example", "ur5", "--task", "pose", "--mapping", "dls"]
+    assert (
+        run(*argv, "--bandwidth", "30", "--duration", "0.1", "--quiet", "--out", str(tmp_path)) == 0
+    )
+    err = capsys.readouterr().err
+    assert "--bandwidth 30 rad/s lowered to" in err and err.count("\n") == 1
+
+
+def test_unreachable_path_warns(tmp_path, capsys):
+    argv = ["simulate", "--example", "ur5", "--trajectory", "line", "--size", "2"]
+    assert run(*argv, "--duration", "0.1", "--quiet", "--out", str(tmp_path)) == 0
+    assert "taskspace: warning: the desired path leaves the workspace" in capsys.readouterr().err
+    assert (
+        run("simulate", "--example", "ur5", "--duration", "0.1", "--quiet", "--out", str(tmp_path))
+        == 0
+    )
+    assert "workspace" not in capsys.readouterr().err
+
+
+def test_warnings_are_one_line(tmp_path, capsys):
+    argv = ["simulate", "--example", "double_pendulum", "--duration", "0.1", "--quiet"]
+    assert run(*argv, "--out", str(tmp_path)) == 0
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln]
+    assert lines and all(ln.startswith("taskspace: warning: ") for ln in lines)
+    assert "sys.exit" not in err
+
+
+def test_mapping_errors_in_cli_syntax(tmp_path, capsys):
+    assert run("simulate", "--example", "ur5", "--mapping", "inverse", "--out", str(tmp_path)) == 2
+    err = _one_line_error(capsys)
+    assert "--mapping pinv" in err and "mapping='" not in err
+
+
+def test_unknown_mapping_lists_aliases():
+    with pytest.raises(ts.MappingError, match="jt=transpose"):
+        ts.make_mapping("nope")
+
+
+def test_simulate_help_trajectory_text_matches_choices(capsys):
+    with pytest.raises(SystemExit):
+        main(["simulate", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert "line and fixed head towards the base" in text and "step head" not in text
+    assert "--meshcat-wait" in text
+
+
+def test_unwrapped_rotation_vectors_are_continuous():
+    from taskspace.plotting import unwrap_rotation_vectors
+
+    theta = np.linspace(2.8, 3.5, 50)  # through π: log₃ flips to the other side
+    r = np.array([(t if t <= np.pi else t - 2 * np.pi) * np.array([0.0, 0.0, 1.0]) for t in theta])
+    out = unwrap_rotation_vectors(r)
+    np.testing.assert_allclose(out[:, 2], theta, atol=1e-12)
+    assert np.max(np.abs(np.diff(out[:, 2]))) < 0.1
+
+
+def test_sweep_help_shows_defaults_and_every_option(capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    for phrase in ("(default: inverse transpose)", "first-seed", "relative std", "(2.0)"):
+        assert phrase in text
+    from taskspace.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    sweep = sub.choices["sweep"]
+    assert all(a.help for a in sweep._actions)
+
+
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        (["--duration", "0"], "--duration must be a positive"),
+        (["--link-error", "-1"], "--link-error must be"),
+        (["--arm", "ur5", "--mapping", "inverse"], "--mapping inverse needs a square"),
+        (["--arm", "ur5", "--trajectory", "paper"], "--trajectory"),
+    ],
+)
+def test_sweep_errors_in_cli_terms_before_any_run(extra, expected, tmp_path, capsys):
+    assert run("sweep", "--seeds", "1", *extra, "--out", str(tmp_path)) == 2
+    err = _one_line_error(capsys)
+    assert expected in err and "RunSpec" not in err
+    assert not (tmp_path / "sweep.jsonl").exists()
+
+
+def test_sweep_requires_out(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["sweep", "--seeds", "1"])
+    assert exc.value.code == 2 and "--out" in capsys.readouterr().err
+
+
+def test_all_failed_sweep_exits_1_with_first_message(tmp_path, monkeypatch, capsys):
+    from taskspace import sweep_cli
+    from taskspace.sweep import SweepResult
+
+    def all_failed(specs, **_):
+        return SweepResult([{**s.to_dict(), "status": "failed", "message": "boom"} for s in specs])
+
+    monkeypatch.setattr(sweep_cli, "sweep", all_failed)
+    argv = ["sweep", "--seeds", "1", "--link-error", "0", "--out", str(tmp_path)]
+    assert run(*argv) == 1
+    captured = capsys.readouterr()
+    assert "all 2 runs failed; the first: boom" in captured.err
+    assert "SweepResult(" not in captured.out and str(tmp_path.resolve()) in captured.out
+
+
+def test_sweep_plot_with_only_failed_runs_does_not_crash(tmp_path):
+    from taskspace.sweep import SweepResult
+    from taskspace.sweep_run import RunSpec
+
+    rows = [{**RunSpec(link_error=e).to_dict(), "status": "failed"} for e in (0.0, 0.02)]
+    SweepResult(rows).plot(tmp_path / "p.png", "rms_error")
+    assert (tmp_path / "p.png").stat().st_size > 1000
+
+
+def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
+    import socket
+
+    pytest.importorskip("distributed")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # closed again: nothing listens there
+    argv = ["sweep", "--seeds", "1", "--link-error", "0", "--duration", "0.1"]
+    assert run(*argv, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path)) == 2
+    assert "cannot reach a Dask scheduler" in _one_line_error(capsys)

@@ -112,3 +112,23 @@ def test_dropout_skipped_and_bad_input() -> None:
         ts.identify.OnlineLinkLengths(n_links=0)
     online.reset()
     assert online.n_updates == 0 and online.n_skipped == 0
+
+
+@pytest.mark.parametrize("initial_std", [0.5, 3.0])
+def test_initial_std_is_in_units_of_the_noise_sigma(initial_std):
+    """With λ = 1 the RLS estimate is the ridge solution with weight 1 / initial_std²
+    on ‖θ − θ₀‖² against *unit-weight* residuals: initial_std is relative to σ, not metres."""
+    from taskspace.identify.planar import regressor
+
+    rng = np.random.default_rng(3)
+    q = np.column_stack([rng.uniform(-1, 1, 6), rng.uniform(0.5, 2.5, 6)])
+    x = np.array([end_point(qk) for qk in q]) + rng.normal(0, 1e-3, (6, 2))
+    rls = ts.identify.OnlineLinkLengths(forgetting=1.0, initial_std=initial_std)
+    for qk, xk in zip(q, x, strict=True):
+        rls.update(qk, xk)
+    Phi = regressor(q).reshape(-1, 2)
+    theta0 = np.ones(2)
+    ridge = np.linalg.solve(
+        Phi.T @ Phi + np.eye(2) / initial_std**2, Phi.T @ x.ravel() + theta0 / initial_std**2
+    )
+    np.testing.assert_allclose(rls.lengths, ridge, atol=1e-9)

@@ -1,11 +1,12 @@
 """Soak (short CI version): the paper case with motors, 30 s back and forth; energy balance.
 
-The full hour is ``python benchmarks/soak.py --hours 1`` (about 5 min of CPU; figures in
-``docs/guide/simulation.md``, "Soak"). The balance, its quadrature and the tolerance are
-documented in ``benchmarks/soak.py``: the relative residual measured there is ~2e-7 for
-the default substep h = 0.1 ms (the integrator's O(h²) energy error; the quadrature floor
-is ~3e-8), so 1e-6 leaves a factor of five, while leaving out any single term (e.g. the
-rotor inertia's kinetic energy, checked below) breaks the balance by orders of magnitude.
+The full hour is ``python benchmarks/soak.py --hours 1`` (4–5 min on one core, too long
+for the suite; figures in ``docs/guide/simulation.md``, "Soak"). The balance, its
+quadrature and the tolerance are documented in ``benchmarks/soak.py``: the relative
+residual measured there is ~2e-7 for the default substep h = 0.1 ms (the integrator's
+O(h²) energy error; the quadrature floor is a few 1e-8), so 1e-6 leaves a factor of five,
+while leaving out any single term (e.g. the rotor inertia's kinetic energy, checked
+below) breaks the balance by orders of magnitude.
 """
 
 from __future__ import annotations

@@ -45,16 +45,23 @@ class OnlineLinkLengths:
         Initial link lengths [m] (e.g. the nominal ones), shape (n,); default 1 m each.
         With ``base_offset`` the initial offset is zero.
     initial_std :
-        Prior standard deviation of the initial lengths [m]: P₀ = initial_std² I.
+        Prior standard deviation of the initial lengths, **in units of the camera
+        noise σ** (dimensionless), not metres: P₀ = initial_std² I, and P is the
+        estimate's covariance divided by σ². So the prior std in metres is
+        ``initial_std · σ``: with σ = 1e-4 m the default 10 allows only 1 mm of
+        correction quickly; pass ``initial_std = prior_std_m / sigma_m``. The
+        estimate after N samples (λ = 1) is the ridge solution
+        ``argmin Σ ‖x − Φθ‖² + ‖θ − θ₀‖² / initial_std²``.
     max_trace :
-        Bound on tr(P) [m²] (covariance wind-up guard); default 10 · tr(P₀).
+        Bound on tr(P) (covariance wind-up guard), in the same σ² units;
+        default 10 · tr(P₀).
     base_offset :
         Also estimate the base offset [m] of joint 1 in the camera frame.
 
     Attributes
     ----------
     parameters : current θ, shape (n [+ 2],); ``lengths`` its first n entries [m].
-    covariance : P (scaled by the noise variance, it is the estimate's covariance).
+    covariance : P, the estimate's covariance divided by the noise variance σ² [m²].
     n_updates, n_skipped : counts of used and skipped (non-finite x) samples.
     """
 
