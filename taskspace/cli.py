@@ -122,16 +122,12 @@ def _describe_sweep(p: argparse.ArgumentParser) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``taskspace sweep``: check the arm first (a bad name is a usage error), then run."""
-    from .gains import joint_damping
     from .sweep_cli import run_sweep_command, specs_from_args
     from .sweep_run import nominal_arm, start_and_path
 
     args.quiet = not _progress(args)  # no bar unless stderr is a terminal
     _positive_option("--duration", args.duration)
     _positive_option("--dt", args.dt)
-    auto_damping = args.joint_damping is None
-    if auto_damping:
-        args.joint_damping = 0.0
     try:
         specs = specs_from_args(args)
         spec = specs[0].resolved()
@@ -148,8 +144,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"--mapping inverse needs a square Jacobian; arm {arm.name} with task {spec.task} "
             f"has J {arm.task_dim}x{arm.nv}: drop inverse, or choose a task with {arm.nv} rows"
         )
-    if auto_damping:  # the default of simulate and compare too
-        args.joint_damping = joint_damping(arm, args.dt, start_and_path(spec, arm)[0])
     return run_sweep_command(args)
 
 

@@ -176,7 +176,8 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
     if args.seeds < 1:
         raise ParameterError(f"--seeds must be >= 1, got {args.seeds}")
     gains = _gains(args)
-    return sweep_grid(
+    damping = getattr(args, "joint_damping", None)
+    specs = sweep_grid(
         arm=args.arm,
         ee=args.ee,
         task=args.task,
@@ -185,13 +186,24 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
         motors={"auto": None, "on": True, "off": False}[args.motors],
         trajectory=args.trajectory,
         amplitude=args.amplitude,
-        joint_damping=args.joint_damping,
+        joint_damping=0.0 if damping is None else damping,
         mapping=list(args.mapping),
         gains=[None] if gains is None else gains,
         noise=list(args.noise),
         link_error=list(args.link_error),
         seed=range(args.first_seed, args.first_seed + args.seeds),
     )
+    if damping is None and specs:  # auto, as simulate and compare: gains.joint_damping
+        from dataclasses import replace
+
+        from .gains import joint_damping
+        from .sweep_run import nominal_arm, start_and_path
+
+        spec = specs[0].resolved()
+        arm = nominal_arm(spec)
+        d = joint_damping(arm, spec.dt, start_and_path(spec, arm)[0])
+        specs = [replace(s, joint_damping=d) for s in specs]
+    return specs
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:
