@@ -6,13 +6,15 @@
    the two-link arm (2 joints), SO-101 (5), UR5 (6), Panda and xArm7 (7) and synthetic
    serial chains of N joints written as URDF and loaded with ``Arm.from_urdf``.
 2. Sweep size: wall time of ``ts.sweep`` over the PMDC paper case for a growing number of
-   runs: serial, the local process pool (2 workers) and a ``distributed.LocalCluster``
-   (2 worker processes on loopback TCP; its start-up time is given apart).
+   runs: serial, the local process pool (2 workers, started by each ``ts.sweep`` call) and
+   a ``distributed.LocalCluster`` (2 worker processes on loopback TCP, started once; its
+   start-up time is given apart). Medians of ``--sweep-repeat`` sweeps, interleaved.
 
 Per-call figures are medians of CPU time (``run.py``'s timing: robust on a shared
 machine); sweep figures are wall-clock (parallelism is the point) and depend on the load.
 
     python benchmarks/scaling.py [--chain 2 4 8 16 32 64] [--sweep 8 32 128 512] [--repeat 5]
+                                 [--sweep-repeat 3]
 """
 
 # ruff: noqa: E402  (the BLAS thread count must be set before numpy is imported)
@@ -29,6 +31,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse
 import importlib.util
 import math
+import statistics
 import sys
 import tempfile
 import time
@@ -174,8 +177,8 @@ def sweep_specs(n: int) -> list[ts.RunSpec]:
     )
 
 
-def sweep_table(sizes: list[int]) -> None:
-    """Markdown table: wall time of one sweep per size on each backend."""
+def sweep_table(sizes: list[int], repeat: int) -> None:
+    """Markdown table: median wall time of ``repeat`` sweeps per size on each backend."""
     from distributed import Client, LocalCluster
 
     t0 = time.perf_counter()
@@ -192,26 +195,32 @@ def sweep_table(sizes: list[int]) -> None:
     startup = time.perf_counter() - t0
     print(
         f"\nsweep of the PMDC paper case (1 s per run, 10 kHz physics); LocalCluster start-up "
-        f"{startup:.2f} s (not included); load average {os.getloadavg()[0]:.1f}"
+        f"{startup:.2f} s (not included); medians of {repeat}; "
+        f"load average {os.getloadavg()[0]:.1f}"
     )
     print(
         "| runs | serial [s] | 2 processes [s] | LocalCluster 2 workers [s] | "
-        "speed-up processes | speed-up LocalCluster | ms per run (processes) |"
+        "speed-up processes | speed-up LocalCluster | one run inside: serial / processes / "
+        "LocalCluster [ms] |"
     )
     print("|---:|---:|---:|---:|---:|---:|---:|")
     try:
         ts.sweep(sweep_specs(2), out=None, scheduler=client, progress=False)  # warm the workers
         for n in sizes:
             specs = sweep_specs(n)
-            times = []
-            for scheduler in ("serial", None, client):
-                t0 = time.perf_counter()
-                ts.sweep(specs, out=None, scheduler=scheduler, workers=2, progress=False)
-                times.append(time.perf_counter() - t0)
-            serial, procs, dask = times
+            times: list[list[float]] = [[], [], []]
+            per_run: list[list[float]] = [[], [], []]
+            for _ in range(repeat):  # backends interleaved: a load burst hits all alike
+                for j, scheduler in enumerate(("serial", None, client)):
+                    t0 = time.perf_counter()
+                    res = ts.sweep(specs, out=None, scheduler=scheduler, workers=2, progress=False)
+                    times[j].append(time.perf_counter() - t0)
+                    per_run[j].append(statistics.mean(res.column("wall_time")))
+            serial, procs, dask = (statistics.median(t) for t in times)
+            inside = " / ".join(f"{statistics.median(w) * 1e3:.0f}" for w in per_run)
             print(
                 f"| {len(specs)} | {serial:.2f} | {procs:.2f} | {dask:.2f} | "
-                f"{serial / procs:.2f} | {serial / dask:.2f} | {procs / len(specs) * 1e3:.0f} |",
+                f"{serial / procs:.2f} | {serial / dask:.2f} | {inside} |",
                 flush=True,
             )
     finally:
@@ -223,13 +232,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--chain", type=int, nargs="*", default=[2, 4, 8, 16, 32, 64])
     parser.add_argument("--sweep", type=int, nargs="*", default=[8, 32, 128, 512])
-    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--repeat", type=int, default=5, help="repeats per per-call measure")
+    parser.add_argument("--sweep-repeat", type=int, default=3, help="repeats per sweep size")
     args = parser.parse_args()
     print(bench_run.machine())
     print(f"taskspace {ts.__version__}, pinocchio {pin.__version__}, numpy {np.__version__}")
     joints_table(args.chain, args.repeat)
     if args.sweep:
-        sweep_table(args.sweep)
+        sweep_table(args.sweep, args.sweep_repeat)
 
 
 if __name__ == "__main__":

@@ -318,8 +318,14 @@ def cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
-def _directions(arm: Any, x0: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
-    """Unit task vectors: ``u`` from the start towards the base, ``v`` ⟂ ``u`` (linear rows)."""
+def _directions(
+    arm: Any, x0: np.ndarray, kind: str, q0: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unit task vectors: ``u`` from the start towards the base, ``v`` ⟂ ``u`` (linear rows).
+
+    With ``q0``, both are kept in the directions the arm can move at ``q0`` (the range of
+    the linear rows of J): a planar arm with a 3-D position task gets its circle in its
+    plane of motion."""
     linear = np.flatnonzero(np.asarray(arm.task_rows) < 3)
     if len(linear) < (2 if kind == "circle" else 1):
         raise UsageError(
@@ -335,16 +341,48 @@ def _directions(arm: Any, x0: np.ndarray, kind: str) -> tuple[np.ndarray, np.nda
         w = np.array([-p[1], p[0]])
     else:
         w = np.zeros(1)
+    if q0 is not None:
+        p, w = _reachable_directions(arm.jacobian(q0)[linear], p, w, kind == "circle")
     u, v = np.zeros(arm.task_dim), np.zeros(arm.task_dim)
     u[linear], v[linear] = p, w / max(float(np.linalg.norm(w)), 1e-12)
     return u, v
 
 
-def _trajectory(kind: str, arm: Any, x0: np.ndarray, size: float, duration: float) -> Any:
+def _reachable_directions(
+    J: np.ndarray, p: np.ndarray, w: np.ndarray, circle: bool
+) -> tuple[Any, Any]:
+    """``p``, ``w`` projected onto range(J) when J does not span every linear row."""
+    U, S, _ = np.linalg.svd(J)
+    R = U[:, : int(np.count_nonzero(S > 1e-6 * S[0]))] if S.size and S[0] > 0 else U[:, :0]
+    if R.shape[1] in (0, len(p)):
+        return p, w
+    pr = R @ (R.T @ p)
+    pr = pr / np.linalg.norm(pr) if np.linalg.norm(pr) > 1e-6 else R[:, 0]
+    if R.shape[1] == 1:  # a circle cannot be followed: keep the plane, say so
+        if not circle:
+            return pr, w
+        print(
+            f"{PROG}: warning: at the start the end effector can move in only one direction "
+            "(the linear rows of J have rank 1), so a circle cannot be followed; try "
+            "--trajectory line or fixed",
+            file=sys.stderr,
+        )
+        return pr, w - (w @ pr) * pr
+    candidates = [R @ (R.T @ w)] + [R[:, k] for k in range(R.shape[1])]
+    for c in candidates:
+        c = c - (c @ pr) * pr
+        if np.linalg.norm(c) > 1e-6:
+            return pr, c / np.linalg.norm(c)
+    return pr, np.zeros_like(p)
+
+
+def _trajectory(
+    kind: str, arm: Any, x0: np.ndarray, size: float, duration: float, q0: Any = None
+) -> Any:
     """Circle through the start, line or step of ``size`` [m] towards the base."""
     from .trajectories import Circle, Fixed, Line
 
-    u, v = _directions(arm, x0, kind)
+    u, v = _directions(arm, x0, kind, q0)
     if kind == "fixed":
         return Fixed(x0 + size * u)
     if kind == "line":
@@ -379,12 +417,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         )
     q0 = _start_configuration(arm)
     damping = (
-        gains.joint_damping(arm, args.dt, q0, motors=motors)
+        gains.joint_damping(arm, args.dt, q0, motors=motors, pid=pid, mapping=args.mapping)
         if args.joint_damping is None
         else args.joint_damping
     )
     ctrl = TaskSpaceController(arm, pid, mapping=args.mapping, gravity=True, joint_damping=damping)
-    traj = _trajectory(args.trajectory, arm, true_arm.task_position(q0), args.size, args.duration)
+    x0 = true_arm.task_position(q0)
+    traj = _trajectory(args.trajectory, arm, x0, args.size, args.duration, q0)
     _warn_unreachable(arm, traj, args.duration)
     viewer = _viewer(arm) if args.meshcat else None
     try:
@@ -758,7 +797,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.0,
         metavar="STD",
-        help="σ [m] of random link errors of the true arm; the controller keeps the nominal one",
+        help="σ [m] (and [rad]) of random placement errors of the true arm; the controller "
+        "keeps the nominal one (an absolute σ; sweep's --link-error is relative)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
     p.add_argument(
@@ -813,7 +853,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         default=0.005,
         metavar="STD",
-        help="σ [m] (and [rad]) of the true arm's placement errors (%(default)s)",
+        help="σ [m] (and [rad]) of the true arm's placement errors (%(default)s; an absolute "
+        "σ, sweep's --link-error is relative)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
     p.add_argument("--motors", action="store_true", help="drive the joints through PMDC motors")

@@ -253,8 +253,9 @@ def compare_mappings(
         ω [rad/s] passed to :func:`taskspace.gains.suggest`.
     joint_damping :
         D [N·m·s/rad] of the controllers (damps self-motion of redundant arms); ``None``
-        for :func:`taskspace.gains.joint_damping` (0 without self-motion, else at most
-        1 N·m·s/rad and stable at ``dt`` on light arms).
+        for :func:`taskspace.gains.joint_damping` of each mapping's gains (0 without
+        self-motion, else at most 1 N·m·s/rad, stable at ``dt`` on light arms, and a
+        tenth of the damping the task PID applies).
     singular_fraction :
         How near the singularity the default path goes (see :func:`near_singular_configuration`).
     progress :
@@ -274,8 +275,6 @@ def compare_mappings(
         else near_singular_path(true_arm, start, q_near, n * dt)
     )
     drive = [DCMotor.paper_default()] * model.nv if motors else None
-    if joint_damping is None:
-        joint_damping = suggested_joint_damping(model, dt, start, motors=drive)
     bar, say = _progress(progress, len(mappings))
     rows: list[CompareRow] = []
     results: dict[str, Result] = {}
@@ -332,7 +331,7 @@ def _run(
     dt: float,
     motors: list[DCMotor] | None,
     bandwidth: float,
-    joint_damping: float,
+    joint_damping: float | None,
 ) -> tuple[CompareRow, Result | None]:
     try:
         pid = suggest(model, name, motors=motors, dt=dt, bandwidth=bandwidth)
@@ -340,6 +339,8 @@ def _run(
         return _failed(name, f"refused: {err}"), None
     kp, ki, kd = (float(np.ravel(g)[0]) for g in (pid.kp, pid.ki, pid.kd))
     gains = (kp, ki, kd)
+    if joint_damping is None:  # per mapping: it depends on this mapping's gains
+        joint_damping = suggested_joint_damping(model, dt, q0, motors=motors, pid=pid, mapping=name)
     ctrl = _TimedController(
         TaskSpaceController(model, pid, mapping=name, gravity=True, joint_damping=joint_damping)
     )

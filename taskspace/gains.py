@@ -233,8 +233,11 @@ def joint_damping(
     q: np.ndarray | None = None,
     *,
     motors: Sequence[DCMotor] | None = None,
+    pid: PID | None = None,
+    mapping: str | Mapping = "transpose",
     ceiling: float = 1.0,
     fraction: float = 0.5,
+    task_fraction: float = 0.1,
 ) -> float:
     """A joint damping ``D`` [N·m·s/rad] for ``TaskSpaceController(joint_damping=D)``.
 
@@ -246,11 +249,18 @@ def joint_damping(
     (plus the motors' ``N² J_m``) over the neutral, ``q`` and 8 seeded random
     configurations::
 
-        D = min(ceiling, fraction · λ_min / dt)
+        D = min(ceiling, fraction · λ_min / dt[, task_fraction · β_min])
 
     ``ceiling`` = 1 N·m·s/rad suits the UR5 and the Panda; the ``fraction`` 0.5 keeps
     ``D dt / λ_min ≤ 0.5`` on light arms (the SO-101's wrist, λ_min ≈ 4e-5 kg·m²,
     gets D = 0.02 at dt = 1 ms, where D = 1 diverges within 15 ms).
+
+    With the task ``pid`` and its ``mapping`` given, ``D`` is also kept below
+    ``task_fraction`` of the joint damping the task PID itself applies: ``β_min`` is the
+    smallest of the ``rank J`` largest eigenvalues of the symmetric part of
+    ``T(J) K_D J`` at ``q`` (default neutral) [N·m·s/rad], so that ``−D q̇`` does not fight
+    the task where its gains are soft (the orientation rows of a pose task on a light
+    wrist: Panda "pose" with Jᵀ, peak error 0.14 → 0.076 over the CLI's 5 s circle).
     """
     if arm.task_dim >= arm.nv:
         return 0.0
@@ -263,7 +273,24 @@ def joint_damping(
         configs.append(arm.check_q(q))
     armature = np.diag(_armature(arm, motors))
     lam = min(float(np.linalg.eigvalsh(arm.mass_matrix(c) + armature)[0]) for c in configs)
-    return float(min(ceiling, fraction * lam / _positive("dt", dt)))
+    d = min(ceiling, fraction * lam / _positive("dt", dt))
+    if pid is not None:
+        qc = arm.neutral() if q is None else arm.check_q(q)
+        d = min(d, _positive("task_fraction", task_fraction) * _task_damping(arm, mapping, pid, qc))
+    return float(d)
+
+
+def _task_damping(arm: Arm, mapping: str | Mapping, pid: PID, q: np.ndarray) -> float:
+    """β_min [N·m·s/rad]: smallest row-space eigenvalue of sym(T(J) K_D J) at q."""
+    J = arm.jacobian(q)
+    try:
+        T = make_mapping(mapping).matrix(J)
+    except (SingularJacobianError, MappingError):
+        return float("inf")  # no cap where the mapping is undefined (it fails anyway)
+    kd = np.broadcast_to(np.asarray(pid.kd, dtype=float), (arm.task_dim,))
+    B = T @ (kd[:, None] * J)
+    rank = max(1, int(np.linalg.matrix_rank(J)))
+    return float(np.sort(np.linalg.eigvalsh(0.5 * (B + B.T)))[::-1][rank - 1])
 
 
 def _positive(name: str, value: float) -> float:

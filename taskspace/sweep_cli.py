@@ -196,14 +196,28 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
     if damping is None and specs:  # auto, as simulate and compare: gains.joint_damping
         from dataclasses import replace
 
-        from .gains import joint_damping
         from .sweep_run import nominal_arm, start_and_path
 
         spec = specs[0].resolved()
         arm = nominal_arm(spec)
-        d = joint_damping(arm, spec.dt, start_and_path(spec, arm)[0])
+        q0 = start_and_path(spec, arm)[0]
+        grid: list[Any] = [None] if gains is None else list(gains)
+        d = min(_auto_damping(arm, spec, q0, m, g) for m in args.mapping for g in grid)
         specs = [replace(s, joint_damping=d) for s in specs]
     return specs
+
+
+def _auto_damping(arm: Any, spec: Any, q0: Any, mapping: str, gains: Any) -> float:
+    """gains.joint_damping for one mapping and its gains (suggested unless a grid is given)."""
+    from .errors import MappingError
+    from .gains import joint_damping, suggest
+    from .pid import PID
+
+    try:
+        pid = PID(*gains) if gains is not None else suggest(arm, mapping, dt=spec.dt)
+    except MappingError:  # e.g. J⁻¹ of a rectangular J: that run fails on its own
+        return joint_damping(arm, spec.dt, q0)
+    return joint_damping(arm, spec.dt, q0, pid=pid, mapping=mapping)
 
 
 def run_sweep_command(args: argparse.Namespace) -> int:

@@ -675,3 +675,74 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     argv = ["sweep", "--seeds", "1", "--link-error", "0", "--duration", "0.1"]
     assert run(*argv, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path)) == 2
     assert "cannot reach a Dask scheduler" in _one_line_error(capsys)
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+@pytest.mark.parametrize("robot", ["so101", "xarm7"])
+def test_compare_defaults_do_not_diverge_on_light_arms(robot, tmp_path):
+    """Finding 2: compare diverged in every row with D = 1 on these arms."""
+    assert (
+        run("compare", "--example", robot, "--duration", "0.5", "--quiet", "--out", str(tmp_path))
+        == 0
+    )
+    rows = list(csv.DictReader((tmp_path / "compare.csv").open()))
+    assert [r["mapping"] for r in rows] == ["pinv", "dls", "transpose"]
+    assert all(r["status"] == "ok" for r in rows)
+
+
+def test_joint_damping_stays_below_a_tenth_of_the_task_damping():
+    """D ≤ 0.1 β_min, β_min the smallest row-space eigenvalue of sym(Jᵀ K_D J)."""
+    panda = ts.Arm.from_example("panda", task="pose")
+    q = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.785])
+    pid = ts.gains.suggest(panda, "transpose")
+    d = ts.gains.joint_damping(panda, 1e-3, q, pid=pid, mapping="transpose")
+    J = panda.jacobian(q)
+    B = J.T @ np.diag(np.broadcast_to(pid.kd, (6,))) @ J
+    beta = np.sort(np.linalg.eigvalsh(B))[::-1][5]
+    assert d == pytest.approx(0.1 * beta, rel=1e-9) and d < 1.0
+    # a position task (stiff rows) keeps the 1 N·m·s/rad ceiling
+    pos = ts.Arm.from_example("panda")
+    pid = ts.gains.suggest(pos, "dls")
+    assert ts.gains.joint_damping(pos, 1e-3, q, pid=pid, mapping="dls") == 1.0
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+def test_circle_stays_in_the_directions_the_arm_can_move():
+    """A planar 2-DOF arm with a 3-D position task gets its circle in its plane."""
+    from taskspace.cli import _directions
+
+    arm = ts.Arm.two_link(task="position")
+    q0 = np.array([0.3, 0.9])
+    u, v = _directions(arm, arm.task_position(q0), "circle", q0)
+    J = arm.jacobian(q0)
+    for d in (u, v):  # in range(J): no z component for the x-y plane arm
+        assert abs(d[2]) < 1e-12 and np.linalg.norm(d) == pytest.approx(1.0)
+    assert abs(u @ v) < 1e-12 and np.linalg.matrix_rank(np.column_stack([J, u, v])) == 2
+
+
+def test_meshcat_viewer_kept_open_until_ctrl_c(capsys):
+    from taskspace.cli import _keep_viewer_open
+
+    class Viewer:
+        url, plays = "http://127.0.0.1:7000/static/", 0
+
+        def play(self, res):
+            self.plays += 1
+            if self.plays == 3:
+                raise KeyboardInterrupt
+
+    viewer = Viewer()
+    _keep_viewer_open(viewer, None, "yes")
+    assert viewer.plays == 3 and "Ctrl-C" in capsys.readouterr().out
+    _keep_viewer_open(viewer, None, "no")
+    assert viewer.plays == 3 and "viewer closed" in capsys.readouterr().out
+
+
+def test_progress_lines_stay_out_of_redirected_stdout(tmp_path, monkeypatch, capsys):
+    """Finding 11: with a terminal on stderr, the per-run lines go there, not into stdout."""
+    monkeypatch.setattr("taskspace.cli._stderr_is_terminal", lambda: True)
+    argv = ["compare", "--two-link", "--mappings", "transpose", "--duration", "0.2"]
+    assert run(*argv, "--out", str(tmp_path)) == 0
+    captured = capsys.readouterr()
+    assert "transpose: peak error" in captured.err
+    assert "transpose: peak error" not in captured.out

@@ -302,6 +302,7 @@ ts.sweep(specs, out=out, scheduler=None if scheduler == "processes" else schedul
 
 
 @pytest.mark.timeout(240)
+@pytest.mark.skipif(not hasattr(os, "killpg"), reason="needs POSIX process groups")
 @pytest.mark.parametrize("scheduler", ["serial", "processes"])
 def test_a_killed_sweep_process_resumes_without_redoing(
     scheduler: str, tmp_path: Path, serial_rows: list[dict[str, Any]]
