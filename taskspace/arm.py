@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_vector
+from ._validation import as_matrix, as_vector
 from .errors import DimensionError, ParameterError
-from .examples import example_urdf
+from .examples import EXAMPLES, example_urdf
 from .link_errors import perturb_placements
 from .two_link import GRAVITY as TWO_LINK_GRAVITY
 from .two_link import two_link_urdf
@@ -177,11 +177,19 @@ class Arm:
     def from_example(
         cls, name: str, ee: str | None = None, task: str | Sequence[int] = "position", **kwargs: Any
     ) -> Arm:
-        """Load a robot shipped by example-robot-data by name (see :func:`available_examples`)."""
+        """Load a robot shipped by example-robot-data by name (see :func:`available_examples`).
+
+        ``ee=None`` takes the robot's default end effector; for the double pendulums, whose
+        URDFs end at joint 2's axis, that is a frame ``tip`` added at the end of link 2.
+        """
         path, default_ee, package_dirs = example_urdf(name)
-        return cls.from_urdf(
+        arm = cls.from_urdf(
             path, ee or default_ee, task, package_dirs=package_dirs, name=name.lower(), **kwargs
         )
+        tip = EXAMPLES[name.lower()].tip
+        if ee is None and tip is not None:  # the URDF has no frame at the tip: add one
+            arm = arm.with_tool(tip, name="tip")
+        return arm
 
     @classmethod
     def two_link(
@@ -428,6 +436,44 @@ class Arm:
         if ee_placement is not None:
             new.model.frames[self.ee_id].placement = pin.SE3(ee_placement)
         new.data = new.model.createData()
+        return new
+
+    def with_tool(
+        self,
+        translation: Any,
+        rotation: Any = None,
+        name: str = "tool",
+    ) -> Arm:
+        """A copy whose end effector is a new frame fixed to the current one.
+
+        ``ᵉᵉT_tool = (rotation, translation)``, expressed in the current end-effector
+        frame: a tool tip, or the tip of a link whose URDF has no frame there.
+
+        Parameters
+        ----------
+        translation :
+            Offset of the new frame's origin in the current end-effector frame [m], (3,).
+        rotation :
+            Its orientation relative to the current frame, a (3, 3) rotation matrix
+            (default identity).
+        name :
+            Name of the new frame; must not exist yet.
+        """
+        p = as_vector("translation", translation, 3)
+        R = np.eye(3) if rotation is None else as_matrix("rotation", rotation, cols=3, rows=3)
+        if not np.allclose(R.T @ R, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0:
+            raise ParameterError(f"rotation must be a proper rotation matrix, got {R.tolist()}")
+        if self.model.existFrame(name):
+            raise ParameterError(
+                f"frame {name!r} already exists in {self.name!r}; pick another name"
+            )
+        ee = self.model.frames[self.ee_id]
+        new = self.copy()
+        placement = ee.placement * pin.SE3(R, p)
+        new.model.addFrame(pin.Frame(name, ee.parentJoint, self.ee_id, placement, pin.OP_FRAME))
+        new.data = new.model.createData()
+        new.ee_id = new.model.getFrameId(name)
+        new.ee = name
         return new
 
     def with_link_errors(

@@ -16,12 +16,21 @@ from .errors import ExampleNotFoundError
 
 
 class ExampleRobot(NamedTuple):
-    """An example-robot-data arm: URDF path below ``robots/`` and default end effector."""
+    """An example-robot-data arm: URDF path below ``robots/`` and default end effector.
+
+    ``tip``, when given, is the default end effector's offset [m] in frame ``ee``: for
+    URDFs whose last link has no frame at its far end.
+    """
 
     urdf: str
     ee: str
     description: str
+    tip: tuple[float, float, float] | None = None
 
+
+# The double pendulum's link2 frame sits on joint 2's axis; its mesh (link2.stl) ends at
+# z = 0.22 m in that frame, with an end cap of radius 0.0105 m: the tip is its centre.
+_PENDULUM_TIP = (0.0, 0.0, 0.2095)
 
 EXAMPLES: dict[str, ExampleRobot] = {
     "ur3": ExampleRobot(
@@ -42,12 +51,16 @@ EXAMPLES: dict[str, ExampleRobot] = {
         "so_arm_description/urdf/so101.urdf", "gripper_frame_link", "SO-101 arm, 5 DOF (jaw locked)"
     ),
     "double_pendulum": ExampleRobot(
-        "double_pendulum_description/urdf/double_pendulum.urdf", "link2", "planar double pendulum"
+        "double_pendulum_description/urdf/double_pendulum.urdf",
+        "link2",
+        "planar double pendulum (ee: tip of link 2)",
+        _PENDULUM_TIP,
     ),
     "double_pendulum_continuous": ExampleRobot(
         "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
         "link2",
         "double pendulum with continuous joints (nq = 4, nv = 2)",
+        _PENDULUM_TIP,
     ),
     "z1": ExampleRobot("z1_description/urdf/z1.urdf", "link06", "Unitree Z1, 6 DOF"),
     "xarm7": ExampleRobot("xarm_description/urdf/xarm7.urdf", "link_eef", "UFACTORY xArm7, 7 DOF"),

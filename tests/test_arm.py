@@ -187,6 +187,43 @@ def test_to_urdf_round_trip_keeps_kinematics_and_inertias(name: str, tmp_path) -
         np.testing.assert_allclose(back.gravity(q), arm.gravity(q), atol=1e-9)
 
 
+def test_with_tool_offsets_the_end_effector_rigidly() -> None:
+    """x_tool = p_ee + R_ee d; its Jacobian matches central differences; rotation composes."""
+    arm = ts.Arm.from_example("ur5", task="pose")
+    d = np.array([0.01, -0.02, 0.15])
+    R = pin.utils.rpyToMatrix(0.1, -0.2, 0.3)
+    tool = arm.with_tool(d, R, name="pen")
+    assert (tool.ee, arm.ee) == ("pen", "tool0")  # the original is unchanged
+    for _ in range(3):
+        q = arm.random_configuration(RNG)
+        M = arm.frame_placement(q)
+        T = tool.frame_placement(q)
+        np.testing.assert_allclose(T.translation, M.translation + M.rotation @ d, atol=1e-12)
+        np.testing.assert_allclose(T.rotation, M.rotation @ R, atol=1e-12)
+        np.testing.assert_allclose(tool.jacobian(q), _fd_jacobian(tool, q), atol=1e-6)
+
+
+def test_with_tool_errors() -> None:
+    arm = ts.Arm.two_link()
+    with pytest.raises(ts.DimensionError, match="translation"):
+        arm.with_tool([0.1, 0.0])
+    with pytest.raises(ts.ParameterError, match="proper rotation"):
+        arm.with_tool([0.1, 0.0, 0.0], np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(ts.ParameterError, match="already exists"):
+        arm.with_tool([0.1, 0.0, 0.0], name="link1")
+
+
+def test_double_pendulum_end_effector_is_the_tip_of_link_2() -> None:
+    """Its URDF ends on joint 2's axis; the default ee is 0.2095 m further (mesh end)."""
+    arm = ts.Arm.from_example("double_pendulum_continuous")
+    assert arm.ee == "tip"
+    q = pin.neutral(arm.model)
+    v = np.array([0.0, 1.0])  # joint 2 alone moves the tip at 0.2095 m/s per rad/s
+    assert np.linalg.norm(arm.jacobian(q) @ v) == pytest.approx(0.2095, rel=1e-12)
+    at_axis = ts.Arm.from_example("double_pendulum_continuous", ee="link2")
+    assert np.linalg.norm(at_axis.jacobian(q) @ v) == pytest.approx(0.0, abs=1e-12)
+
+
 def test_with_link_errors_changes_lengths_by_the_requested_amount() -> None:
     nominal = ts.Arm.two_link(l1=1.0, l2=0.5)
     true = nominal.with_link_errors(length_scale=[1.03, 0.98])
