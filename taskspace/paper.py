@@ -29,6 +29,7 @@ from __future__ import annotations
 import csv
 import math
 import sys
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -37,7 +38,7 @@ import numpy as np
 
 from .arm import Arm
 from .controller import TaskSpaceController
-from .errors import ParameterError, SimulationError, SingularJacobianError
+from .errors import ParameterError, SimulationError, SimulationWarning, SingularJacobianError
 from .motor import DCMotor
 from .pid import PID
 from .plant import Plant
@@ -220,7 +221,9 @@ def _run_case(
     ctrl = TaskSpaceController(arm, pid, mapping=case.mapping, gravity=True)
     n = max(1, round(sim_time / dt))
     try:
-        return simulate(plant, ctrl, traj, duration=n * dt, dt=dt, q0=traj.start_q()), "ok"
+        with warnings.catch_warnings():  # saturation is reported in the table's status column
+            warnings.filterwarnings("ignore", "motor voltage saturated", SimulationWarning)
+            return simulate(plant, ctrl, traj, duration=n * dt, dt=dt, q0=traj.start_q()), "ok"
     except SimulationError as err:
         if err.result is None or len(err.result) == 0:
             raise

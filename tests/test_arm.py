@@ -45,6 +45,9 @@ def two_link(request: pytest.FixtureRequest) -> ts.Arm:
 
 @pytest.fixture(scope="module", params=EXAMPLE_ARMS)
 def example_arm(request: pytest.FixtureRequest) -> ts.Arm:
+    if request.param == "double_pendulum":  # its URDF gives revolute joints lower = upper = 0
+        with pytest.warns(ts.UrdfWarning, match="lower = upper = 0"):
+            return ts.Arm.from_example(request.param)
     return ts.Arm.from_example(request.param)
 
 

@@ -225,14 +225,15 @@ def test_seeded_sensors_are_reproducible(arm: ts.Arm, motor_plant: ts.Plant) -> 
             camera_dropout=0.1,
             seed=seed,
         )
-        return ts.simulate(
-            motor_plant,
-            TaskPD(arm),
-            paper_two_link(),
-            0.5,
-            q0=paper_two_link_start_q(),
-            sensors=sensors,
-        )
+        with pytest.warns(ts.SimulationWarning, match="camera gave no finite"):
+            return ts.simulate(
+                motor_plant,
+                TaskPD(arm),
+                paper_two_link(),
+                0.5,
+                q0=paper_two_link_start_q(),
+                sensors=sensors,
+            )
 
     a, b, c = run(1), run(1), run(2)
     np.testing.assert_array_equal(a.x_measured, b.x_measured)
@@ -279,14 +280,15 @@ def test_camera_latency_rate_noise_and_dropout(arm: ts.Arm) -> None:
     )
     noise = res.x_measured - res.x
     assert np.std(noise) == pytest.approx(1e-3, rel=0.1) and abs(np.mean(noise)) < 2e-4
-    res = ts.simulate(
-        plant,
-        Recorder(),
-        np.zeros(2),
-        1.0,
-        q0=[0.3, 0.5],
-        sensors=ts.Sensors(camera_dropout=0.2, seed=4),
-    )
+    with pytest.warns(ts.SimulationWarning, match="camera gave no finite"):
+        res = ts.simulate(
+            plant,
+            Recorder(),
+            np.zeros(2),
+            1.0,
+            q0=[0.3, 0.5],
+            sensors=ts.Sensors(camera_dropout=0.2, seed=4),
+        )
     assert np.isnan(res.x_measured[:, 0]).mean() == pytest.approx(0.2, abs=0.05)
     assert np.isfinite(res.x).all()
 
