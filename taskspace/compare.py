@@ -24,13 +24,13 @@ which is recorded too. Nothing is hidden: a failed run is a row with its status.
 
 from __future__ import annotations
 
-import sys
 import time
 from collections.abc import Callable, Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from ._progress import progress_reporter
 from .arm import Arm
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
@@ -275,7 +275,7 @@ def compare_mappings(
         else near_singular_path(true_arm, start, q_near, n * dt)
     )
     drive = [DCMotor.paper_default()] * model.nv if motors else None
-    bar, say = _progress(progress, len(mappings))
+    bar, say = progress_reporter(progress, len(mappings), "compare")
     rows: list[CompareRow] = []
     results: dict[str, Result] = {}
     try:
@@ -299,19 +299,6 @@ def _task_label(arm: Arm) -> str:
     rows = [int(r) for r in arm.task_rows]
     names = {(0, 1): "xy", (0, 1, 2): "position", (0, 1, 2, 3, 4, 5): "pose"}
     return f"{names.get(tuple(rows), f'rows {rows}')} ({arm.task_dim}×{arm.nv})"
-
-
-def _progress(
-    progress: bool | Callable[[str], None], total: int
-) -> tuple[Any, Callable[[str], None]]:
-    if callable(progress):
-        return None, progress
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=total, unit="run", desc="compare")
-        return bar, lambda line: bar.write(line, file=sys.stderr)  # not into stdout
-    return None, lambda _line: None
 
 
 def _failed(

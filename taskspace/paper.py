@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import csv
 import math
-import sys
 import warnings
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
@@ -36,6 +35,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ._progress import progress_reporter
 from .arm import Arm
 from .controller import TaskSpaceController
 from .errors import ParameterError, SimulationError, SimulationWarning, SingularJacobianError
@@ -171,7 +171,7 @@ def run_paper_study(
         raise ParameterError("l2_values must name at least one second-link length [m]")
     motor = DCMotor.paper_default() if motor is None else motor
     runs = [(float(l2), case) for l2 in l2_values for case in cases]
-    bar, say = _progress(progress, len(runs))
+    bar, say = progress_reporter(progress, len(runs), "paper study")
     rows: list[PaperRow] = []
     results: dict[tuple[float, str], Result] = {}
     files: list[Path] = []
@@ -197,19 +197,6 @@ def run_paper_study(
             files += write_figures(out, l2, traj, results, duration + hold, dt)
     files += write_table(out, rows, comparisons)
     return PaperStudy(rows, results, files, comparisons)
-
-
-def _progress(
-    progress: bool | Callable[[str], None], total: int
-) -> tuple[Any, Callable[[str], None]]:
-    if callable(progress):
-        return None, progress
-    if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=total, unit="run", desc="paper study")
-        return bar, lambda line: bar.write(line, file=sys.stderr)  # not into stdout
-    return None, lambda _line: None
 
 
 def _run_case(
