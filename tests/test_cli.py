@@ -709,7 +709,7 @@ def test_joint_damping_stays_below_a_tenth_of_the_task_damping():
 @pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
 def test_circle_stays_in_the_directions_the_arm_can_move():
     """A planar 2-DOF arm with a 3-D position task gets its circle in its plane."""
-    from taskspace.cli import _directions
+    from taskspace._cli_paths import _directions
 
     arm = ts.Arm.two_link(task="position")
     q0 = np.array([0.3, 0.9])
