@@ -790,7 +790,7 @@ def cmd_examples(args: argparse.Namespace) -> int:
     from .examples import EXAMPLES
 
     for name in sorted(EXAMPLES):
-        print(f"{name:28s} {EXAMPLES[name].description} (ee {EXAMPLES[name].ee})")
+        print(f"{name:28s} {EXAMPLES[name].description} (ee {EXAMPLES[name].ee_label})")
     return 0
 
 
@@ -855,8 +855,8 @@ def _hint(err: TaskspaceError) -> str:
 
 def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
     """Warnings as one ``taskspace: warning: ...`` line (no source file and line)."""
-    line = "; ".join(part.strip() for part in str(message).splitlines() if part.strip())
-    print(f"{PROG}: warning: {line}", file=sys.stderr)
+    line = "; ".join(p.strip().removeprefix("- ") for p in str(message).splitlines() if p.strip())
+    print(f"{PROG}: warning: {line.replace(':; ', ': ')}", file=sys.stderr)
 
 
 def _positive_option(option: str, value: float) -> None:

@@ -167,6 +167,7 @@ class TaskSpaceController(Controller):
         self._pose = bool((arm.task_rows >= 3).any())
         self._Jv = np.zeros(arm.task_dim)
         self._x_shape = (arm.task_dim,)
+        self._q_shape, self._v_shape = (arm.nq,), (arm.nv,)
         rows = np.asarray(arm.task_rows)
         contiguous = bool(np.all(np.diff(rows) == 1))
         self._rows: Any = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
@@ -238,8 +239,16 @@ class TaskSpaceController(Controller):
         shape, a full check and conversion otherwise).
         """
         arm = self.arm
-        q = arm.check_q(q)  # ~0.2 µs for a finite float64 (nq,) array; else checked
-        v = arm.check_v(v)
+        if not (  # fast path: finite float64 vectors of the right sizes (one test for both)
+            q.__class__ is np.ndarray
+            and v.__class__ is np.ndarray
+            and q.dtype is _F64
+            and v.dtype is _F64
+            and q.shape == self._q_shape
+            and v.shape == self._v_shape
+            and _isfinite(sum(q.tolist()) + sum(v.tolist()))
+        ):
+            q, v = arm.check_q(q), arm.check_v(v)  # converts, or says what is wrong
         if x is not None and (
             x.__class__ is not np.ndarray or x.dtype is not _F64 or x.shape != self._x_shape
         ):

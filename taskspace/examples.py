@@ -27,6 +27,13 @@ class ExampleRobot(NamedTuple):
     description: str
     tip: tuple[float, float, float] | None = None
 
+    @property
+    def ee_label(self) -> str:
+        """The default end effector in words: ``ee``, or ``tip, 0.2095 m beyond link2``."""
+        if self.tip is None:
+            return self.ee
+        return f"tip, {sum(c * c for c in self.tip) ** 0.5:g} m beyond {self.ee}"
+
 
 # The double pendulum's link2 frame sits on joint 2's axis; its mesh (link2.stl) ends at
 # z = 0.22 m in that frame, with an end cap of radius 0.0105 m: the tip is its centre.
@@ -53,7 +60,7 @@ EXAMPLES: dict[str, ExampleRobot] = {
     "double_pendulum": ExampleRobot(
         "double_pendulum_description/urdf/double_pendulum.urdf",
         "link2",
-        "planar double pendulum (ee: tip of link 2)",
+        "planar double pendulum",
         _PENDULUM_TIP,
     ),
     "double_pendulum_continuous": ExampleRobot(

@@ -575,6 +575,18 @@ def test_warnings_are_one_line(tmp_path, capsys):
     lines = [ln for ln in err.splitlines() if ln]
     assert lines and all(ln.startswith("taskspace: warning: ") for ln in lines)
     assert "sys.exit" not in err
+    assert "problems: joint 'joint1'" in err and ":;" not in err and "; - " not in err
+
+
+def test_multi_line_warning_reads_as_one_sentence(capsys):
+    message = "arm.urdf: 2 problems:\n  - joint 'a' is odd\n  - joint 'b' is odd\n  ... and 1 more"
+    from taskspace.cli import _show_warning
+
+    _show_warning(message, UserWarning)
+    assert capsys.readouterr().err == (
+        "taskspace: warning: arm.urdf: 2 problems: joint 'a' is odd; joint 'b' is odd; "
+        "... and 1 more\n"
+    )
 
 
 def test_mapping_errors_in_cli_syntax(tmp_path, capsys):

@@ -11,7 +11,6 @@ import pytest
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 SCRIPTS = sorted(EXAMPLES.glob("*.py"))
-EXTRA_ARGS = {"meshcat_live.py": ["--duration", "0.5", "--speed", "10"]}
 
 
 def _check_identify_then_control(out: str) -> None:
@@ -37,12 +36,11 @@ CHECKS = {"identify_then_control.py": _check_identify_then_control}
 
 
 def _argv(script: Path, tmp_path: Path) -> list[str]:
-    argv = [sys.executable, str(script)]
-    if '"--quick"' in script.read_text(encoding="utf-8"):
-        argv.append("--quick")
+    """Every script takes --quick (argparse exits 2 on an unknown option: no silent skip)."""
+    argv = [sys.executable, str(script), "--quick"]
     if '"--out"' in script.read_text(encoding="utf-8"):
         argv += ["--out", str(tmp_path / "out")]
-    return argv + EXTRA_ARGS.get(script.name, [])
+    return argv
 
 
 def test_there_are_examples():
@@ -62,7 +60,9 @@ def test_example_runs(script, tmp_path):
     text = script.read_text(encoding="utf-8")
     assert text.startswith('"""') and text.split("\n", 1)[0].endswith('"""'), "one-line docstring"
     assert 'if __name__ == "__main__":' in text
-    env = dict(os.environ, TASKSPACE_QUICK="1", MPLBACKEND="Agg")
+    assert 'os.environ.get("TASKSPACE_QUICK") == "1"' in text, "TASKSPACE_QUICK=1 = --quick"
+    env = {k: v for k, v in os.environ.items() if k != "TASKSPACE_QUICK"}
+    env["MPLBACKEND"] = "Agg"
     done = subprocess.run(
         _argv(script, tmp_path), cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120
     )
