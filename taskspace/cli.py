@@ -4,8 +4,9 @@ Every command writes its files under the folder given by ``--out`` and nowhere e
 Errors are one line on stderr, ``taskspace: error: <what is wrong and how to fix it>``,
 without a traceback. Exit codes: 0 success; 2 a usage error (bad option or value, missing
 or malformed input file, unknown example robot or frame, a mapping the task cannot use,
-an output name that would escape ``--out``); 1 a failure of the run itself (simulation
-diverged, data that cannot determine the parameters, a file that cannot be written).
+an output name that would escape ``--out``, an ``--out`` that cannot be created); 1 a
+failure of the run itself (simulation diverged, data that cannot determine the parameters,
+a file that cannot be written, every mapping of ``compare`` refused).
 Progress bars go to stderr, only when it is a terminal and ``--quiet`` is not given.
 ``python -m taskspace`` runs the same program.
 """
@@ -22,18 +23,20 @@ import textwrap
 import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
 from ._cli_paths import default_trajectory, start_configuration, warn_unreachable
 from .errors import (
+    ControlWarning,
     ExampleNotFoundError,
     FrameNotFoundError,
     IdentificationError,
     SimulationError,
     SingularJacobianError,
     TaskspaceError,
+    UrdfError,
     ViewerError,
 )
 
@@ -127,6 +130,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     from .sweep_run import nominal_arm, start_and_path
 
     args.quiet = not _progress(args)  # no bar unless stderr is a terminal
+    _make_out(args.out)  # a path that cannot be a folder: a one-line usage error
     _positive_option("--duration", args.duration)
     _positive_option("--dt", args.dt)
     try:
@@ -177,11 +181,23 @@ class _Parser(argparse.ArgumentParser):
 # --------------------------------------------------------------------------- paths
 def _out_dir(value: str) -> Path:
     """The resolved ``--out`` folder (created)."""
+    out = _make_out(value)
+    _refuse_links_out(out, out.iterdir())
+    return out
+
+
+def _make_out(value: str) -> Path:
+    """Create the ``--out`` folder; a path that cannot be a folder is a usage error."""
     out = Path(value).expanduser().resolve()
     if out.exists() and not out.is_dir():
         raise UsageError(f"--out {value!r} exists and is not a folder; pick a folder name")
-    out.mkdir(parents=True, exist_ok=True)
-    _refuse_links_out(out, out.iterdir())
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(
+            f"--out {value!r}: cannot create this folder ({err.strerror or err}: "
+            f"{err.filename or value}); give a folder path you can write to, e.g. --out results"
+        ) from err
     return out
 
 
@@ -262,11 +278,40 @@ def _load_arm(args: argparse.Namespace, default_example: str | None = None) -> A
     if args.two_link:
         return Arm.two_link(l1=args.l1, l2=args.l2, task=args.task)
     if args.urdf:
-        return Arm.from_urdf(_input_file(args.urdf, "--urdf"), ee=args.ee, task=args.task)
+        path = _input_file(args.urdf, "--urdf")
+        try:
+            arm = Arm.from_urdf(path, ee=args.ee, task=args.task)
+        except UrdfError as err:
+            if args.ee is None and "every joint would be locked" in str(err):
+                raise UsageError(
+                    f"{err} (without --ee the end effector is the URDF's last link); pass --ee "
+                    "with a link at the tip of a chain: "
+                    f"{', '.join(_tip_links(path)) or '(none found)'}"
+                ) from err
+            raise
+        if args.ee is None:
+            print(f"end effector: {arm.ee} (the URDF's last link; choose another with --ee)")
+        return arm
     name = args.example or default_example
     if name is None:
         raise UsageError("choose the arm: --urdf PATH --ee FRAME, --example NAME or --two-link")
     return Arm.from_example(name, ee=args.ee, task=args.task)
+
+
+def _tip_links(path: Path) -> list[str]:
+    """Links at the tip of a chain (no child frame) that at least one joint moves."""
+    import pinocchio as pin
+
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception:  # the loader's own error was reported already
+        return []
+    parents = {f.parentFrame for f in model.frames}
+    return [
+        f.name
+        for i, f in enumerate(model.frames)
+        if f.type == pin.BODY and f.parentJoint > 0 and i not in parents
+    ]
 
 
 # --------------------------------------------------------------------------- commands
@@ -311,6 +356,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
     arm = _load_arm(args)
+    _warn_large_link_errors(arm, args.link_errors)
     true_arm = (
         arm.with_link_errors(std=args.link_errors, seed=args.seed) if args.link_errors else arm
     )
@@ -355,7 +401,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     res.plot(stem.with_suffix(".png"))
     files.append(stem.with_suffix(".png"))
     print(
-        f"arm {arm.name}, task {arm.task}, mapping {args.mapping}, "
+        f"arm {arm.name}, ee {arm.ee}, task {arm.task}, mapping {args.mapping}, "
         f"{'PMDC motors' if motors else 'torque drive'}, {pid!r}"
     )
     print(
@@ -409,7 +455,7 @@ def _viewer(arm: Any) -> Any:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import COLUMNS, compare_mappings
+    from .compare import COLUMNS
 
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
@@ -424,7 +470,31 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 f"inverse: not applicable, J is {arm.task_dim}x{arm.nv} (J⁻¹ needs a square "
                 "J; not run; pass --mappings inverse ... to see the refusal)"
             )
-    comp = compare_mappings(
+    _warn_large_link_errors(arm, args.link_errors)
+    with warnings.catch_warnings():  # one controller per mapping: say it once
+        warnings.filterwarnings("once", category=ControlWarning)
+        comp = _compare(args, arm, mappings)
+    md = stem.with_suffix(".md")
+    md.write_text(comp.to_markdown(), encoding="utf-8")
+    path = stem.with_suffix(".csv")
+    with path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(COLUMNS)
+        for row in comp.rows:
+            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
+    print(comp.to_markdown())
+    print(f"wrote {md}\nwrote {path}")
+    if all(row.status.startswith("refused") for row in comp.rows):
+        reasons = "; ".join(f"{row.mapping} {row.status}" for row in comp.rows)
+        reasons = _cli_syntax(reasons).replace("--mapping ", "--mappings ")
+        return _fail(1, f"no mapping ran: {reasons}")
+    return 0
+
+
+def _compare(args: argparse.Namespace, arm: Any, mappings: Sequence[str]) -> Any:
+    from .compare import compare_mappings
+
+    return compare_mappings(
         arm,
         mappings=mappings,
         q0=start_configuration(arm),
@@ -436,17 +506,20 @@ def cmd_compare(args: argparse.Namespace) -> int:
         joint_damping=args.joint_damping,
         progress=_progress(args),
     )
-    md = stem.with_suffix(".md")
-    md.write_text(comp.to_markdown(), encoding="utf-8")
-    path = stem.with_suffix(".csv")
-    with path.open("w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(COLUMNS)
-        for row in comp.rows:
-            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in row])
-    print(comp.to_markdown())
-    print(f"wrote {md}\nwrote {path}")
-    return 0
+
+
+def _warn_large_link_errors(arm: Any, std: float) -> None:
+    """Warn when the --link-errors σ [m] exceeds the arm's median link length."""
+    lengths = [float(np.linalg.norm(p.translation)) for p in arm.link_placements()]
+    typical = float(np.median([v for v in lengths if v > 1e-9] or [np.inf]))
+    if std > typical:
+        warnings.warn(
+            f"--link-errors {std:g} is an absolute σ [m] (and [rad]) larger than the typical "
+            f"link length of {arm.name} ({typical:.3g} m, the median): the true arm is another "
+            "robot, not a slightly wrong one; typical values are 0.001-0.01",
+            UserWarning,
+            stacklevel=2,
+        )
 
 
 def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -459,6 +532,13 @@ def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if len(rows) < 2:
         raise UsageError(f"--csv {str(path)!r} needs a header line and at least one sample")
     head = [h.strip() for h in rows[0]]
+    twice = sorted({h for h in head if h and head.count(h) > 1})
+    if twice:
+        raise UsageError(
+            f"--csv {str(path)!r}: column {twice[0]!r} is duplicated in the header "
+            f"(columns {', '.join(str(k + 1) for k, h in enumerate(head) if h == twice[0])}); "
+            "each q and x column must appear once: rename or remove the copy"
+        )
 
     def columns(prefix: str) -> list[int]:
         found = {int(h[1:]): k for k, h in enumerate(head) if h[:1] == prefix and h[1:].isdigit()}
@@ -477,12 +557,21 @@ def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
             f"--csv {str(path)!r}: the header must name joint columns q0, q1, … and position "
             f"columns x0, x1[, x2]; found {head}"
         )
+    lines = [(n, r) for n, r in enumerate(rows[1:], start=2) if r]
     try:
-        data = np.array([[float(r[k]) for k in qi + xi] for r in rows[1:] if r], dtype=float)
+        data = np.array([[float(r[k]) for k in qi + xi] for _, r in lines], dtype=float)
     except (ValueError, IndexError) as err:
         raise UsageError(
             f"--csv {str(path)!r}: every sample needs numbers in all columns ({err})"
         ) from err
+    bad = np.argwhere(~np.isfinite(data))
+    if bad.size:
+        (i, j), value = bad[0], data[tuple(bad[0])]
+        raise UsageError(
+            f"--csv {str(path)!r} line {lines[i][0]}, column {head[(qi + xi)[j]]}: "
+            f"{'NaN' if np.isnan(value) else value} is not a finite number; every sample needs "
+            f"finite numbers (remove or fix that sample; {len(bad)} such value(s) in all)"
+        )
     return data[:, : len(qi)], data[:, len(qi) :]
 
 
@@ -516,18 +605,31 @@ def _identify_samples(args: argparse.Namespace, arm: Any, q: np.ndarray, x: np.n
             f"identify reads positions only (columns x0, x1[, x2]); --task {args.task} has "
             "orientation rows, which the CSV cannot hold: use --task position (or xy)"
         )
-    if x.shape[1] != rows.size:
-        raise UsageError(
-            f"{csv_name} has {x.shape[1]} position columns (x0 … x{x.shape[1] - 1}), but "
-            f"--task {args.task} measures {rows.size}; use --task "
-            f"{'xy' if x.shape[1] == 2 else 'position'} or fix the columns"
-        )
-    joints = ", ".join(arm.joint_names)
-    if q.shape[1] == arm.nq:
-        return q
-    if q.shape[1] == arm.nv:  # joint angles of continuous joints: to (cos θ, sin θ)
+    if q.shape[1] == arm.nq:  # joint columns first: a CSV of another arm fails here
+        configurations = q
+    elif q.shape[1] == arm.nv:  # joint angles of continuous joints: to (cos θ, sin θ)
         neutral = pin.neutral(arm.model)
-        return np.array([pin.integrate(arm.model, neutral, qk) for qk in q])
+        configurations = np.array([pin.integrate(arm.model, neutral, qk) for qk in q])
+    else:
+        _wrong_joint_columns(csv_name, arm, q.shape[1])
+    if x.shape[1] != rows.size:
+        columns = f"{csv_name} has {x.shape[1]} position columns (x0 … x{x.shape[1] - 1})"
+        if args.two_link:
+            raise UsageError(
+                f"{columns}, but the two-link arm is planar and measures 2 (x0, x1 = X1, X2; "
+                "--two-link takes only --task xy): the CSV is not from a two-link arm; give "
+                "its arm with --example NAME or --urdf PATH, or keep only x0, x1"
+            )
+        fix = {2: "use --task xy", 3: "use --task position"}.get(x.shape[1], "keep x0, x1[, x2]")
+        raise UsageError(
+            f"{columns}, but --task {args.task} measures {rows.size}; {fix} or fix the columns"
+        )
+    return configurations
+
+
+def _wrong_joint_columns(csv_name: str, arm: Any, columns: int) -> NoReturn:
+    """Refuse a CSV whose joint columns do not match the arm's joints (usage error)."""
+    joints = ", ".join(arm.joint_names)
     continuous = (
         f" ({arm.nq} configuration values: cos θ, sin θ for each continuous joint, or "
         f"{arm.nv} angles)"
@@ -535,8 +637,9 @@ def _identify_samples(args: argparse.Namespace, arm: Any, q: np.ndarray, x: np.n
         else ""
     )
     raise UsageError(
-        f"{csv_name} has {q.shape[1]} joint columns (q0 … q{q.shape[1] - 1}), but arm "
-        f"{arm.name} has {arm.nv} joints{continuous}, in this order: {joints}"
+        f"{csv_name} has {columns} joint columns (q0 … q{columns - 1}), but arm "
+        f"{arm.name} has {arm.nv} joints{continuous}, in this order: {joints}; is the CSV "
+        "from another arm? (--two-link, --example NAME or --urdf PATH)"
     )
 
 
@@ -604,7 +707,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="reproduce the paper's two-link study: Figs. 5-10 and a table of errors",
         description="Simulate the two-link arm of Fateh & Farhangfard (section 6) on PMDC motors "
         "with the paper's gains (set 1 and 2 with J⁻¹, set 2 with Jᵀ) and write Figs. 5-10 "
-        "(PNG) and paper_table.md / .csv into --out. Takes 5-10 seconds.",
+        "(PNG) and paper_table.md / .csv into --out. Takes about 4 s on 2 idle cores, "
+        "5-11 s under load.",
         epilog=PAPER_EPILOG,
         formatter_class=_HelpFormatter,
     )
@@ -807,6 +911,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if "task" in args and args.command != "sweep" and args.task is None:
         args.task = "xy" if args.two_link else "position"
+    problem = _number_problem(args)
+    if problem:
+        return _fail(2, problem)
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         return _run(args)
@@ -821,8 +928,7 @@ def _run(args: argparse.Namespace) -> int:
     except UsageError as err:
         return _fail(2, str(err))
     except TaskspaceError as err:
-        message = re.sub(r"mapping='(\w+)'", r"--mapping \1", str(err))  # CLI syntax
-        message = re.sub(r"'(inverse|pinv|dls|transpose)'", r"\1", message)
+        message = _cli_syntax(str(err))
         return _fail(1 if isinstance(err, RUNTIME_ERRORS) else 2, message + _hint(err))
     except OSError as err:
         return _fail(1, f"{err.strerror or err} ({err.filename or 'file system'})")
@@ -835,6 +941,12 @@ def _run(args: argparse.Namespace) -> int:
             f"unexpected {type(err).__name__}: {err} -- this is a bug in taskspace; rerun with "
             "TASKSPACE_TRACEBACK=1 for the traceback and report it",
         )
+
+
+def _cli_syntax(message: str) -> str:
+    """Library spelling to command-line spelling: mapping='dls' -> --mapping dls."""
+    message = re.sub(r"(mapping|task)='(\w+)'", r"--\1 \2", message)
+    return re.sub(r"'(inverse|pinv|dls|transpose)'", r"\1", message)
 
 
 def _hint(err: TaskspaceError) -> str:
@@ -850,13 +962,58 @@ def _hint(err: TaskspaceError) -> str:
         )
     if isinstance(err, SingularJacobianError):
         return " -- on the command line: --mapping dls or --mapping transpose"
+    if isinstance(err, IdentificationError) and "lengths must be > 0" in str(err):
+        return (
+            " -- are the angles in radians and the columns in the model's joint order "
+            "(q0 the first joint from the base)?"
+        )
     return ""
 
 
 def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
     """Warnings as one ``taskspace: warning: ...`` line (no source file and line)."""
     line = "; ".join(p.strip().removeprefix("- ") for p in str(message).splitlines() if p.strip())
-    print(f"{PROG}: warning: {line.replace(':; ', ': ')}", file=sys.stderr)
+    print(f"{PROG}: warning: {_cli_syntax(line.replace(':; ', ': '))}", file=sys.stderr)
+
+
+NUMBER_OPTIONS: tuple[tuple[str, bool, str], ...] = (
+    # (option, zero allowed, what it is [unit]); checked for every command that has it
+    ("--duration", False, "a number of seconds"),
+    ("--dt", False, "a number of seconds"),
+    ("--hold", True, "a number of seconds (the extra time at the end point; 0 for none)"),
+    ("--l1", False, "a length [m]"),
+    ("--l2", False, "a length [m]"),
+    ("--size", False, "a length [m]"),
+    ("--amplitude", False, "a length [m]"),
+    ("--bandwidth", False, "an angular frequency [rad/s]"),
+    ("--link-errors", True, "a σ [m] (0 for an exact true arm)"),
+    ("--link-error", True, "a relative std (0.02 = 2 %)"),
+    ("--noise", True, "a camera noise std [m]"),
+    ("--kp", True, "a gain"),
+    ("--ki", True, "a gain"),
+    ("--kd", True, "a gain"),
+    ("--joint-damping", True, "a damping D [N·m·s/rad]"),
+    ("--seed", True, "a seed"),
+    ("--first-seed", True, "a seed"),
+    ("--seeds", False, "a count"),
+    ("--workers", False, "a count"),
+)
+
+
+def _number_problem(args: argparse.Namespace) -> str | None:
+    """The first numeric option that is NaN, infinite or out of range, as an error message."""
+    for option, zero_ok, what in NUMBER_OPTIONS:
+        value = getattr(args, option[2:].replace("-", "_"), None)
+        for v in value if isinstance(value, list) else [value]:
+            if v is None or (np.isfinite(v) and (v > 0 or (zero_ok and v == 0))):
+                continue
+            bound = "≥ 0" if zero_ok else "> 0"
+            positive = "a positive number of seconds" if what == "a number of seconds" else None
+            return (
+                f"{option} must be {positive or f'{bound}, {what}'}, got {v:g}; see "
+                f"`{PROG} {args.command} --help`"
+            )
+    return None
 
 
 def _positive_option(option: str, value: float) -> None:

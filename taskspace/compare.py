@@ -343,6 +343,9 @@ def _run(
         msg = f"stopped at t = {ctrl.last_t:.3g} s: {type(err).__name__}: {err}"
         return _failed(name, msg, gains), None
     us = 1e6 * float(np.median(ctrl.times)) if ctrl.times else float("nan")
+    m, n = model.task_dim, model.nv
+    if status == "ok" and m > n and res.error_norm[-1] > 0.1 * res.max_error():
+        status = f"not converged: J is {m}×{n}, at most {n} of {m} task directions controlled"
     row = CompareRow(
         name,
         kp,

@@ -55,6 +55,7 @@ or DLS; ``(Jᵀ)⁺ Δτ`` after Jᵀ).
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from math import isfinite as _isfinite
 from typing import Any
@@ -64,13 +65,24 @@ import pinocchio as pin
 
 from .arm import Arm
 from .controller_base import Controller, Measurement
-from .errors import DimensionError, MappingError, ParameterError
+from .errors import ControlWarning, DimensionError, MappingError, ParameterError
 from .mappings import Inverse, Mapping, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
 from .pid import PID
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 _F64 = np.dtype(np.float64)
+
+
+def _underactuated_message(arm: Arm) -> str:
+    """Why a task with more rows m than joints n cannot be tracked: rank J ≤ n < m."""
+    m, n = arm.task_dim, arm.nv
+    example = {1: "", 2: ", e.g. task='xy'"}.get(n, ", e.g. task='position'")
+    return (
+        f"{arm.name}: task {arm.task!r} has {m} rows but the arm has {n} joints: J is {m}×{n}, "
+        f"at most {n} task directions can be controlled; the rest of the error stays (use a "
+        f"task with ≤ {n} rows{example})"
+    )
 
 
 def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.ndarray | float:
@@ -149,6 +161,8 @@ class TaskSpaceController(Controller):
                 f"{arm.task!r} has a {arm.task_dim}x{arm.nv} J; use mapping='pinv', 'dls' or "
                 f"'transpose', or a task with {arm.nv} rows"
             )
+        if arm.task_dim > arm.nv:
+            warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=2)
         self.gravity = bool(gravity)
         self.joint_damping = _joint_damping(joint_damping, arm.nv)
         self._damped = bool(np.any(np.asarray(self.joint_damping) > 0))

@@ -98,11 +98,16 @@ class SimulationWarning(TaskspaceWarning):
     """Something noteworthy happened during a simulation (saturation, sensor dropout, ...)."""
 
 
+class ControlWarning(TaskspaceWarning):
+    """The controller runs, but cannot do all it is asked (e.g. more task rows than joints)."""
+
+
 class ViewerWarning(TaskspaceWarning):
     """The viewer failed during a run; the simulation went on without it."""
 
 
 __all__ = [
+    "ControlWarning",
     "DimensionError",
     "ExampleNotFoundError",
     "FrameNotFoundError",

@@ -758,3 +758,143 @@ def test_progress_lines_stay_out_of_redirected_stdout(tmp_path, monkeypatch, cap
     captured = capsys.readouterr()
     assert "transpose: peak error" in captured.err
     assert "transpose: peak error" not in captured.out
+
+
+# --------------------------------------------------------------------------- tryout fixes
+@pytest.mark.parametrize(
+    ("argv", "option"),
+    [
+        (["paper", "--hold", "-1"], "--hold"),
+        (["paper", "--hold", "-5.5"], "--hold"),
+        (["paper", "--hold", "nan"], "--hold"),
+        (["paper", "--l2", "0.5", "-1"], "--l2"),
+        (["simulate", "--two-link", "--size", "-0.1"], "--size"),
+        (["simulate", "--two-link", "--kp", "-1"], "--kp"),
+        (["simulate", "--two-link", "--seed", "-1"], "--seed"),
+        (["simulate", "--two-link", "--bandwidth", "0"], "--bandwidth"),
+        (["simulate", "--two-link", "--joint-damping", "nan"], "--joint-damping"),
+        (["simulate", "--two-link", "--link-errors", "-0.01"], "--link-errors"),
+        (["simulate", "--two-link", "--l1", "inf"], "--l1"),
+        (["compare", "--link-errors", "nan"], "--link-errors"),
+        (["sweep", "--noise", "-1"], "--noise"),
+        (["sweep", "--first-seed", "-1"], "--first-seed"),
+        (["sweep", "--workers", "0"], "--workers"),
+        (["sweep", "--amplitude", "nan"], "--amplitude"),
+    ],
+)
+def test_meaningless_numbers_are_refused_before_anything_runs(argv, option, tmp_path, capsys):
+    assert run(*argv, "--out", str(tmp_path / "o"), "--quiet") == 2
+    err = _one_line_error(capsys)
+    assert f"{option} must be" in err and f"taskspace {argv[0]} --help" in err
+    assert not (tmp_path / "o").exists()  # refused before the --out folder is made
+
+
+def test_zero_hold_and_zero_link_errors_are_accepted():
+    from taskspace.cli import _number_problem, build_parser
+
+    for argv in (["paper", "--hold", "0"], ["compare", "--link-errors", "0", "--kp", "0"]):
+        args = build_parser().parse_known_args([*argv, "--out", "o"])[0]
+        assert _number_problem(args) is None
+
+
+def test_link_errors_larger_than_the_links_warn(tmp_path, capsys):
+    argv = ["compare", "--example", "ur5", "--mappings", "dls", "--link-errors", "0.5"]
+    assert run(*argv, "--duration", "0.2", "--quiet", "--out", str(tmp_path)) == 0
+    err = capsys.readouterr().err
+    assert "--link-errors 0.5 is an absolute σ [m]" in err and "typical link length" in err
+
+
+@pytest.mark.parametrize(
+    ("arm", "shape"), [(["--two-link"], "6×2"), (["--example", "so101"], "6×5")]
+)
+@pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
+def test_simulate_task_with_more_rows_than_joints_warns(arm, shape, tmp_path, capsys):
+    argv = ["simulate", *arm, "--task", "pose", "--duration", "0.1", "--quiet"]
+    assert run(*argv, "--out", str(tmp_path)) == 0
+    err = [ln for ln in capsys.readouterr().err.splitlines() if f"J is {shape}" in ln]
+    assert len(err) == 1 and err[0].startswith("taskspace: warning: ")
+    assert "rows but the arm has" in err[0] and "--task " in err[0] and "task='" not in err[0]
+
+
+def test_compare_marks_rows_whose_error_cannot_converge(tmp_path, capsys):
+    argv = ["compare", "--two-link", "--task", "pose", "--duration", "0.5", "--quiet"]
+    assert run(*argv, "--out", str(tmp_path)) == 0
+    assert capsys.readouterr().err.count("6 rows but the arm has 2 joints") == 1  # once
+    rows = list(csv.DictReader((tmp_path / "compare.csv").open()))
+    assert len(rows) == 3  # pinv, dls, transpose (J⁻¹ needs a square J)
+    for row in rows:
+        assert float(row["final_error"]) > 0.1 * float(row["peak_error"])
+        assert row["status"].startswith("not converged") and "6×2" in row["status"]
+
+
+def test_compare_with_every_mapping_refused_exits_1(tmp_path, capsys):
+    argv = ["compare", "--example", "ur5", "--mappings", "inverse", "--duration", "0.2"]
+    assert run(*argv, "--quiet", "--out", str(tmp_path)) == 1
+    err = _one_line_error(capsys)
+    assert "no mapping ran" in err and "square" in err and "--mappings pinv" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "header", "expected"),
+    [  # joint columns are checked first, and each hint fits the arm option
+        (["--two-link"], ["q0", "q1", "x0", "x1", "x2"], "not from a two-link arm"),
+        (["--example", "ur5"], ["q0", "q1", "x0", "x1"], "2 joint columns"),
+        (["--example", "ur5"], ["q0", "q1", "x0", "x1", "x2"], "ur5 has 6 joints"),
+    ],
+)
+def test_identify_hints_check_joints_first_and_fit_the_arm(
+    argv, header, expected, tmp_path, capsys
+):
+    rows = [[0.1 * (k + 1) * (i + 1) for i in range(len(header))] for k in range(12)]
+    data = _write_csv(tmp_path / "s.csv", header, rows)
+    assert run("identify", *argv, "--csv", str(data), "--out", str(tmp_path / "o")) == 2
+    err = _one_line_error(capsys)
+    assert expected in err and "--task position" not in err
+
+
+def test_out_that_cannot_be_a_folder_names_out(tmp_path, capsys):
+    (tmp_path / "file").write_text("")
+    for command in (["simulate", "--two-link"], ["sweep"]):
+        assert run(*command, "--out", str(tmp_path / "file" / "x"), "--quiet") == 2
+        err = _one_line_error(capsys)
+        assert "--out" in err and "cannot create this folder" in err
+
+
+def test_csv_mistakes_name_file_line_and_column(tmp_path, capsys):
+    out = str(tmp_path / "o")
+    bad = _write_csv(tmp_path / "nan.csv", ["q0", "q1", "x0", "x1"], [[0.1, 0.5, 1.2, 0.3]] * 2)
+    bad.write_text(bad.read_text() + "\n0.2,0.7,1.3,nan\n")
+    assert run("identify", "--two-link", "--csv", str(bad), "--out", out) == 2
+    err = _one_line_error(capsys)
+    assert "nan.csv" in err and "line 4, column x1" in err and "NaN" in err
+    dup = _write_csv(tmp_path / "dup.csv", ["q0", "q0", "x0", "x1"], [[0.1, 0.5, 1.2, 0.3]])
+    assert run("identify", "--two-link", "--csv", str(dup), "--out", out) == 2
+    assert "column 'q0' is duplicated" in _one_line_error(capsys)
+
+
+def test_negative_identified_lengths_ask_about_radians_and_order(tmp_path, capsys):
+    arm = ts.Arm.two_link()
+    rng = np.random.default_rng(0)
+    q = np.array([arm.random_configuration(rng) for _ in range(12)])
+    x = -np.array([arm.task_position(qk) for qk in q])  # fits L1 = -1, L2 = -0.5 exactly
+    path = tmp_path / "flipped.csv"
+    np.savetxt(path, np.hstack([q, x]), delimiter=",", header="q0,q1,x0,x1", comments="")
+    assert run("identify", "--two-link", "--csv", str(path), "--out", str(tmp_path / "o")) == 1
+    err = _one_line_error(capsys)
+    assert "> 0" in err and "radians" in err and "joint order" in err
+
+
+def test_urdf_without_ee_names_the_chosen_frame_or_suggests_tips(tmp_path, capsys):
+    urdf = ts.Arm.two_link().to_urdf(tmp_path / "arm.urdf")
+    argv = ["simulate", "--task", "xy", "--duration", "0.1", "--quiet", "--out", str(tmp_path)]
+    assert run(*argv, "--urdf", str(urdf)) == 0
+    out = capsys.readouterr().out
+    assert "end effector: tip" in out and "ee tip," in out  # the summary names it too
+    camera = '<link name="zcam"/><joint name="m" type="fixed"><parent link="base"/>'
+    cam = tmp_path / "cam.urdf"  # the last link is fixed to the base: no joint moves it
+    cam.write_text(
+        urdf.read_text().replace("</robot>", camera + '<child link="zcam"/></joint></robot>')
+    )
+    assert run(*argv, "--urdf", str(cam)) == 2
+    err = _one_line_error(capsys)
+    assert "every joint would be locked" in err and "pass --ee" in err and err.endswith("tip\n")

@@ -360,3 +360,19 @@ def test_back_calculation_deficit_is_the_undelivered_task_command(mapping: str) 
     f = ts.make_mapping(mapping).matrix(J)  # T(J)
     f_cmd = np.linalg.solve(f, info["torque"] - g)  # the PID output v
     np.testing.assert_allclose(f @ (f_cmd + info["task_deficit"]) + g, delivered, rtol=1e-9)
+
+
+def test_more_task_rows_than_joints_warns_that_only_n_directions_are_controlled() -> None:
+    """Tryout 2: a 6×2 J (two-link, pose) has rank ≤ 2, so 4 of the 6 error rows cannot be
+    driven to zero; the controller says so instead of running silently."""
+    import warnings
+
+    arm = ts.Arm.two_link(task="pose")
+    assert np.linalg.matrix_rank(arm.jacobian(np.array([0.3, 0.8]))) == 2 < arm.task_dim
+    with pytest.warns(ts.ControlWarning, match=r"6 rows but the arm has 2 joints: J is 6×2"):
+        ts.TaskSpaceController(arm, ts.PID(1.0, 0.0, 0.0), mapping="pinv")
+    assert issubclass(ts.ControlWarning, ts.TaskspaceWarning)
+    with warnings.catch_warnings():  # square or redundant: nothing to say
+        warnings.simplefilter("error", ts.ControlWarning)
+        ts.TaskSpaceController(ts.Arm.two_link(), ts.PID(1.0, 0.0, 0.0), mapping="inverse")
+        ts.TaskSpaceController(_arm("ur5", "position"), ts.PID(1.0, 0.0, 0.0))

@@ -136,7 +136,8 @@ class Browser:
 
 @pytest.fixture(scope="module")
 def browser() -> Any:
-    with tempfile.TemporaryDirectory() as profile:
+    # chromium's helper processes may still write the profile after kill(): no cleanup error
+    with tempfile.TemporaryDirectory(ignore_cleanup_errors=True) as profile:
         b = Browser(profile)
         yield b
         b.close()

@@ -7,6 +7,7 @@ camera's end-point measurement by inverting eq. (9); this package generalises it
 * :func:`kinematics`: any serial URDF arm, nonlinear least squares on the joint
   placements, with identifiability analysis;
 * :class:`OnlineLinkLengths`: recursive least squares inside the control loop;
+* :class:`OnlineKinematics`: its any-arm counterpart (recursive Gauss–Newton);
 * :func:`select_poses`: measurement configurations that maximise observability.
 
 Every batch estimator returns a :class:`Fit` whose ``arm`` is a ready-to-use
@@ -16,11 +17,13 @@ Every batch estimator returns a :class:`Fit` whose ``arm`` is a ready-to-use
 from .fit import Fit
 from .kinematic import kinematics
 from .online import OnlineLinkLengths
+from .online_kinematic import OnlineKinematics
 from .planar import link_lengths, planar_arm
 from .poses import identification_jacobian, observability_index, select_poses
 
 __all__ = [
     "Fit",
+    "OnlineKinematics",
     "OnlineLinkLengths",
     "identification_jacobian",
     "kinematics",
