@@ -113,6 +113,14 @@ class Chain:
             oF = pw[:, parent] + Rp @ cur.translation
             C = RF @ Jr
             Jp[:, :, 6 * k : 6 * k + 3] = Rp
-            Jp[:, :, 6 * k + 3 : 6 * k + 6] = np.cross(C, (P - oF)[:, :, None], axis=1)
+            Jp[:, :, 6 * k + 3 : 6 * k + 6] = -_skew(P - oF) @ C
             Jo[:, :, 6 * k + 3 : 6 * k + 6] = C
         return P, R, Jp, Jo
+
+
+def _skew(d: np.ndarray) -> np.ndarray:
+    """Cross-product matrices [d]× (N, 3, 3) of the rows of d (N, 3): [d]× v = d × v."""
+    S = np.zeros((d.shape[0], 3, 3))
+    S[:, 0, 1], S[:, 0, 2], S[:, 1, 2] = -d[:, 2], d[:, 1], -d[:, 0]
+    S[:, 1, 0], S[:, 2, 0], S[:, 2, 1] = d[:, 2], -d[:, 1], d[:, 0]
+    return S
