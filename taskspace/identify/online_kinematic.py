@@ -264,4 +264,3 @@ def _prior_std(initial_std: Any, p: int) -> np.ndarray:
     if not (np.isfinite(v).all() and (v > 0).all()):
         raise ParameterError(f"initial_std must be finite and positive, got {initial_std!r:.80}")
     return v
-
