@@ -57,6 +57,23 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
+def as_measurement(name: str, value: Any, expected: str) -> np.ndarray:
+    """Return a measurement as a float64 array; NaN is allowed (a sensor dropout).
+
+    Only the conversion is checked (strings, complex numbers, ragged lists are refused
+    with a :class:`~taskspace.errors.DimensionError` naming ``expected``, e.g. "shape (3,)
+    [m]"); the caller checks the shape.
+    """
+    try:
+        if _complex(value):
+            raise TypeError("complex")
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise DimensionError(
+            f"{name} must be real numbers of {expected}, got {value!r:.80}"
+        ) from err
+
+
 def as_matrix(
     name: str, value: Any, cols: int | None = None, rows: int | None = None
 ) -> np.ndarray:

@@ -63,6 +63,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ._validation import as_measurement
 from .arm import Arm
 from .controller_base import Controller, Measurement
 from .errors import ControlWarning, DimensionError, MappingError, ParameterError
@@ -291,14 +292,7 @@ class TaskSpaceController(Controller):
 
     def _check_x(self, x: Any) -> np.ndarray:
         """The measured task position as a (task_dim,) float array (NaN allowed: dropout)."""
-        try:
-            if np.iscomplexobj(x):
-                raise TypeError("complex")
-            arr = np.asarray(x, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise DimensionError(
-                f"measured x must be real numbers of shape {self._x_shape}, got {x!r:.80}"
-            ) from err
+        arr = as_measurement("measured x", x, f"shape {self._x_shape}")
         if arr.shape != self._x_shape:
             raise DimensionError(
                 f"measured x must have shape {self._x_shape} (task rows of {self.arm.name!r}), "

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._validation import as_vector, positive
+from .._validation import as_measurement, as_vector, positive
 from ..errors import DimensionError, ParameterError
 from .planar import parameter_names, planar_arm, regressor
 
@@ -120,14 +120,7 @@ class OnlineLinkLengths:
             The updated parameter estimate (a copy), shape (n [+ 2],).
         """
         q = as_vector("q", q, self.n_links)
-        try:
-            if np.iscomplexobj(x):
-                raise TypeError("complex")
-            xv = np.asarray(x, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as err:
-            raise DimensionError(
-                f"x must be real numbers of shape (2,) (X1, X2 of eq. 6) [m], got {x!r:.80}"
-            ) from err
+        xv = as_measurement("x", x, "shape (2,) (X1, X2 of eq. 6) [m]").reshape(-1)
         if xv.shape != (2,):
             raise DimensionError(f"x must have shape (2,) (X1, X2 of eq. 6), got {np.shape(x)}")
         if not np.isfinite(xv).all():

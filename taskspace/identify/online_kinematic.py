@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .._validation import as_vector, positive
+from .._validation import as_measurement, as_vector, positive
 from ..errors import DimensionError, IdentificationError, ParameterError
 from ._chain import Chain
 from .fit import analyse
@@ -233,14 +233,7 @@ class OnlineKinematics:
         return self._chain.identified_arm()
 
     def _measurement(self, x: Any) -> tuple[np.ndarray, list[int]]:
-        try:
-            if np.iscomplexobj(x):
-                raise TypeError("complex")
-            xv = np.asarray(x, dtype=float).reshape(-1)
-        except (TypeError, ValueError) as err:
-            raise DimensionError(
-                f"x must be real numbers of shape (3,) (end-effector position [m]), got {x!r:.80}"
-            ) from err
+        xv = as_measurement("x", x, "shape (3,) (end-effector position [m])").reshape(-1)
         if xv.shape == (3,):
             return xv, [0, 1, 2]
         if self._rows_alt is not None and xv.shape == (len(self._rows_alt),):
