@@ -29,14 +29,12 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import argparse
-import importlib.util
 import math
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -46,17 +44,9 @@ import taskspace as ts
 HERE = Path(__file__).resolve().parent
 
 
-def _script(name: str) -> Any:
-    """Import ``benchmarks/<name>.py`` (the folder is not a package)."""
-    spec = importlib.util.spec_from_file_location(f"bench_{name}", HERE / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
+sys.path.insert(0, str(HERE))  # the folder is not a package: run.py loads the other scripts
+import run as bench_run  # noqa: I001
 
-
-bench_run = _script("run")
 bench_identify = bench_run.bench_identify
 CHAIN_ARMATURE = 0.05
 """Reflected rotor inertia [kg·m²] per joint of the synthetic chains, SO-101 and xArm7
