@@ -45,7 +45,7 @@ HERE = Path(__file__).resolve().parent
 
 
 sys.path.insert(0, str(HERE))  # the folder is not a package: run.py loads the other scripts
-import run as bench_run  # noqa: I001
+import run as bench_run
 
 bench_identify = bench_run.bench_identify
 CHAIN_ARMATURE = 0.05

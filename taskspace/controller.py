@@ -268,22 +268,23 @@ class TaskSpaceController(Controller):
             x.__class__ is not np.ndarray or x.dtype is not _F64 or x.shape != self._x_shape
         ):
             x = self._check_x(x)
+        model, data = arm.model, arm.data
         if x is None or not _isfinite(sum(x.tolist())):  # dropout (NaN): model FK, one pass
             x, J = arm.task_position_and_jacobian(q)
         else:  # the camera gives x; only J is needed (FK + frame Jacobian, one pass)
-            J = pin.computeFrameJacobian(arm.model, arm.data, q, arm.ee_id, _LWA)[self._rows]
-        pid = self.pid
+            J = pin.computeFrameJacobian(model, data, q, arm.ee_id, _LWA)[self._rows]
+        pid, Jv = self.pid, self._Jv
         e, e_dot = pid.error, pid.error_rate
         if self._pose:
             e[:] = arm.task_difference(ref.x, x)
         else:
             np.subtract(ref.x, x, out=e)
-        np.dot(J, v, out=self._Jv)
-        np.subtract(ref.xd, self._Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
+        np.dot(J, v, out=Jv)
+        np.subtract(ref.xd, Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
         f = pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
         tau = self.mapping.task_to_joint(J, f)
         if self.gravity:
-            tau += pin.computeGeneralizedGravity(arm.model, arm.data, q)
+            tau += pin.computeGeneralizedGravity(model, data, q)
         if self._damped:
             tau -= self.joint_damping * v
         self._J = J
