@@ -149,7 +149,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"--mapping inverse needs a square Jacobian; arm {arm.name} with task {spec.task} "
             f"has J {arm.task_dim}x{arm.nv}: drop inverse, or choose a task with {arm.nv} rows"
         )
-    return run_sweep_command(args)
+    if arm.task_dim > arm.nv:  # once here, not once per run (runs in workers cannot show it)
+        from .controller import _underactuated_message
+
+        warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ControlWarning)
+        return run_sweep_command(args)
 
 
 class UsageError(Exception):

@@ -398,6 +398,15 @@ def test_sweep(tmp_path, elsewhere, capsys):
     assert "run/s" not in captured.err  # stderr is not a terminal here: no progress bar
 
 
+def test_sweep_warns_once_about_a_task_taller_than_the_arm(tmp_path, elsewhere, capsys):
+    """A 6-row task on 2 joints: one ControlWarning up front, not one per run."""
+    argv = ["sweep", "--arm", "two_link", "--task", "pose", "--trajectory", "circle"]
+    argv += ["--mapping", "transpose", "--link-error", "0", "--seeds", "2", "--duration", "0.1"]
+    assert run(*argv, "--scheduler", "serial", "--out", str(tmp_path / "sw")) == 0
+    err = capsys.readouterr().err
+    assert err.count("at most 2 task directions can be controlled") == 1
+
+
 def test_simulate_two_link_honours_task(tmp_path, elsewhere):
     out = tmp_path / "p"
     argv = ["simulate", "--two-link", "--task", "position", "--duration", "0.2", "--quiet"]
