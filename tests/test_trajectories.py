@@ -274,8 +274,6 @@ def test_paper_start_configuration_is_on_the_path_at_rest(l2: float) -> None:
 
 def test_paper_start_configuration_on_the_pinocchio_arm() -> None:
     """Same conventions as ts.Arm.two_link: FK of start_q is x(0), det J > 0 elbow down."""
-    if not hasattr(ts, "Arm") or not hasattr(ts.Arm, "two_link"):
-        pytest.skip("ts.Arm.two_link not available yet")
     for l2 in L2_READINGS:
         arm = ts.Arm.two_link(l1=1.0, l2=l2)
         path = paper_two_link(1.0, l2)
