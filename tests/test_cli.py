@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 import taskspace as ts
-from taskspace.cli import main, read_samples_csv
+from taskspace._cli_identify import read_samples_csv
+from taskspace.cli import main
 
 
 def run(*argv: str) -> int:
