@@ -229,6 +229,9 @@ class _Log:
         kin.finish(n)
         det_j, manip = kin.det_j[:n].copy(), kin.manipulability[:n].copy()
         ma = plant.motor_arrays
+        torque: np.ndarray
+        voltage: np.ndarray
+        current: np.ndarray
         if ma is None:
             torque, voltage = self.u[:n].copy(), np.full((n, plant.nv), np.nan)
             current = voltage.copy()

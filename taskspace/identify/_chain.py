@@ -52,7 +52,7 @@ class Chain:
             for s in SUFFIXES
         )
         self.n_params = len(self.names)
-        self.theta = np.zeros(self.n_params)
+        self.theta: np.ndarray = np.zeros(self.n_params)
 
     def placements(self, theta: np.ndarray) -> list[pin.SE3]:
         """The placements M_j(δ_j) of the chain (joints, then the end effector)."""

@@ -246,7 +246,7 @@ class OnlineKinematics:
 
 def _prior_std(initial_std: Any, p: int) -> np.ndarray:
     """Prior standard deviations (p,) [m, rad] from a (translation, rotation) pair or (p,)."""
-    v = np.asarray(initial_std, dtype=float).reshape(-1)
+    v: np.ndarray = np.asarray(initial_std, dtype=float).reshape(-1)
     if v.shape == (2,):
         v = np.tile(np.repeat(v, 3), p // 6)
     if v.shape != (p,):
