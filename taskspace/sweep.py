@@ -29,6 +29,8 @@ from __future__ import annotations
 import itertools
 import json
 import math
+import multiprocessing
+import multiprocessing.context
 import os
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -311,7 +313,9 @@ def _executor(scheduler: Any, workers: int | None, n_runs: int) -> Iterator[Exec
         n = workers if workers is not None else (os.cpu_count() or 1)
         if n < 1:
             raise ParameterError(f"workers must be >= 1, got {workers!r}")
-        pool = ProcessPoolExecutor(max_workers=min(n, n_runs), initializer=_quiet_worker)
+        pool = ProcessPoolExecutor(
+            max_workers=min(n, n_runs), mp_context=_process_context(), initializer=_quiet_worker
+        )
         ok = False
         try:
             yield pool
@@ -333,6 +337,20 @@ def _executor(scheduler: Any, workers: int | None, n_runs: int) -> Iterator[Exec
             f"scheduler must be None, 'processes', 'serial', a Dask address 'tcp://HOST:PORT', "
             f"a distributed.Client or a concurrent.futures.Executor, got {scheduler!r}"
         )
+
+
+def _process_context() -> multiprocessing.context.BaseContext:
+    """Workers started by a fork server (Unix) or spawned, never forked from this process.
+
+    Forking a process that runs threads (the pool's own manager thread, Dask, a GUI) can
+    copy a held lock into the child and deadlock it (seen with Python 3.12 when a worker
+    died and the pool restarted); the fork server is a clean single-threaded process.
+    """
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
+    if ctx.get_start_method() == "forkserver":
+        ctx.set_forkserver_preload(["taskspace.sweep_run"])  # imported once, not per worker
+    return ctx
 
 
 def _quiet_worker() -> None:

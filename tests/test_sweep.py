@@ -279,25 +279,33 @@ def test_interrupted_sweep_resumes_without_redoing(
     assert len(load_rows(out)) == len(SPECS)
 
 
-KILLED_CHILD = """
-import sys, time
-from pathlib import Path
-import taskspace as ts
+HANGING_RUNNER = """
+import time
 from taskspace.sweep import load_rows
 from taskspace.sweep_run import run_spec
 
-out, flag, k, scheduler = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-specs = ts.sweep_grid(mapping=["inverse", "transpose"], link_error=[0.0, 0.05],
-                      seed=range(2), duration=0.2, gains=(2000.0, 10000.0, 100.0))
 
-def runner(spec):  # once k rows are on disk, the next run hangs until the test kills us
+def runner(out, flag, k, spec):  # once k rows are on disk, the next run hangs until killed
     if len(load_rows(out)) >= k:
         flag.touch()
         time.sleep(600)
     return run_spec(spec)
+"""
+"""A module of its own: pool workers (fork server or spawn) import the runner by name."""
 
+KILLED_CHILD = """
+import functools, sys
+from pathlib import Path
+import taskspace as ts
+
+out, flag, k, scheduler = Path(sys.argv[1]), Path(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
+sys.path.insert(0, str(out.parent))
+from hanging_runner import runner
+
+specs = ts.sweep_grid(mapping=["inverse", "transpose"], link_error=[0.0, 0.05],
+                      seed=range(2), duration=0.2, gains=(2000.0, 10000.0, 100.0))
 ts.sweep(specs, out=out, scheduler=None if scheduler == "processes" else scheduler,
-         workers=2, progress=False, runner=runner)
+         workers=2, progress=False, runner=functools.partial(runner, out, flag, k))
 """
 
 
@@ -313,6 +321,7 @@ def test_a_killed_sweep_process_resumes_without_redoing(
     rerun), and only the missing runs execute.
     """
     out, flag, log = tmp_path / "sweep.jsonl", tmp_path / "stuck", tmp_path / "executions.txt"
+    (tmp_path / "hanging_runner.py").write_text(HANGING_RUNNER)
     k = 3
     assert [s.run_id for s in SPECS] == [r["run_id"] for r in serial_rows]
     child = subprocess.Popen(
