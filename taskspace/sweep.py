@@ -35,6 +35,7 @@ import os
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed, wait
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -42,7 +43,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._run_report import SATURATION_WARNING_TIME
-from .errors import ParameterError, SimulationWarning, TaskspaceWarning
+from .errors import ParameterError, SimulationError, SimulationWarning, TaskspaceWarning
 from .sweep_run import RunSpec, run_spec
 
 if TYPE_CHECKING:
@@ -230,6 +231,14 @@ def sweep(
                 writer.write(row)
                 if bar is not None:
                     bar.update(1)
+    except BrokenProcessPool as err:
+        raise WorkerDiedError(
+            f"a sweep worker process died ({len(rows)} of {len(order)} runs finished and kept"
+            f"{' in ' + str(path) if path is not None else ''}): it was killed (out of memory?), "
+            "or it re-ran your script on start-up, because workers start fresh and import "
+            '__main__: call ts.sweep under `if __name__ == "__main__":`, or pass '
+            "scheduler='serial'"
+        ) from err
     finally:
         writer.close()
         if bar is not None:
@@ -305,6 +314,10 @@ def _execute(
         finally:
             for fut in futures:
                 fut.cancel()
+
+
+class WorkerDiedError(SimulationError):
+    """A local sweep worker process died; the finished rows are kept in ``out``."""
 
 
 @contextmanager

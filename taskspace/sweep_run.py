@@ -357,12 +357,12 @@ def _summary(res: Any, vmax: np.ndarray | None) -> dict[str, Any]:
         sat = float(np.mean(clipped.any(axis=1)))
     manip = res.manipulability[np.isfinite(res.manipulability)]
     return {
-        "max_error": _num(finite.max()) if finite.size else None,
+        "max_error": _num(np.max(finite)) if finite.size else None,
         "rms_error": _num(math.sqrt(float(np.mean(finite**2)))) if finite.size else None,
         "final_error": _num(err[-1]) if err.size else None,
-        "late_max_error": _num(late.max()) if late.size else None,
+        "late_max_error": _num(np.max(late)) if late.size else None,
         "saturation": sat,
-        "min_manipulability": _num(manip.min()) if manip.size else None,
+        "min_manipulability": _num(np.min(manip)) if manip.size else None,
         "samples": len(res),
     }
 

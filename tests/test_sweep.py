@@ -425,3 +425,23 @@ def test_table_plot_and_cli(tmp_path: Path) -> None:
 def test_bad_scheduler() -> None:
     with pytest.raises(ParameterError, match="Dask scheduler address"):
         sweep(SPECS[:1], out=None, scheduler="cluster", progress=False)
+
+
+UNGUARDED = """
+import taskspace as ts
+specs = ts.sweep_grid(mapping=["transpose"], link_error=[0.0], seed=range(2), duration=0.1)
+ts.sweep(specs, out=None, progress=False, workers=2)
+"""
+
+
+@pytest.mark.timeout(120)
+def test_a_script_without_main_guard_gets_a_clear_error(tmp_path: Path) -> None:
+    """Workers import __main__: an unguarded script re-runs itself there and they die."""
+    script = tmp_path / "unguarded.py"
+    script.write_text(UNGUARDED)
+    res = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=100, cwd=tmp_path
+    )
+    assert res.returncode != 0
+    error = [line for line in res.stderr.splitlines() if line.startswith("taskspace.sweep.")]
+    assert error and "WorkerDiedError" in error[-1] and "__main__" in error[-1], res.stderr
