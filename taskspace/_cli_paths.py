@@ -17,15 +17,15 @@ from .errors import ParameterError, SimulationWarning
 
 def start_configuration(arm: Any) -> np.ndarray:
     """A well-conditioned start: preset, paper start (two-link), neutral, or the best of 32."""
-    from .compare import START_CONFIGURATIONS
+    from .compare import preset_configuration
     from .trajectories import paper_two_link_start_q
 
     if arm.name == "two_link":
         lengths = [float(np.linalg.norm(p.translation)) for p in arm.link_placements()[1:]]
         return paper_two_link_start_q(lengths[0], lengths[1])
-    preset = START_CONFIGURATIONS.get(arm.name.lower())
-    if preset is not None and len(preset) == arm.nq:
-        return np.array(preset)
+    preset = preset_configuration(arm)
+    if preset is not None:
+        return preset
     q = arm.neutral()
     if arm.manipulability(q) > 1e-3:
         return q

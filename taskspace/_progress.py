@@ -3,23 +3,35 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
-from typing import Any
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 
+@contextmanager
 def progress_reporter(
     progress: bool | Callable[[str], None], total: int, desc: str
-) -> tuple[Any, Callable[[str], None]]:
-    """A tqdm bar (or ``None``) and a function that prints one line per finished run.
+) -> Iterator[Callable[[str], None]]:
+    """Yield ``report(line)``, called once per finished run with a one-line summary.
 
-    ``progress`` is ``True`` for a bar on stderr, ``False`` for silence, or a callable
-    that receives each line instead. Lines go to stderr, never into the study's stdout.
+    ``progress`` is ``True`` for a tqdm bar on stderr (each line printed above it, the bar
+    advanced by one run), ``False`` for silence, or a callable that receives each line
+    instead. Lines go to stderr, never into the study's stdout.
     """
     if callable(progress):
-        return None, progress
-    if progress:
-        from tqdm.auto import tqdm
+        yield progress
+        return
+    if not progress:
+        yield lambda _line: None
+        return
+    from tqdm.auto import tqdm
 
-        bar = tqdm(total=total, unit="run", desc=desc)
-        return bar, lambda line: bar.write(line, file=sys.stderr)
-    return None, lambda _line: None
+    bar = tqdm(total=total, unit="run", desc=desc)
+
+    def report(line: str) -> None:
+        bar.write(line, file=sys.stderr)
+        bar.update(1)
+
+    try:
+        yield report
+    finally:
+        bar.close()

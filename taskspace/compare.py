@@ -198,13 +198,17 @@ def near_singular_path(
     return JointSegmentPath(true_arm, q0, q_near, duration)
 
 
+def preset_configuration(arm: Arm) -> np.ndarray | None:
+    """The arm's entry of :data:`START_CONFIGURATIONS` [rad], or ``None`` if it has none."""
+    preset = START_CONFIGURATIONS.get(arm.name.lower())
+    return np.array(preset) if preset is not None and len(preset) == arm.nq else None
+
+
 def _start(arm: Arm, q0: Any) -> np.ndarray:
     if q0 is not None:
         return arm.check_q(q0)
-    preset = START_CONFIGURATIONS.get(arm.name.lower())
-    if preset is not None and len(preset) == arm.nq:
-        return np.array(preset)
-    return arm.neutral()
+    preset = preset_configuration(arm)
+    return arm.neutral() if preset is None else preset
 
 
 def compare_mappings(
@@ -275,10 +279,9 @@ def compare_mappings(
         else near_singular_path(true_arm, start, q_near, n * dt)
     )
     drive = [DCMotor.paper_default()] * model.nv if motors else None
-    bar, say = progress_reporter(progress, len(mappings), "compare")
     rows: list[CompareRow] = []
     results: dict[str, Result] = {}
-    try:
+    with progress_reporter(progress, len(mappings), "compare") as report:
         for name in mappings:
             row, res = _run(
                 model, true_arm, name, traj, start, n * dt, dt, drive, bandwidth, joint_damping
@@ -286,12 +289,7 @@ def compare_mappings(
             rows.append(row)
             if res is not None:
                 results[name] = res
-            say(f"{name}: peak error {row.peak_error:.3g} ({row.status})")
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
+            report(f"{name}: peak error {row.peak_error:.3g} ({row.status})")
     return Comparison(rows, results, model.name, _task_label(model), start, q_near)
 
 

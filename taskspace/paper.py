@@ -171,11 +171,10 @@ def run_paper_study(
         raise ParameterError("l2_values must name at least one second-link length [m]")
     motor = DCMotor.paper_default() if motor is None else motor
     runs = [(float(l2), case) for l2 in l2_values for case in cases]
-    bar, say = progress_reporter(progress, len(runs), "paper study")
     rows: list[PaperRow] = []
     results: dict[tuple[float, str], Result] = {}
     files: list[Path] = []
-    try:
+    with progress_reporter(progress, len(runs), "paper study") as report:
         for l2, case in runs:
             arm = Arm.two_link(l1=l1, l2=l2, m1=m1, m2=m2)
             traj = paper_two_link(l1, l2, duration)
@@ -184,12 +183,7 @@ def run_paper_study(
             rows.append(_row(l2, case, res, status, motor))
             if save_results:
                 files.append(res.save(out / f"run_{_tag(l2)}_{case.key}.npz"))
-            say(f"l2 = {l2:g} m, {case.label}: peak {rows[-1].peak_error_m:.3g} m ({status})")
-            if bar is not None:
-                bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
+            report(f"l2 = {l2:g} m, {case.label}: peak {rows[-1].peak_error_m:.3g} m ({status})")
     comparisons = [_compare(l2, results) for l2 in dict.fromkeys(float(v) for v in l2_values)]
     if figures:
         for l2 in dict.fromkeys(float(v) for v in l2_values):

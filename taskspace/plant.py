@@ -241,6 +241,7 @@ class _Stepper:
             for c in (0, 1)
         ]
         self.cur = 0
+        self._coef = None if self.m is None else self._motor_coefficients()  # fixed for h
         self._fast = plant.additive and integrator == "semi-implicit"
         self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
         self.u = np.zeros(nv)
@@ -293,7 +294,8 @@ class _Stepper:
         TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (motors only)
         if self.m is not None:
             m = self.m
-            E, _, tau_i, tau_v, tau_u = self._motor_coefficients()
+            assert self._coef is not None
+            E, _, tau_i, tau_v, tau_u = self._coef
             G[s["i"], s["i"]] = np.diag(E)
             G[s["i"], s["vm"]] = np.diag(-(1.0 - E) * m.back_emf_gain / m.resistance)
             G[s["i"], s["u"]] = np.diag((1.0 - E) / m.resistance)
@@ -441,7 +443,8 @@ class _Stepper:
             if self.m is None:
                 tau = self.u
             else:
-                E, _, tau_i, tau_v, tau_u = self._motor_coefficients()
+                assert self._coef is not None
+                E, _, tau_i, tau_v, tau_u = self._coef
                 tau = tau_i * i + tau_v * vm + tau_u * self.u
                 m = self.m
                 i[:] = E * i + (1.0 - E) * (self.u - m.back_emf_gain * vm) / m.resistance
