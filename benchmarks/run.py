@@ -165,8 +165,8 @@ def load_rtb(arm_set: dict[str, tuple[ts.Arm, np.ndarray]]) -> dict[str, Any] | 
             from roboticstoolbox.models.URDF.URDFRobot import URDF_read
     except ImportError:
         return None
-    from taskspace.examples import example_urdf
-    from taskspace.two_link import two_link_urdf
+    from taskspace.description.examples import example_urdf
+    from taskspace.description.two_link import two_link_urdf
 
     robots = {}
     tmp = Path(tempfile.mkdtemp(prefix="bench_rtb_"))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from taskspace.compare import compare_mappings
+from taskspace.studies.compare import compare_mappings
 
 
 def main() -> None:

@@ -6,7 +6,7 @@ import argparse
 import os
 import time
 
-from taskspace.paper import PAPER_CASES, run_paper_study
+from taskspace.studies.paper import PAPER_CASES, run_paper_study
 
 
 def main() -> None:

@@ -6,21 +6,13 @@ J⁻¹, a (damped) pseudo-inverse or Jᵀ (:class:`TaskSpaceController`), identi
 parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
 """
 
-from . import (  # submodules: the paper's study, the mapping comparison, gains, ...
-    compare,
-    errors,
-    gains,
-    identify,
-    paper,
-    stability,
-    trajectories,
-)
+from . import errors, gains, identify, stability, trajectories
 from .arm import Arm
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
-from .dh import DH
+from .description.dh import DH
+from .description.examples import available_examples
 from .errors import *  # noqa: F403
-from .examples import available_examples
 from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Transpose, make_mapping
 from .motor import DCMotor
 from .pid import PID
@@ -28,7 +20,11 @@ from .plant import Plant, PlantState
 from .result import Result
 from .sensors import Sensors
 from .simulate import simulate
-from .sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep is the function
+from .studies import (  # ts.paper, ts.compare: the paper's study, the mapping comparison
+    compare,
+    paper,
+)
+from .studies.sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep is the function
 from .trajectories import Reference, Trajectory
 from .viewer import MeshcatViewer  # meshcat itself is imported only when a viewer is made
 

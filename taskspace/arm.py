@@ -18,12 +18,12 @@ import numpy as np
 import pinocchio as pin
 
 from ._validation import as_matrix, as_vector
+from .description.examples import EXAMPLES, example_urdf
+from .description.link_errors import perturb_placements
+from .description.load import load_urdf, reduce_model, resolve_frame
+from .description.two_link import GRAVITY as TWO_LINK_GRAVITY
+from .description.two_link import two_link_urdf
 from .errors import DimensionError, ParameterError
-from .examples import EXAMPLES, example_urdf
-from .link_errors import perturb_placements
-from .two_link import GRAVITY as TWO_LINK_GRAVITY
-from .two_link import two_link_urdf
-from .urdf_loading import load_urdf, reduce_model, resolve_frame
 
 TASKS: dict[str, tuple[int, ...]] = {
     "xy": (0, 1),
@@ -203,7 +203,7 @@ class Arm:
         """The paper's two-link arm (Fig. 1, eq. 6): uniform rods in the vertical x-y plane.
 
         Gravity acts along -y, in the plane of motion; the task "xy" is X1, X2
-        of eq. (6). See :mod:`taskspace.two_link` for the mass model.
+        of eq. (6). See :mod:`taskspace.description.two_link` for the mass model.
         """
         text = two_link_urdf(l1, l2, m1, m2)
         return cls.from_urdf(text, "tip", task, gravity=TWO_LINK_GRAVITY, name="two_link")
@@ -517,7 +517,7 @@ class Arm:
         back as one link carrying their combined inertia; frames (the end
         effector among them) come back as fixed joints. Meshes are not kept.
         """
-        from .urdf_export import write_urdf
+        from .description.export import write_urdf
 
         return write_urdf(self, Path(path))
 

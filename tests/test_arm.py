@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 import taskspace as ts
-from taskspace.two_link import two_link_urdf
+from taskspace.description.two_link import two_link_urdf
 
 G = 9.81
 RNG = np.random.default_rng(20261212)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import taskspace as ts
-from taskspace._cli_identify import read_samples_csv
 from taskspace.cli import main
+from taskspace.cli.identify import read_samples_csv
 
 
 def run(*argv: str) -> int:
@@ -427,7 +427,9 @@ def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, capsys):
 
 
 # ---------------------------------------------------------------- tryout findings (round 2)
-EXAMPLE_ROBOTS = sorted(__import__("taskspace.examples", fromlist=["EXAMPLES"]).EXAMPLES)
+EXAMPLE_ROBOTS = sorted(
+    __import__("taskspace.description.examples", fromlist=["EXAMPLES"]).EXAMPLES
+)
 
 
 @pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
@@ -664,8 +666,8 @@ def test_sweep_requires_out(capsys):
 
 
 def test_all_failed_sweep_exits_1_with_first_message(tmp_path, monkeypatch, capsys):
-    from taskspace import sweep_cli
-    from taskspace.sweep import SweepResult
+    from taskspace.cli import sweep as sweep_cli
+    from taskspace.studies.sweep import SweepResult
 
     def all_failed(specs, **_):
         return SweepResult([{**s.to_dict(), "status": "failed", "message": "boom"} for s in specs])
@@ -679,8 +681,8 @@ def test_all_failed_sweep_exits_1_with_first_message(tmp_path, monkeypatch, caps
 
 
 def test_sweep_plot_with_only_failed_runs_does_not_crash(tmp_path):
-    from taskspace.sweep import SweepResult
-    from taskspace.sweep_run import RunSpec
+    from taskspace.studies.sweep import SweepResult
+    from taskspace.studies.sweep_run import RunSpec
 
     rows = [{**RunSpec(link_error=e).to_dict(), "status": "failed"} for e in (0.0, 0.02)]
     SweepResult(rows).plot(tmp_path / "p.png", "rms_error")
@@ -731,7 +733,7 @@ def test_joint_damping_stays_below_a_tenth_of_the_task_damping():
 @pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
 def test_circle_stays_in_the_directions_the_arm_can_move():
     """A planar 2-DOF arm with a 3-D position task gets its circle in its plane."""
-    from taskspace._cli_paths import _directions
+    from taskspace.cli._paths import _directions
 
     arm = ts.Arm.two_link(task="position")
     q0 = np.array([0.3, 0.9])

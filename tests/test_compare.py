@@ -1,4 +1,4 @@
-"""The mappings side by side (taskspace.compare)."""
+"""The mappings side by side (taskspace.studies.compare)."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 import taskspace as ts
-from taskspace.compare import (
+from taskspace.errors import ParameterError
+from taskspace.studies.compare import (
     COLUMNS,
     MAPPINGS,
     compare_mappings,
     near_singular_configuration,
     near_singular_path,
 )
-from taskspace.errors import ParameterError
 
 
 @pytest.fixture(scope="module")

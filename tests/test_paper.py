@@ -1,4 +1,4 @@
-"""The paper's section-6 study (taskspace.paper): files, table, and what the physics says."""
+"""The paper's section-6 study (taskspace.studies.paper): files, table, what the physics says."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from taskspace.errors import ParameterError
-from taskspace.paper import PAPER_CASES, TABLE_COLUMNS, run_paper_study
+from taskspace.studies.paper import PAPER_CASES, TABLE_COLUMNS, run_paper_study
 
 FIGURES = (
     "fig5_desired_x1",

@@ -32,9 +32,9 @@ import numpy as np
 import pytest
 
 import taskspace as ts
-from taskspace import _meshcat_server
 from taskspace.cli import main
 from taskspace.errors import UrdfError
+from taskspace.viewer import server as _meshcat_server
 
 ROBOT = (
     '<robot name="r"><link name="base"/><link name="tip"/>'

@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 import taskspace as ts
+from taskspace.cli.sweep import add_sweep_parser, run_sweep_command
 from taskspace.errors import ParameterError, SimulationWarning
-from taskspace.sweep import load_rows, sweep, sweep_grid
-from taskspace.sweep_cli import add_sweep_parser, run_sweep_command
-from taskspace.sweep_run import RunSpec, length_scales, run_spec
+from taskspace.studies.sweep import load_rows, sweep, sweep_grid
+from taskspace.studies.sweep_run import RunSpec, length_scales, run_spec
 
 PAPER_GAINS = (2000.0, 10000.0, 100.0)
 TIMING = ("wall_time", "sim_rate")
@@ -281,8 +281,8 @@ def test_interrupted_sweep_resumes_without_redoing(
 
 HANGING_RUNNER = """
 import time
-from taskspace.sweep import load_rows
-from taskspace.sweep_run import run_spec
+from taskspace.studies.sweep import load_rows
+from taskspace.studies.sweep_run import run_spec
 
 
 def runner(out, flag, k, spec):  # once k rows are on disk, the next run hangs until killed
@@ -443,5 +443,7 @@ def test_a_script_without_main_guard_gets_a_clear_error(tmp_path: Path) -> None:
         [sys.executable, str(script)], capture_output=True, text=True, timeout=100, cwd=tmp_path
     )
     assert res.returncode != 0
-    error = [line for line in res.stderr.splitlines() if line.startswith("taskspace.sweep.")]
+    error = [
+        line for line in res.stderr.splitlines() if line.startswith("taskspace.studies.sweep.")
+    ]
     assert error and "WorkerDiedError" in error[-1] and "__main__" in error[-1], res.stderr

@@ -22,7 +22,7 @@ import pinocchio as pin
 import pytest
 
 import taskspace as ts
-from taskspace import urdf_checks
+from taskspace.description import checks as urdf_checks
 from taskspace.errors import UrdfError, UrdfWarning
 
 DATA = Path(__file__).parent / "data" / "urdf_hostile"

@@ -18,7 +18,7 @@ import pytest
 
 import taskspace as ts
 from taskspace import ViewerError, ViewerWarning
-from taskspace._meshcat_server import start_server
+from taskspace.viewer.server import start_server
 
 psutil = pytest.importorskip("psutil")
 umsgpack = pytest.importorskip("umsgpack")

@@ -168,7 +168,7 @@ def save(img: np.ndarray, name: str) -> None:
 
 @pytest.mark.parametrize("example", ["two_link", "ur5"])
 def test_arm_is_drawn_in_chromium(browser: Browser, example: str) -> None:
-    from taskspace._viewer_shapes import LINK_COLOR
+    from taskspace.viewer.shapes import LINK_COLOR
 
     arm = ts.Arm.two_link() if example == "two_link" else ts.Arm.from_example(example)
     with ts.MeshcatViewer(arm) as viewer:

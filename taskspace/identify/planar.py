@@ -187,7 +187,7 @@ def planar_arm(lengths: Any, base_offset: Any = (0.0, 0.0)) -> Arm:
     D-H table (:class:`taskspace.DH`, uniform 1 kg links) with task ``"xy"`` and
     gravity (0, −9.81, 0) in the plane of motion, like the two-link arm.
     """
-    from ..dh import DH
+    from ..description.dh import DH
 
     L = np.asarray(lengths, dtype=float)
     b = np.asarray(base_offset, dtype=float)

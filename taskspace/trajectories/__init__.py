@@ -29,8 +29,8 @@ from typing import Any, Literal, NamedTuple, overload
 
 import numpy as np
 
-from ._validation import as_matrix, as_vector
-from .errors import DimensionError, TrajectoryError
+from .._validation import as_matrix, as_vector
+from ..errors import DimensionError, TrajectoryError
 
 __all__ = [
     "Circle",

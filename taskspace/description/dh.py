@@ -30,11 +30,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_matrix, as_vector
-from .errors import DimensionError, ParameterError
+from .._validation import as_matrix, as_vector
+from ..errors import DimensionError, ParameterError
 
 if TYPE_CHECKING:
-    from .arm import Arm
+    from ..arm import Arm
 
 CONVENTIONS = ("standard", "modified")
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
@@ -252,7 +252,7 @@ class DH:
         the D-H frame i (modified); its axis is z. Joint variables are the q of
         :meth:`forward_kinematics`.
         """
-        from .arm import Arm
+        from ..arm import Arm
 
         model, _ = self.to_model()
         if gravity is not None:

@@ -1,6 +1,6 @@
 """Validation of URDF text before parsing and of the Pinocchio model after loading.
 
-Three checks guard :meth:`taskspace.Arm.from_urdf` (see :mod:`taskspace.urdf_loading`):
+Three checks guard :meth:`taskspace.Arm.from_urdf` (see :mod:`taskspace.description.load`):
 
 1. :func:`check_urdf_text` runs on the raw text before any parser sees it. It refuses
    (:class:`~taskspace.errors.UrdfError`) markup declarations (``<!DOCTYPE``, ``<!ENTITY``:
@@ -39,7 +39,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .errors import UrdfError, UrdfWarning
+from ..errors import UrdfError, UrdfWarning
 
 MAX_URDF_BYTES = 16 * 1024 * 1024
 """Largest URDF accepted [bytes] (text: characters). Real arms are < 1 MB."""
@@ -120,7 +120,7 @@ class _Problems:
 
 def _user_stacklevel() -> int:
     """Stack level of the first frame outside taskspace (where the warning points)."""
-    package = os.path.dirname(os.path.abspath(__file__))
+    package = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # taskspace/
     frame, level = sys._getframe(1), 1
     while frame.f_back is not None and frame.f_code.co_filename.startswith(package):
         frame, level = frame.f_back, level + 1
@@ -182,7 +182,7 @@ def _guard(text: str, source: str) -> None:
     if len(text) > MAX_URDF_BYTES:
         raise UrdfError(
             f"{source}: {len(text) / 2**20:.1f} MiB of URDF text exceeds the limit of "
-            f"{MAX_URDF_BYTES / 2**20:.0f} MiB (taskspace.urdf_checks.MAX_URDF_BYTES); "
+            f"{MAX_URDF_BYTES / 2**20:.0f} MiB (taskspace.description.checks.MAX_URDF_BYTES); "
             "is this the right file?"
         )
     if not text.strip():

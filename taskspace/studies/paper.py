@@ -35,16 +35,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..arm import Arm
+from ..controller import TaskSpaceController
+from ..errors import ParameterError, SimulationError, SimulationWarning, SingularJacobianError
+from ..motor import DCMotor
+from ..pid import PID
+from ..plant import Plant
+from ..result import Result
+from ..simulate import simulate
+from ..trajectories import PaperTwoLink, paper_two_link
 from ._progress import progress_reporter
-from .arm import Arm
-from .controller import TaskSpaceController
-from .errors import ParameterError, SimulationError, SimulationWarning, SingularJacobianError
-from .motor import DCMotor
-from .pid import PID
-from .plant import Plant
-from .result import Result
-from .simulate import simulate
-from .trajectories import PaperTwoLink, paper_two_link
 
 
 class PaperCase(NamedTuple):

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_matrix, as_vector
-from .errors import FrameNotFoundError, ParameterError
+from .._validation import as_matrix, as_vector
+from ..errors import FrameNotFoundError, ParameterError
 
 
 def _scales(

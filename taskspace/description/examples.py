@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 from typing import NamedTuple
 
-from .errors import ExampleNotFoundError
+from ..errors import ExampleNotFoundError
 
 
 class ExampleRobot(NamedTuple):

@@ -14,7 +14,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from .cli import UsageError
+from . import UsageError
 
 
 def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -19,9 +19,9 @@ import itertools
 from pathlib import Path
 from typing import Any
 
-from .errors import ParameterError, SimulationError
-from .sweep import DEFAULT_OUT, sweep, sweep_grid
-from .sweep_run import TRAJECTORIES
+from ..errors import ParameterError, SimulationError
+from ..studies.sweep import DEFAULT_OUT, sweep, sweep_grid
+from ..studies.sweep_run import TRAJECTORIES
 
 
 def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -172,7 +172,7 @@ def _gains(args: argparse.Namespace) -> list[tuple[float, float, float]] | None:
 
 
 def specs_from_args(args: argparse.Namespace) -> list[Any]:
-    """The :class:`~taskspace.sweep_run.RunSpec` list a parsed command line describes."""
+    """The :class:`~taskspace.studies.sweep_run.RunSpec` list a parsed command line describes."""
     if args.seeds < 1:
         raise ParameterError(f"--seeds must be >= 1, got {args.seeds}")
     gains = _gains(args)
@@ -196,7 +196,7 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
     if damping is None and specs:  # auto, as simulate and compare: gains.joint_damping
         from dataclasses import replace
 
-        from .sweep_run import nominal_arm, start_and_path
+        from ..studies.sweep_run import nominal_arm, start_and_path
 
         spec = specs[0].resolved()
         arm = nominal_arm(spec)
@@ -209,9 +209,9 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
 
 def _auto_damping(arm: Any, spec: Any, q0: Any, mapping: str, gains: Any) -> float:
     """gains.joint_damping for one mapping and its gains (suggested unless a grid is given)."""
-    from .errors import MappingError
-    from .gains import joint_damping, suggest
-    from .pid import PID
+    from ..errors import MappingError
+    from ..gains import joint_damping, suggest
+    from ..pid import PID
 
     try:
         pid = PID(*gains) if gains is not None else suggest(arm, mapping, dt=spec.dt)

@@ -1,8 +1,8 @@
 """Batch studies: gain grids and Monte Carlo over link-length errors and sensor noise.
 
 The paper's question at scale: how do J⁻¹ (eq. 18) and Jᵀ (eq. 22) degrade as the
-model error grows? A sweep is a list of :class:`~taskspace.sweep_run.RunSpec` (plain
-data), each turned into one summary row by :func:`~taskspace.sweep_run.run_spec`::
+model error grows? A sweep is a list of :class:`~taskspace.studies.sweep_run.RunSpec` (plain
+data), each turned into one summary row by :func:`~taskspace.studies.sweep_run.run_spec`::
 
     specs = ts.sweep_grid(mapping=["inverse", "transpose"],
                           link_error=[0.0, 0.01, 0.02, 0.05, 0.1], seed=range(20))
@@ -42,8 +42,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._run_report import SATURATION_WARNING_TIME
-from .errors import ParameterError, SimulationError, SimulationWarning, TaskspaceWarning
+from .._run_report import SATURATION_WARNING_TIME
+from ..errors import ParameterError, SimulationError, SimulationWarning, TaskspaceWarning
 from .sweep_run import RunSpec, run_spec
 
 if TYPE_CHECKING:
@@ -362,7 +362,7 @@ def _process_context() -> multiprocessing.context.BaseContext:
     methods = multiprocessing.get_all_start_methods()
     ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["taskspace.sweep_run"])  # imported once, not per worker
+        ctx.set_forkserver_preload(["taskspace.studies.sweep_run"])  # imported once, not per worker
     return ctx
 
 
@@ -399,7 +399,7 @@ CONNECT_TIMEOUT = 5.0
 
 # ----------------------------------------------------------------------------- results
 class SweepResult:
-    """Rows of a sweep, in spec order (see :func:`~taskspace.sweep_run.run_spec` for fields).
+    """Rows of a sweep, in spec order (fields: :func:`~taskspace.studies.sweep_run.run_spec`).
 
     Attributes
     ----------

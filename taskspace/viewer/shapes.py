@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from .errors import ViewerWarning
+from ..errors import ViewerWarning
 
 LINK_COLOR = 0xF59E0B
 """Colour of the simple-shape links (amber)."""

@@ -15,10 +15,10 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
-from .errors import UrdfError
+from ..errors import UrdfError
 
 if TYPE_CHECKING:
-    from .arm import Arm
+    from ..arm import Arm
 
 _AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
 

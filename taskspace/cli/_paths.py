@@ -12,13 +12,13 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, SimulationWarning
+from ..errors import ParameterError, SimulationWarning
 
 
 def start_configuration(arm: Any) -> np.ndarray:
     """A well-conditioned start: preset, paper start (two-link), neutral, or the best of 32."""
-    from .compare import preset_configuration
-    from .trajectories import paper_two_link_start_q
+    from ..studies.compare import preset_configuration
+    from ..trajectories import paper_two_link_start_q
 
     if arm.name == "two_link":
         lengths = [float(np.linalg.norm(p.translation)) for p in arm.link_placements()[1:]]
@@ -96,7 +96,7 @@ def default_trajectory(
     kind: str, arm: Any, x0: np.ndarray, size: float, duration: float, q0: Any = None
 ) -> Any:
     """Circle through the start, line or step of ``size`` [m] towards the base."""
-    from .trajectories import Circle, Fixed, Line
+    from ..trajectories import Circle, Fixed, Line
 
     u, v = _directions(arm, x0, kind, q0)
     if kind == "fixed":

@@ -29,16 +29,16 @@ from typing import Any
 
 import numpy as np
 
-from .arm import Arm
-from .controller import TaskSpaceController
-from .errors import ParameterError, TaskspaceError
-from .gains import suggest
-from .motor import DCMotor
-from .pid import PID
-from .plant import Plant
-from .sensors import Sensors
-from .simulate import simulate
-from .trajectories import Circle, Fixed, Trajectory, paper_two_link
+from ..arm import Arm
+from ..controller import TaskSpaceController
+from ..errors import ParameterError, TaskspaceError
+from ..gains import suggest
+from ..motor import DCMotor
+from ..pid import PID
+from ..plant import Plant
+from ..sensors import Sensors
+from ..simulate import simulate
+from ..trajectories import Circle, Fixed, Trajectory, paper_two_link
 
 SCHEMA = 1
 """Version of the row format and of the spec → run recipe (part of every run id)."""
@@ -242,7 +242,7 @@ def start_and_path(spec: RunSpec, model: Arm) -> tuple[np.ndarray, Trajectory]:
 
 # ----------------------------------------------------------------------------- running
 def run_spec(spec: RunSpec) -> dict[str, Any]:
-    """Simulate one spec and summarise it (the default runner of :func:`taskspace.sweep`).
+    """Simulate one spec and summarise it (the default runner of :func:`taskspace.studies.sweep`).
 
     Returns
     -------

@@ -28,12 +28,12 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_matrix, as_vector, positive
-from ._viewer_shapes import ArmShapes, camera_position, load_visual_model
-from .errors import ParameterError, ViewerError, ViewerWarning
+from .._validation import as_matrix, as_vector, positive
+from ..errors import ParameterError, ViewerError, ViewerWarning
+from .shapes import ArmShapes, camera_position, load_visual_model
 
 if TYPE_CHECKING:
-    from .arm import Arm
+    from ..arm import Arm
 
 TARGET_COLOR = 0xE53935
 """Colour of the target marker (red)."""
@@ -131,7 +131,7 @@ class MeshcatViewer:
     def _connect(self, zmq_url: str | None, host: str, port: int | None) -> None:
         import meshcat  # heavy (IPython, PIL): imported only when a viewer is made
 
-        from . import _meshcat_server as server
+        from . import server
 
         if zmq_url is None:
             try:

@@ -27,8 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from ._cli_paths import default_trajectory, start_configuration, warn_unreachable
-from .errors import (
+from ..errors import (
     ControlWarning,
     ExampleNotFoundError,
     FrameNotFoundError,
@@ -39,6 +38,7 @@ from .errors import (
     UrdfError,
     ViewerError,
 )
+from ._paths import default_trajectory, start_configuration, warn_unreachable
 
 PROG = "taskspace"
 RUNTIME_ERRORS = (SimulationError, IdentificationError, SingularJacobianError, ViewerError)
@@ -126,8 +126,8 @@ def _describe_sweep(p: argparse.ArgumentParser) -> None:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """``taskspace sweep``: check the arm first (a bad name is a usage error), then run."""
-    from .sweep_cli import run_sweep_command, specs_from_args
-    from .sweep_run import nominal_arm, start_and_path
+    from ..studies.sweep_run import nominal_arm, start_and_path
+    from .sweep import run_sweep_command, specs_from_args
 
     args.quiet = not _progress(args)  # no bar unless stderr is a terminal
     _make_out(args.out)  # a path that cannot be a folder: a one-line usage error
@@ -150,7 +150,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"has J {arm.task_dim}x{arm.nv}: drop inverse, or choose a task with {arm.nv} rows"
         )
     if arm.task_dim > arm.nv:  # once here, not once per run (runs in workers cannot show it)
-        from .controller import _underactuated_message
+        from ..controller import _underactuated_message
 
         warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=1)
     with warnings.catch_warnings():
@@ -279,7 +279,7 @@ def _add_arm_options(p: argparse.ArgumentParser) -> None:
 
 
 def _load_arm(args: argparse.Namespace, default_example: str | None = None) -> Any:
-    from .arm import Arm
+    from ..arm import Arm
 
     if args.two_link:
         return Arm.two_link(l1=args.l1, l2=args.l2, task=args.task)
@@ -334,7 +334,7 @@ def _stderr_is_terminal() -> bool:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from .paper import run_paper_study
+    from ..studies.paper import run_paper_study
 
     out = _out_dir(args.out)
     study = run_paper_study(
@@ -352,12 +352,12 @@ def cmd_paper(args: argparse.Namespace) -> int:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from . import gains
-    from .controller import TaskSpaceController
-    from .motor import DCMotor
-    from .pid import PID
-    from .plant import Plant
-    from .simulate import simulate
+    from .. import gains
+    from ..controller import TaskSpaceController
+    from ..motor import DCMotor
+    from ..pid import PID
+    from ..plant import Plant
+    from ..simulate import simulate
 
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
@@ -423,7 +423,7 @@ def _warn_lowered_bandwidth(
     arm: Any, mapping: str, pid: Any, motors: Any, bandwidth: float, dt: float
 ) -> None:
     """Say so when gains.suggest had to lower ω below --bandwidth (sampling / motor limits)."""
-    from .gains import task_modes
+    from ..gains import task_modes
 
     modes = task_modes(arm, mapping, motors=motors)
     kp = np.broadcast_to(np.asarray(pid.kp, dtype=float), (arm.task_dim,))
@@ -453,7 +453,7 @@ def _keep_viewer_open(viewer: Any, res: Any, wait: str) -> None:
 
 
 def _viewer(arm: Any) -> Any:
-    from .viewer import MeshcatViewer
+    from ..viewer import MeshcatViewer
 
     viewer = MeshcatViewer(arm)
     print(f"meshcat: open {viewer.url} in a browser", flush=True)
@@ -461,7 +461,7 @@ def _viewer(arm: Any) -> Any:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    from .compare import COLUMNS
+    from ..studies.compare import COLUMNS
 
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
@@ -498,7 +498,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace, arm: Any, mappings: Sequence[str]) -> Any:
-    from .compare import compare_mappings
+    from ..studies.compare import compare_mappings
 
     return compare_mappings(
         arm,
@@ -531,8 +531,8 @@ def _warn_large_link_errors(arm: Any, std: float) -> None:
 def cmd_identify(args: argparse.Namespace) -> int:
     out = _out_dir(args.out)
     stem = output_path(out, args.name)
-    from ._cli_identify import identify_samples, read_samples_csv
-    from .identify import kinematics, link_lengths
+    from ..identify import kinematics, link_lengths
+    from .identify import identify_samples, read_samples_csv
 
     q, x = read_samples_csv(_input_file(args.csv, "--csv"))
     arm = _load_arm(args)
@@ -577,7 +577,7 @@ def _common(p: argparse.ArgumentParser, name: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``taskspace`` command."""
-    from . import __version__
+    from .. import __version__
 
     parser = _Parser(
         prog=PROG,
@@ -764,7 +764,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p, "identified")
     p.set_defaults(func=cmd_identify)
 
-    from .sweep_cli import add_sweep_parser
+    from .sweep import add_sweep_parser
 
     _describe_sweep(add_sweep_parser(sub))
 
@@ -778,7 +778,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_examples(args: argparse.Namespace) -> int:
-    from .examples import EXAMPLES
+    from ..description.examples import EXAMPLES
 
     for name in sorted(EXAMPLES):
         print(f"{name:28s} {EXAMPLES[name].description} (ee {EXAMPLES[name].ee_label})")

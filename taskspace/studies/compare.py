@@ -30,18 +30,18 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from ..arm import Arm
+from ..controller import TaskSpaceController
+from ..controller_base import Controller, Measurement
+from ..errors import MappingError, ParameterError, SimulationError, SingularJacobianError
+from ..gains import joint_damping as suggested_joint_damping
+from ..gains import suggest
+from ..motor import DCMotor
+from ..plant import Plant
+from ..result import Result
+from ..simulate import simulate
+from ..trajectories import Reference, Trajectory, min_jerk_profile
 from ._progress import progress_reporter
-from .arm import Arm
-from .controller import TaskSpaceController
-from .controller_base import Controller, Measurement
-from .errors import MappingError, ParameterError, SimulationError, SingularJacobianError
-from .gains import joint_damping as suggested_joint_damping
-from .gains import suggest
-from .motor import DCMotor
-from .plant import Plant
-from .result import Result
-from .simulate import simulate
-from .trajectories import Reference, Trajectory, min_jerk_profile
 
 MAPPINGS: tuple[str, ...] = ("inverse", "pinv", "dls", "transpose")
 """The mappings compared by default (names of :func:`taskspace.make_mapping`)."""

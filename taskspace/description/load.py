@@ -1,8 +1,8 @@
 """From a URDF file or string to a validated, reduced Pinocchio model.
 
-The pipeline is: read (with a size limit) → :func:`~taskspace.urdf_checks.check_urdf_text`
+The pipeline is: read (with a size limit) → :func:`~taskspace.description.checks.check_urdf_text`
 (no DOCTYPE, no entities: nothing is expanded or fetched) → Pinocchio's parser →
-:func:`~taskspace.urdf_checks.check_model` (Pinocchio loads a zero joint axis, a
+:func:`~taskspace.description.checks.check_model` (Pinocchio loads a zero joint axis, a
 negative mass or a NaN inertia silently) → end-effector frame resolution →
 locking of the joints that do not move the end effector (fingers, other branches).
 """
@@ -17,8 +17,8 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from . import urdf_checks
-from .errors import FrameNotFoundError, UrdfError
+from ..errors import FrameNotFoundError, UrdfError
+from . import checks as urdf_checks
 
 MAX_URDF_BYTES = getattr(urdf_checks, "MAX_URDF_BYTES", 50 * 1024 * 1024)
 _GRAVITY_HINT = re.compile(r"<gravity\s+xyz\s*=\s*\"([^\"]*)\"\s*/>")
