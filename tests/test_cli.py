@@ -419,7 +419,7 @@ def test_progress_bar_only_on_a_terminal(tmp_path, monkeypatch, capsys):
     argv = ["simulate", "--two-link", "--duration", "0.2", "--out", str(tmp_path / "o")]
     assert run(*argv) == 0  # captured stderr is not a terminal: no bar
     assert "step/s" not in capsys.readouterr().err
-    monkeypatch.setattr("taskspace.cli._stderr_is_terminal", lambda: True)
+    monkeypatch.setattr("taskspace.cli._common.stderr_is_terminal", lambda: True)
     assert run(*argv) == 0
     assert "step/s" in capsys.readouterr().err
     assert run(*argv, "--quiet") == 0
@@ -592,7 +592,7 @@ def test_warnings_are_one_line(tmp_path, capsys):
 
 def test_multi_line_warning_reads_as_one_sentence(capsys):
     message = "arm.urdf: 2 problems:\n  - joint 'a' is odd\n  - joint 'b' is odd\n  ... and 1 more"
-    from taskspace.cli import _show_warning
+    from taskspace.cli._main import _show_warning
 
     _show_warning(message, UserWarning)
     assert capsys.readouterr().err == (
@@ -745,7 +745,7 @@ def test_circle_stays_in_the_directions_the_arm_can_move():
 
 
 def test_meshcat_viewer_kept_open_until_ctrl_c(capsys):
-    from taskspace.cli import _keep_viewer_open
+    from taskspace.cli.simulate import _keep_viewer_open
 
     class Viewer:
         url, plays = "http://127.0.0.1:7000/static/", 0
@@ -764,7 +764,7 @@ def test_meshcat_viewer_kept_open_until_ctrl_c(capsys):
 
 def test_progress_lines_stay_out_of_redirected_stdout(tmp_path, monkeypatch, capsys):
     """Finding 11: with a terminal on stderr, the per-run lines go there, not into stdout."""
-    monkeypatch.setattr("taskspace.cli._stderr_is_terminal", lambda: True)
+    monkeypatch.setattr("taskspace.cli._common.stderr_is_terminal", lambda: True)
     argv = ["compare", "--two-link", "--mappings", "transpose", "--duration", "0.2"]
     assert run(*argv, "--out", str(tmp_path)) == 0
     captured = capsys.readouterr()
@@ -802,7 +802,7 @@ def test_meaningless_numbers_are_refused_before_anything_runs(argv, option, tmp_
 
 
 def test_zero_hold_and_zero_link_errors_are_accepted():
-    from taskspace.cli import _number_problem, build_parser
+    from taskspace.cli._main import _number_problem, build_parser
 
     for argv in (["paper", "--hold", "0"], ["compare", "--link-errors", "0", "--kp", "0"]):
         args = build_parser().parse_known_args([*argv, "--out", "o"])[0]

@@ -14,7 +14,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from . import UsageError
+from ._arm import add_arm_options, load_arm
+from ._common import HelpFormatter, UsageError, add_output_options, input_file, out_dir, output_path
 
 
 def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -129,4 +130,69 @@ def _wrong_joint_columns(csv_name: str, arm: Any, columns: int) -> NoReturn:
     )
 
 
-__all__ = ["identify_samples", "read_samples_csv"]
+IDENTIFY_EPILOG = """\
+examples:
+  taskspace identify --two-link --csv samples.csv --out results/identified
+  taskspace identify --example ur5 --csv ur5_samples.csv --out results/ur5 --name ur5_fit
+
+writes into --out:
+  NAME.urdf          the identified arm (load with taskspace.Arm.from_urdf)
+  NAME_report.txt    estimates, standard errors, rank, condition number, residual RMS
+"""
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``taskspace identify`` to ``subparsers``; return its parser."""
+    p = subparsers.add_parser(
+        "identify",
+        help="identify an arm's link parameters from measured joint angles and positions",
+        description="Fit the arm's kinematic parameters to samples of joint angles and measured "
+        "end-effector positions (least squares, paper section 3) and write the identified arm as "
+        "NAME.urdf plus NAME_report.txt into --out. The CSV needs a header naming joint columns "
+        "q0, q1, … [rad] and position columns x0, x1[, x2] [m], numbered from 0, one sample "
+        "per line, e.g. (two-link, a true arm with L1 = 1.03 m, L2 = 0.49 m)\n"
+        "  q0,q1,x0,x1\n  0.1,0.5,1.4293,0.3795\n"
+        "Joint columns follow the joint order of the model, base to tip (the order of "
+        "Arm.joint_names and of `taskspace simulate`'s q0, q1, … columns); a continuous "
+        "joint takes one angle column, or give all nq configuration values (cos θ, sin θ "
+        "per continuous joint). Positions are of the end-effector frame (--ee) in the world "
+        "frame, which is the URDF's root (base) link frame; x0, x1, x2 = x, y, z (--task "
+        "position, default) or x, y (--task xy). Orientation columns are not read, so --task "
+        "pose is refused.\n"
+        "With --two-link the link lengths of eq. (10) are fitted directly: q0 = q1 of the "
+        "paper, the first link's angle from the x axis (X1, horizontal), q1 = q2, the second "
+        "link's angle relative to the first; x0, x1 = X1, X2 = L1 cos q1 + L2 cos(q1 + q2), "
+        "L1 sin q1 + L2 sin(q1 + q2) (eq. 6) in the vertical plane of motion. Otherwise the "
+        "nominal arm (--urdf/--example) is corrected.",
+        epilog=IDENTIFY_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    add_arm_options(p)
+    p.add_argument("--csv", required=True, metavar="PATH", help="the samples (see above)")
+    add_output_options(p, "identified")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit the arm to the CSV samples; write NAME.urdf and NAME_report.txt. Exit code 0."""
+    out = out_dir(args.out)
+    stem = output_path(out, args.name)
+    from ..identify import kinematics, link_lengths
+
+    q, x = read_samples_csv(input_file(args.csv, "--csv"))
+    arm = load_arm(args)
+    q = identify_samples(args, arm, q, x)
+    if args.two_link:
+        fit = link_lengths(q, x)
+    else:
+        fit = kinematics(arm, q, x)
+    urdf = fit.arm.to_urdf(stem.with_suffix(".urdf"))
+    report = stem.with_name(stem.name + "_report.txt")
+    report.write_text(fit.summary() + "\n", encoding="utf-8")
+    print(fit.summary())
+    print(f"wrote {urdf}\nwrote {report}")
+    return 0
+
+
+__all__ = ["add_parser", "identify_samples", "read_samples_csv", "run"]

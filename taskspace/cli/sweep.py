@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import argparse
 import itertools
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
-from ..errors import ParameterError, SimulationError
+from ..errors import ControlWarning, ParameterError, SimulationError, TaskspaceError
 from ..studies.sweep import DEFAULT_OUT, sweep, sweep_grid
 from ..studies.sweep_run import TRAJECTORIES
+from ._common import HelpFormatter, UsageError, make_out, positive_option, show_progress
 
 
 def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -259,8 +262,63 @@ def run_sweep_command(args: argparse.Namespace) -> int:
     return 0
 
 
+SWEEP_EPILOG = """\
+examples:
+  taskspace sweep --link-error 0 0.02 0.05 --seeds 5 --duration 1 --out results/sweep
+  taskspace sweep --mapping inverse transpose --kp 1000 2000 --ki 4000 10000 --kd 100 \\
+                  --out results/gains
+  taskspace sweep --arm ur5 --mapping dls transpose --noise 0 1e-4 --out results/ur5
+
+writes into --out:
+  NAME.jsonl   one row per finished run (rerun the same command to resume)
+  NAME.png     tracking error against link error per mapping (unless --no-plot)
+"""
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``taskspace sweep`` to ``subparsers`` (its options: :func:`add_sweep_parser`)."""
+    p = add_sweep_parser(subparsers)
+    p.epilog = SWEEP_EPILOG
+    p.formatter_class = HelpFormatter
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """``taskspace sweep``: check the arm first (a bad name is a usage error), then run."""
+    from ..studies.sweep_run import nominal_arm, start_and_path
+
+    args.quiet = not show_progress(args)  # no bar unless stderr is a terminal
+    make_out(args.out)  # a path that cannot be a folder: a one-line usage error
+    positive_option("--duration", args.duration)
+    positive_option("--dt", args.dt)
+    try:
+        specs = specs_from_args(args)
+        spec = specs[0].resolved()
+        arm = nominal_arm(spec)  # raises for an unknown --arm, --ee or --task, before any run
+        start_and_path(spec, arm)  # --trajectory paper on another arm
+    except TaskspaceError as err:  # in command-line terms: RunSpec.link_error -> --link-error
+        raise UsageError(
+            re.sub(r"RunSpec\.(\w+)", lambda m: "--" + m[1].replace("_", "-"), str(err))
+            .replace("trajectory='", "--trajectory '")
+            .replace("'circle' or 'hold'", "circle or hold")
+        ) from err
+    if "inverse" in args.mapping and arm.task_dim != arm.nv:
+        raise UsageError(
+            f"--mapping inverse needs a square Jacobian; arm {arm.name} with task {spec.task} "
+            f"has J {arm.task_dim}x{arm.nv}: drop inverse, or choose a task with {arm.nv} rows"
+        )
+    if arm.task_dim > arm.nv:  # once here, not once per run (runs in workers cannot show it)
+        from ..controller import _underactuated_message
+
+        warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ControlWarning)
+        return run_sweep_command(args)
+
+
 class SweepFailedError(SimulationError):
     """Every run of a sweep failed (exit code 1 on the command line)."""
 
 
-__all__ = ["add_sweep_parser", "run_sweep_command", "specs_from_args"]
+__all__ = ["add_parser", "add_sweep_parser", "run", "run_sweep_command", "specs_from_args"]

@@ -1,0 +1,223 @@
+"""``taskspace simulate``: one arm, one mapping, along a circle, line or fixed target."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+import numpy as np
+
+from ._arm import add_arm_options, load_arm
+from ._common import (
+    MAPPING_CHOICES,
+    PROG,
+    TRAJECTORY_CHOICES,
+    HelpFormatter,
+    add_joint_damping_option,
+    add_output_options,
+    out_dir,
+    output_path,
+    show_progress,
+    warn_large_link_errors,
+)
+from ._paths import default_trajectory, start_configuration, warn_unreachable
+
+SIMULATE_EPILOG = """\
+examples:
+  taskspace simulate --two-link --out results/two_link
+  taskspace simulate --example ur5 --mapping transpose --trajectory circle --out results/ur5
+  taskspace simulate --urdf my_arm.urdf --ee tool0 --task position --motors --out results/mine
+
+writes into --out:
+  NAME.npz   every time series (load with taskspace.Result.load)
+  NAME.csv   the same as a table, one row per control period: t, q0.., v0.., x0..,
+             x_des0.., error0.., torque0.., voltage0.., current0.., det_j, ...
+  NAME.png   task position and error, joint angles, torques or voltages and currents
+"""
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``taskspace simulate`` to ``subparsers``; return its parser."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate one arm with one mapping along a circle, line or fixed target",
+        description="Simulate task-space control of an arm: PID on the task error, mapped to the "
+        "joints by --mapping, plus gravity compensation. Gains come from taskspace.gains.suggest "
+        "(override with --kp/--ki/--kd). The path starts where the arm starts. Writes NAME.npz, "
+        "NAME.csv and NAME.png into --out.",
+        epilog=SIMULATE_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    add_arm_options(p)
+    p.add_argument(
+        "--mapping",
+        choices=MAPPING_CHOICES,
+        default="transpose",
+        help="task-to-joint mapping: inverse J⁻¹ (square J only), pinv, dls (damped), "
+        "transpose Jᵀ (default)",
+    )
+    p.add_argument(
+        "--trajectory",
+        choices=TRAJECTORY_CHOICES,
+        default="circle",
+        help="circle of radius --size through the start, line of length --size, or a "
+        "fixed target --size away; line and fixed head towards the base (default circle)",
+    )
+    p.add_argument(
+        "--size",
+        type=float,
+        default=0.05,
+        help="circle radius / line length / step [m] (%(default)s)",
+    )
+    p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (%(default)s)")
+    p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
+    p.add_argument(
+        "--motors",
+        action="store_true",
+        help="drive every joint through a PMDC motor (DCMotor.paper_default) instead of "
+        "ideal torques",
+    )
+    p.add_argument(
+        "--link-errors",
+        type=float,
+        default=0.0,
+        metavar="STD",
+        help="σ [m] (and [rad]) of random placement errors of the true arm; the controller "
+        "keeps the nominal one (an absolute σ; sweep's --link-error is relative)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
+    p.add_argument(
+        "--bandwidth", type=float, default=10.0, help="ω [rad/s] for gains.suggest (%(default)s)"
+    )
+    p.add_argument("--kp", type=float, help="override K_P (N/m with transpose, N·m/rad otherwise)")
+    p.add_argument(
+        "--ki", type=float, help="override K_I (N/(m·s) with transpose, N·m/(rad·s) otherwise)"
+    )
+    p.add_argument(
+        "--kd", type=float, help="override K_D (N·s/m with transpose, N·m·s/rad otherwise)"
+    )
+    add_joint_damping_option(p)
+    p.add_argument(
+        "--meshcat", action="store_true", help="show the run live in meshcat (prints the URL)"
+    )
+    p.add_argument(
+        "--meshcat-wait",
+        choices=("auto", "yes", "no"),
+        default="auto",
+        help="after a --meshcat run, keep the viewer open replaying the run until Ctrl-C: "
+        "yes, no, or auto (default: yes when stdin is a terminal)",
+    )
+    add_output_options(p, "simulate")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate one run; write NAME.npz, NAME.csv and NAME.png into ``--out``. Exit code 0."""
+    from .. import gains
+    from ..controller import TaskSpaceController
+    from ..motor import DCMotor
+    from ..pid import PID
+    from ..plant import Plant
+    from ..simulate import simulate
+
+    out = out_dir(args.out)
+    stem = output_path(out, args.name)
+    arm = load_arm(args)
+    warn_large_link_errors(arm, args.link_errors)
+    true_arm = (
+        arm.with_link_errors(std=args.link_errors, seed=args.seed) if args.link_errors else arm
+    )
+    motors = [DCMotor.paper_default()] * arm.nv if args.motors else None
+    pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)
+    if args.kp is None or args.ki is None or args.kd is None:
+        _warn_lowered_bandwidth(arm, args.mapping, pid, motors, args.bandwidth, args.dt)
+    if args.kp is not None or args.ki is not None or args.kd is not None:
+        pid = PID(
+            pid.kp if args.kp is None else args.kp,
+            pid.ki if args.ki is None else args.ki,
+            pid.kd if args.kd is None else args.kd,
+        )
+    q0 = start_configuration(arm)
+    damping = (
+        gains.joint_damping(arm, args.dt, q0, motors=motors, pid=pid, mapping=args.mapping)
+        if args.joint_damping is None
+        else args.joint_damping
+    )
+    ctrl = TaskSpaceController(arm, pid, mapping=args.mapping, gravity=True, joint_damping=damping)
+    x0 = true_arm.task_position(q0)
+    traj = default_trajectory(args.trajectory, arm, x0, args.size, args.duration, q0)
+    warn_unreachable(arm, traj, args.duration)
+    viewer = _viewer(arm) if args.meshcat else None
+    try:
+        res = simulate(
+            Plant(true_arm, motors),
+            ctrl,
+            traj,
+            duration=args.duration,
+            dt=args.dt,
+            q0=q0,
+            viewer=viewer,
+            progress=show_progress(args),
+        )
+        if viewer is not None:
+            _keep_viewer_open(viewer, res, args.meshcat_wait)
+    finally:
+        if viewer is not None:
+            viewer.close()
+    files = [res.save(stem.with_suffix(".npz")), res.to_csv(stem.with_suffix(".csv"))]
+    res.plot(stem.with_suffix(".png"))
+    files.append(stem.with_suffix(".png"))
+    print(
+        f"arm {arm.name}, ee {arm.ee}, task {arm.task}, mapping {args.mapping}, "
+        f"{'PMDC motors' if motors else 'torque drive'}, {pid!r}"
+    )
+    print(
+        f"peak error {res.max_error():.4g}, RMS error {res.rms_error():.4g}, "
+        f"final error {res.error_norm[-1]:.4g} (task units: m, rad)"
+    )
+    for f in files:
+        print(f"wrote {f}")
+    return 0
+
+
+def _warn_lowered_bandwidth(
+    arm: Any, mapping: str, pid: Any, motors: Any, bandwidth: float, dt: float
+) -> None:
+    """Say so when gains.suggest had to lower ω below --bandwidth (sampling / motor limits)."""
+    from ..gains import task_modes
+
+    modes = task_modes(arm, mapping, motors=motors)
+    kp = np.broadcast_to(np.asarray(pid.kp, dtype=float), (arm.task_dim,))
+    used = min(float(np.sqrt(kp[b[0]] * lo)) for b, lo in zip(modes.blocks, modes.low, strict=True))
+    if used < 0.999 * bandwidth:
+        print(
+            f"{PROG}: warning: --bandwidth {bandwidth:g} rad/s lowered to {used:.3g} rad/s by "
+            f"gains.suggest: with --dt {dt:g} s the fastest mode of this arm and mapping would "
+            "be unstable (λ_peak k_d dt ≤ 1"
+            + (", and ω L/R ≤ 0.3 for the motors" if motors else "")
+            + "); a smaller --dt allows more, or set --kp/--ki/--kd",
+            file=sys.stderr,
+        )
+
+
+def _keep_viewer_open(viewer: Any, res: Any, wait: str) -> None:
+    """After the run: replay it in the viewer until Ctrl-C (``--meshcat-wait``)."""
+    if wait == "no" or (wait == "auto" and not sys.stdin.isatty()):
+        print("meshcat: run finished, viewer closed (--meshcat-wait yes keeps it open)")
+        return
+    print(f"meshcat: run finished; replaying it at {viewer.url}, Ctrl-C to close", flush=True)
+    try:
+        while True:
+            viewer.play(res)
+    except KeyboardInterrupt:
+        print("meshcat: closed")
+
+
+def _viewer(arm: Any) -> Any:
+    from ..viewer import MeshcatViewer
+
+    viewer = MeshcatViewer(arm)
+    print(f"meshcat: open {viewer.url} in a browser", flush=True)
+    return viewer
