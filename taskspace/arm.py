@@ -200,10 +200,14 @@ class Arm:
         m2: float = 1.0,
         task: str | Sequence[int] = "xy",
     ) -> Arm:
-        """The paper's two-link arm (Fig. 1, eq. 6): uniform rods in the vertical x-y plane.
+        """The two-link arm of the paper's Fig. 1 (eq. 6): uniform rods in the vertical x-y plane.
 
-        Gravity acts along -y, in the plane of motion; the task "xy" is X1, X2
-        of eq. (6). See :mod:`taskspace.description.two_link` for the mass model.
+        The masses default to the paper's (m₁ = 2 kg, m₂ = 1 kg, l₁ = 1 m), but ``l2``
+        defaults to 0.5 m, *not* the paper's: section 6 prints l₂ = 5 m; pass ``l2=5.0``
+        for the arm as printed (:mod:`taskspace.studies.paper` runs 5 m as its primary
+        case and 0.5 m as a sensitivity run). Gravity acts along -y, in the plane of
+        motion; the task "xy" is X1, X2 of eq. (6). See
+        :mod:`taskspace.description.two_link` for the mass model.
         """
         text = two_link_urdf(l1, l2, m1, m2)
         return cls.from_urdf(text, "tip", task, gravity=TWO_LINK_GRAVITY, name="two_link")

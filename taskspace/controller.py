@@ -12,9 +12,12 @@ and ``T(J)`` is the mapping (:mod:`taskspace.mappings`).
 
 How the mapping's output becomes a joint torque
 -----------------------------------------------
-The paper treats ``u`` as the motor input in both cases (eq. (18) and (22)). We apply
-``u`` as the joint torque command [N·m] for every mapping, so the *gains* carry the
-units:
+The paper calls ``u`` "the control law in joint space": a position vector after J⁻¹
+(eq. (17)-(18)), a torque vector after Jᵀ (eq. (20)-(22)); the motor inputs "are then
+calculated based on (18) [(22)] and motors dynamics", without saying how. We apply ``u``
+as the joint torque command [N·m] for every mapping and turn it into voltages with the
+nominal motor model (below); :mod:`taskspace.studies.paper` also runs the literal
+reading "voltage = u". The *gains* carry the units:
 
 * ``"transpose"`` (Jᵀ, eq. (21)-(22)): ``v = PID(e)`` is a task force [N] (N·m for
   angular rows); ``kp`` [N/m], ``ki`` [N/(m·s)], ``kd`` [N·s/m]. ``τ = Jᵀ v`` is

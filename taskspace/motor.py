@@ -1,7 +1,7 @@
 """Permanent-magnet DC motor with a gearbox, one per joint (paper sections 1 and 6).
 
 Each joint is driven through a gear of ratio ``N`` (motor angle per joint angle,
-``N >= 1``; the paper's ``r < 1`` is ``1/N``). With armature current ``i`` and
+``N >= 1``; a reduction ratio written ``r < 1`` is ``1/N``). With armature current ``i`` and
 terminal voltage ``v``, the motor obeys
 
 .. math::
@@ -80,7 +80,7 @@ class DCMotor:
         if n < 1.0:
             raise ParameterError(
                 f"DCMotor.gear_ratio must be >= 1 (motor angle per joint angle), got {n!r}; "
-                f"for a reduction r < 1 as in the paper pass gear_ratio=1/r = {1.0 / n:g}"
+                f"for a reduction ratio r < 1 pass gear_ratio=1/r = {1.0 / n:g}"
             )
         object.__setattr__(self, "gear_ratio", n)
         object.__setattr__(self, "max_voltage", positive("DCMotor.max_voltage", self.max_voltage))
@@ -112,9 +112,10 @@ class DCMotor:
         max voltage                   40 V             amplifier rail of the PUMA motors' class
         ============================  ===============  ===========================================
 
-        With the paper's arm (m₁ = 2 kg, m₂ = 1 kg, l₁ = 1 m, l₂ = 0.5 m) the worst
-        gravity torque at joint 1 is about 22 N·m, i.e. 1.4 A and 2.9 V at rest, and the
-        40 V rail allows joint speeds up to about 2.4 rad/s.
+        With the paper's arm as printed (m₁ = 2 kg, m₂ = 1 kg, l₁ = 1 m, l₂ = 5 m) the worst
+        gravity torque at joint 1 is about 44 N·m, i.e. 2.7 A and 5.7 V at rest (22 N·m,
+        1.4 A and 2.9 V with l₂ = 0.5 m), and the 40 V rail allows joint speeds up to
+        about 2.4 rad/s.
         """
         return cls(
             resistance=2.1,

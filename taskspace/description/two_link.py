@@ -97,7 +97,8 @@ def two_link_urdf(
     Parameters
     ----------
     l1, l2 :
-        Link lengths [m] (the paper prints l1 = 1 m, l2 = 5 m; 0.5 m may be meant).
+        Link lengths [m]; the paper prints l1 = 1 m, l2 = 5 m (the default l2 = 0.5 m
+        is not the paper's: pass ``l2=5.0`` for the arm as printed).
     m1, m2 :
         Link masses [kg] (paper: 2 kg and 1 kg).
     radius :
