@@ -26,15 +26,15 @@ one ABA call per substep):
 
 For arms whose ``pin.integrate`` is plain addition (revolute and prismatic joints) all
 the steps except ABA are linear in the state, so the simulator folds them into one small
-matrix product per substep (:class:`_Stepper`). ``integrator="rk4"`` selects classical
-Runge-Kutta 4 instead (explicit in the current: it refuses substeps longer than
+matrix product per substep (:class:`~taskspace.stepper.Stepper`). ``integrator="rk4"``
+selects classical Runge-Kutta 4 instead (explicit in the current: it refuses substeps longer than
 ``2.5 L/R``), for accuracy studies.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -43,32 +43,7 @@ from ._validation import as_vector, positive
 from .arm import Arm
 from .errors import ParameterError
 from .motor import DCMotor, MotorArrays, stack_motors
-
-INTEGRATORS = ("semi-implicit", "rk4")
-"""Names accepted by ``integrator=``."""
-
-_ADDITIVE_JOINTS = (
-    "JointModelRX",
-    "JointModelRY",
-    "JointModelRZ",
-    "JointModelPX",
-    "JointModelPY",
-    "JointModelPZ",
-    "JointModelRevoluteUnaligned",
-    "JointModelPrismaticUnaligned",
-    "JointModelTranslation",
-)
-
-
-class PlantState(NamedTuple):
-    """State of a :class:`Plant`.
-
-    ``current`` has length nv for a voltage-driven plant and length 0 otherwise.
-    """
-
-    q: np.ndarray  #: joint configuration (nq,)
-    v: np.ndarray  #: joint velocities (nv,) [rad/s]
-    current: np.ndarray  #: armature currents (nv,) [A], or (0,)
+from .stepper import INTEGRATORS, PlantState, Stepper, is_additive
 
 
 class Plant:
@@ -106,7 +81,7 @@ class Plant:
             armature = np.asarray(true_arm.model.armature) + self.motor_arrays.reflected_inertia
             self.arm = true_arm.with_armature(armature)
         self.nq, self.nv = self.arm.nq, self.arm.nv
-        self.additive = all(j.shortname() in _ADDITIVE_JOINTS for j in self.arm.model.joints[1:])
+        self.additive = is_additive(self.arm.model)
 
     @property
     def voltage_driven(self) -> bool:
@@ -158,6 +133,10 @@ class Plant:
             magnetic = 0.5 * float(np.dot(self.motor_arrays.inductance * i, i))
         return kinetic + potential + magnetic
 
+    def stepper(self, h: float, substeps: int, integrator: str = "semi-implicit") -> Stepper:
+        """A :class:`~taskspace.stepper.Stepper`: ``substeps`` substeps of ``h`` [s]."""
+        return Stepper(self.arm.model, self.motor_arrays, h, substeps, integrator)
+
     def step(
         self, state: PlantState, u: Any, h: float, integrator: str = "semi-implicit"
     ) -> PlantState:
@@ -170,309 +149,10 @@ class Plant:
         """
         h = positive("h", h)
         u = self.clip_input(as_vector("u", u, self.nv))
-        stepper = _Stepper(self, h, 1, integrator)
+        stepper = self.stepper(h, 1, integrator)
         stepper.set_state(state)
         stepper.advance(u)
         return stepper.state()
-
-
-def _check_integrator(name: str) -> str:
-    if name not in INTEGRATORS:
-        raise ParameterError(f"integrator must be one of {INTEGRATORS}, got {name!r}")
-    return name
-
-
-class _Stepper:
-    """Integrates a plant over one control period in ``substeps`` substeps of ``h``.
-
-    The state lives in two ping-pong buffers ``w = [q | v | i | q_m | v_m | τ | u | q̈]``
-    (``q_m, v_m`` the extrapolated midpoint state, ``τ`` the substep's joint torque, ``u``
-    the voltages held over the period; ``i``, ``τ`` and ``u`` are empty for a torque-driven
-    plant, whose held torque is passed to ABA as it is). One substep of the default scheme
-    is
-
-        w[q̈] = ABA(q_m, v_m, τ);  w_next[:-nv] = w @ GT
-
-    with ``G`` the linear rest of the scheme (including the next substep's midpoint and
-    torque, and ``u`` carried over). :meth:`advance` runs the substeps in pairs, one ABA
-    call and one matrix-vector product each, on preallocated views. Continuous or
-    spherical joints (``pin.integrate`` not additive) and ``integrator="rk4"`` go through
-    :meth:`_substep_general` instead.
-    """
-
-    def __init__(self, plant: Plant, h: float, substeps: int, integrator: str = "semi-implicit"):
-        self.plant, self.h, self.substeps = plant, h, int(substeps)
-        self.integrator = _check_integrator(integrator)
-        self.model, self.data = plant.arm.model, plant.arm.model.createData()
-        nq, nv = plant.nq, plant.nv
-        ni = nv if plant.voltage_driven else 0
-        self.nq, self.nv, self.ni = nq, nv, ni
-        self.m = plant.motor_arrays
-        if self.m is not None and integrator == "rk4":
-            tau_e = float(np.min(self.m.inductance / self.m.resistance))
-            if h > 2.5 * tau_e:
-                raise ParameterError(
-                    f"integrator='rk4' is explicit in the motor current and unstable for a "
-                    f"substep h = {h:g} s > 2.5 L/R = {2.5 * tau_e:g} s; use more substeps or "
-                    f"integrator='semi-implicit' (exact in the current)"
-                )
-        # buffer layout: q, v, i, qm, vm, tau, u, a (tau and u only with motors)
-        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": ni, "u": ni, "a": nv}
-        self.sl: dict[str, slice] = {}
-        start = 0
-        for key, size in sizes.items():
-            self.sl[key] = slice(start, start + size)
-            start += size
-        self.nw = start
-        self.nout = self.sl["a"].start  # entries produced by G
-        self.ns = nq + nv + ni  # the physical state q, v, i
-        self.bufs = [np.zeros(self.nw), np.zeros(self.nw)]
-        self.views = [self._views(b) for b in self.bufs]
-        self._phys = [b[: self.ns] for b in self.bufs]
-        # per current buffer c: (w, q_m, v_m, τ, u, head) of c, (w, q_m, v_m, τ, head) of 1 - c
-        self._plans = [
-            (
-                self.bufs[c],
-                *self.views[c][3:],
-                self.bufs[1 - c],
-                *self.views[1 - c][3:6],
-                self.views[1 - c][7],
-            )
-            for c in (0, 1)
-        ]
-        self.cur = 0
-        self._coef = None if self.m is None else self._motor_coefficients()  # fixed for h
-        self._fast = plant.additive and integrator == "semi-implicit"
-        self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
-        self.u = np.zeros(nv)
-        self._a_prev = np.zeros(nv)
-        self._primed = False
-        self.a_slot = self.sl["a"]
-        if self._fast:
-            self._build_matrices()
-
-    def _views(self, b: np.ndarray) -> tuple[np.ndarray, ...]:
-        s = self.sl
-        return (
-            b[s["q"]],
-            b[s["v"]],
-            b[s["i"]],
-            b[s["qm"]],
-            b[s["vm"]],
-            b[s["tau"]],
-            b[s["u"]],
-            b[: self.nout],
-        )
-
-    # ------------------------------------------------------------------ linear part
-    def _motor_coefficients(self) -> tuple[np.ndarray, ...]:
-        """``E = e^{-hR/L}``, ``F`` = mean of ``e^{-Rt/L}`` over the substep, gains."""
-        assert self.m is not None
-        m, h = self.m, self.h
-        lam_h = h * m.resistance / m.inductance
-        E = np.exp(-lam_h)
-        F = -np.expm1(-lam_h) / lam_h
-        # τ = Kt F i - (Kt (1-F) Kv / R + D) v_m + Kt (1-F) / R u
-        tau_i = m.torque_gain * F
-        tau_v = -(m.torque_gain * (1.0 - F) * m.back_emf_gain / m.resistance + m.reflected_friction)
-        tau_u = m.torque_gain * (1.0 - F) / m.resistance
-        return E, F, tau_i, tau_v, tau_u
-
-    def _build_matrices(self) -> None:
-        """``G`` (stored transposed, for ``w @ GT``) and ``TT`` (``τ = w @ TT``), for h."""
-        s, h, nv = self.sl, self.h, self.nv
-        eye = np.eye(nv)
-        G = np.zeros((self.nout, self.nw))
-        G[s["q"], s["q"]] = eye
-        G[s["q"], s["v"]] = h * eye
-        G[s["q"], s["a"]] = 0.5 * h * h * eye
-        G[s["v"], s["v"]] = eye
-        G[s["v"], s["a"]] = h * eye
-        G[s["qm"]] = G[s["q"]] + 0.5 * h * G[s["v"]]
-        G[s["vm"]] = G[s["v"]]
-        G[s["vm"], s["a"]] += 0.5 * h * eye
-        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (motors only)
-        if self.m is not None:
-            m = self.m
-            assert self._coef is not None
-            E, _, tau_i, tau_v, tau_u = self._coef
-            G[s["i"], s["i"]] = np.diag(E)
-            G[s["i"], s["vm"]] = np.diag(-(1.0 - E) * m.back_emf_gain / m.resistance)
-            G[s["i"], s["u"]] = np.diag((1.0 - E) / m.resistance)
-            G[s["u"], s["u"]] = eye  # the held input is carried to the next substep
-            G[s["tau"]] = tau_i[:, None] * G[s["i"]] + tau_v[:, None] * G[s["vm"]]
-            G[s["tau"], s["u"]] += np.diag(tau_u)
-            TT[s["i"]] = np.diag(tau_i)
-            TT[s["vm"]] = np.diag(tau_v)
-            TT[s["u"]] = np.diag(tau_u)
-        self.GT = np.ascontiguousarray(G.T)
-        self.TT = TT
-        self._loop_constants = (
-            self.model,
-            self.data,
-            pin.aba,
-            np.dot,
-            self.GT,
-            self.a_slot,
-            self.substeps,
-        )
-
-    # ------------------------------------------------------------------ state i/o
-    def set_state(self, state: PlantState) -> None:
-        """Load ``state``; the first :meth:`advance` computes its acceleration."""
-        q, v, i, qm, vm, *_ = self.views[self.cur]
-        q[:], v[:] = state.q, state.v
-        if self.ni:
-            i[:] = state.current
-        self._a_prev[:] = 0.0
-        self._primed = False
-        if self._fast:
-            qm[:] = q + 0.5 * self.h * v
-            vm[:] = v
-
-    def _prime(self) -> None:
-        """First substep of a run: q̈ at the initial state seeds the midpoint velocity."""
-        q, v, i, _, vm, *_ = self.views[self.cur]
-        if self.m is None:
-            tau_now = self.u
-        else:
-            tau_now = self.m.torque_gain * i - self.m.reflected_friction * v
-        self._a_prev[:] = pin.aba(self.model, self.data, q, v, tau_now)
-        if self._fast:
-            vm[:] = v + 0.5 * self.h * self._a_prev
-        self._primed = True
-
-    def state(self) -> PlantState:
-        q, v, i, *_ = self.views[self.cur]
-        return PlantState(q.copy(), v.copy(), i.copy())
-
-    def physical_views(self) -> tuple[np.ndarray, ...]:
-        """Views ``(q, v, i)`` into the current buffer (valid until the next :meth:`advance`)."""
-        return self.views[self.cur][:3]
-
-    @property
-    def q(self) -> np.ndarray:
-        return self.views[self.cur][0]
-
-    @property
-    def v(self) -> np.ndarray:
-        return self.views[self.cur][1]
-
-    @property
-    def current(self) -> np.ndarray:
-        return self.views[self.cur][2]
-
-    def physical_state(self) -> np.ndarray:
-        """``[q, v, i]`` of the current buffer (a view)."""
-        return self._phys[self.cur]
-
-    # ------------------------------------------------------------------ stepping
-    def advance(self, u: np.ndarray) -> np.ndarray:
-        """Advance ``substeps`` substeps under the (already clipped) input ``u``.
-
-        ``u`` must stay unchanged during the call (a torque-driven plant passes it to ABA
-        as is). Returns :meth:`physical_state`, the view ``[q, v, i]`` of the new state.
-        """
-        if not self._fast:
-            self.u[:] = u
-            if not self._primed:
-                self._prime()
-            for _ in range(self.substeps):
-                self._substep_general()
-            return self._phys[self.cur]
-        if not self._primed:
-            self.u[:] = u
-            self._prime()
-        cur = self.cur
-        w0, qm0, vm0, tau0, u0, head0, w1, qm1, vm1, tau1, head1 = self._plans[cur]
-        if self.m is None:  # the held torque goes to ABA as it is
-            tau0 = tau1 = u
-        else:
-            u0[:] = u
-            np.dot(w0, self.TT, tau0)  # this substep's torque under the new input
-            if self._limited:
-                self._advance_limited()
-                return self._phys[self.cur]
-        model, data, aba, dot, GT, a, n = self._loop_constants
-        for _ in range(n >> 1):  # two substeps per pass: no buffer swap in the loop
-            w0[a] = aba(model, data, qm0, vm0, tau0)
-            dot(w0, GT, head1)
-            w1[a] = aba(model, data, qm1, vm1, tau1)
-            dot(w1, GT, head0)
-        if n & 1:
-            w0[a] = aba(model, data, qm0, vm0, tau0)
-            dot(w0, GT, head1)
-            cur ^= 1
-            self.cur = cur
-        return self._phys[cur]
-
-    def _advance_limited(self) -> None:
-        """The substeps with a current limit: ``|i| <= max_current`` after each one."""
-        assert self.m is not None
-        model, data, aba, dot, GT, a = self.model, self.data, pin.aba, np.dot, self.GT, self.a_slot
-        imax, TT, cur = self.m.max_current, self.TT, self.cur
-        for _ in range(self.substeps):
-            w, (_, _, _, qm, vm, tau, _, _) = self.bufs[cur], self.views[cur]
-            w[a] = aba(model, data, qm, vm, tau)
-            cur ^= 1
-            _, _, i, _, _, tau, _, head = self.views[cur]
-            dot(w, GT, out=head)
-            np.minimum(np.maximum(i, -imax, out=i), imax, out=i)
-            dot(self.bufs[cur], TT, out=tau)
-        self.cur = cur
-
-    def _derivative(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, ...]:
-        if self.m is None:
-            a = pin.aba(self.model, self.data, q, v, self.u)
-            return v, a, i
-        m = self.m
-        tau = m.torque_gain * i - m.reflected_friction * v
-        a = pin.aba(self.model, self.data, q, v, tau)
-        di = (self.u - m.resistance * i - m.back_emf_gain * v) / m.inductance
-        return v, a, di
-
-    def _substep_general(self) -> None:
-        """One substep on any joints (``pin.integrate``): the default scheme or RK4."""
-        q, v, i = self.views[self.cur][:3]
-        h, model = self.h, self.model
-        if self.integrator == "rk4":
-            self._substep_rk4(q, v, i)
-        else:
-            qm = pin.integrate(model, q, 0.5 * h * v)
-            vm = v + 0.5 * h * self._a_prev
-            if self.m is None:
-                tau = self.u
-            else:
-                assert self._coef is not None
-                E, _, tau_i, tau_v, tau_u = self._coef
-                tau = tau_i * i + tau_v * vm + tau_u * self.u
-                m = self.m
-                i[:] = E * i + (1.0 - E) * (self.u - m.back_emf_gain * vm) / m.resistance
-            a = pin.aba(model, self.data, qm, vm, tau)
-            v_new = v + h * a
-            q[:] = pin.integrate(model, q, 0.5 * h * (v + v_new))
-            v[:] = v_new
-            self._a_prev[:] = a
-        if self._limited:
-            assert self.m is not None
-            np.clip(i, -self.m.max_current, self.m.max_current, out=i)
-
-    def _substep_rk4(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> None:
-        h, model = self.h, self.model
-        k1 = self._derivative(q, v, i)
-        k2 = self._derivative(
-            pin.integrate(model, q, 0.5 * h * k1[0]), v + 0.5 * h * k1[1], i + 0.5 * h * k1[2]
-        )
-        k3 = self._derivative(
-            pin.integrate(model, q, 0.5 * h * k2[0]), v + 0.5 * h * k2[1], i + 0.5 * h * k2[2]
-        )
-        k4 = self._derivative(pin.integrate(model, q, h * k3[0]), v + h * k3[1], i + h * k3[2])
-        dq, dv, di = (
-            (a + 2.0 * b + 2.0 * c + d) / 6.0 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)
-        )
-        q[:] = pin.integrate(model, q, h * dq)
-        v += h * dv
-        i += h * di
 
 
 __all__ = ["INTEGRATORS", "Plant", "PlantState"]

@@ -38,9 +38,10 @@ from .errors import (
     TaskspaceError,
     ViewerWarning,
 )
-from .plant import Plant, PlantState, _check_integrator, _Stepper
+from .plant import Plant, PlantState
 from .result import Result
 from .sensors import Sensors, as_sensors
+from .stepper import Stepper, check_integrator
 from .trajectories import Reference, Trajectory, as_trajectory
 
 MOTOR_SUBSTEP = 1e-4
@@ -148,7 +149,7 @@ def simulate(
         substeps = default_substeps(plant, dt)
     elif int(substeps) != substeps or substeps < 1:
         raise ParameterError(f"substeps must be a positive integer, got {substeps!r}")
-    _check_integrator(integrator)
+    check_integrator(integrator)
     arm = plant.arm
     traj = as_trajectory(trajectory, arm.task_dim)
     sens = as_sensors(sensors)
@@ -163,7 +164,7 @@ def simulate(
             f"{plant.input_name!r} commands (plant.voltage_driven = {plant.voltage_driven}); "
             f"set controller.output in reset(plant) from plant.voltage_driven"
         )
-    stepper = _Stepper(plant, dt / int(substeps), int(substeps), integrator)
+    stepper = plant.stepper(dt / int(substeps), int(substeps), integrator)
     stepper.set_state(state0)
     log = _Log(plant, n_steps + 1)
     log.sensors = sens is not None
@@ -340,7 +341,7 @@ class _Run:
         controller: Any,
         traj: Trajectory,
         dt: float,
-        stepper: _Stepper,
+        stepper: Stepper,
         log: _Log,
         sensors: Sensors | None,
         viewer: Any,

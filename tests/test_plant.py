@@ -9,7 +9,6 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import taskspace as ts
-from taskspace.plant import _Stepper
 
 G = 9.81
 
@@ -238,8 +237,8 @@ def test_general_path_matches_fast_path(
     plant = ts.Plant(arm, motors if voltage_driven else None)
     state = plant.state0([0.3, -0.4])
     u = np.array([3.0, -2.0])
-    fast = _Stepper(plant, 1e-4, 25)
-    slow = _Stepper(plant, 1e-4, 25)
+    fast = plant.stepper(1e-4, 25)
+    slow = plant.stepper(1e-4, 25)
     slow._fast = False
     for s in (fast, slow):
         s.set_state(state)
@@ -255,7 +254,7 @@ def test_rk4_and_default_agree_with_motors(arm: ts.Arm, motors: list[ts.DCMotor]
     plant = ts.Plant(arm, motors)
     finals = []
     for integrator in ("semi-implicit", "rk4"):
-        s = _Stepper(plant, 1e-4, 10, integrator)
+        s = plant.stepper(1e-4, 10, integrator)
         s.set_state(plant.state0([0.3, -0.4]))
         for _ in range(200):
             s.advance(np.array([5.0, -3.0]))
@@ -270,7 +269,7 @@ def test_current_limit_same_on_fast_and_general_paths(
     """|i| <= max_current after every substep, with τ recomputed from the clipped current."""
     limited = [dataclasses.replace(m, max_current=0.2) for m in motors]
     plant = ts.Plant(arm, limited)
-    fast, slow = _Stepper(plant, 1e-4, 10), _Stepper(plant, 1e-4, 10)
+    fast, slow = plant.stepper(1e-4, 10), plant.stepper(1e-4, 10)
     slow._fast = False
     u = np.array([12.0, -12.0])
     for s in (fast, slow):
