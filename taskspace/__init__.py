@@ -6,7 +6,7 @@ J⁻¹, a (damped) pseudo-inverse or Jᵀ (:class:`TaskSpaceController`), identi
 parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
 """
 
-from . import errors, gains, identify, stability, trajectories
+from . import errors, gains, identify, result_files, stability, trajectories
 from .arm import Arm
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
@@ -65,6 +65,7 @@ __all__ = [
     "gains",
     "identify",
     "paper",
+    "result_files",
     "stability",
     "trajectories",
     # errors and warnings

@@ -86,6 +86,21 @@ class ViewerError(TaskspaceError, RuntimeError):
     """The meshcat viewer cannot be started or reached."""
 
 
+class FileFormatError(ParameterError):
+    """A file cannot be read as what it should be (truncated, corrupt, another format)."""
+
+
+class OutputError(TaskspaceError, OSError):
+    """An output file cannot be written (disk full, no permission, another run writing it).
+
+    The previous file at that path, if any, is left as it was.
+    """
+
+
+class WatchdogError(TaskspaceError, RuntimeError):
+    """A measurement handed to the controller is older than the watchdog allows."""
+
+
 class TaskspaceWarning(UserWarning):
     """Base class of the warnings taskspace issues."""
 
@@ -106,14 +121,20 @@ class ViewerWarning(TaskspaceWarning):
     """The viewer failed during a run; the simulation went on without it."""
 
 
+class WatchdogWarning(TaskspaceWarning):
+    """A stale measurement was replaced by the watchdog's safe command (hold or zero)."""
+
+
 __all__ = [
     "ControlWarning",
     "DimensionError",
     "ExampleNotFoundError",
+    "FileFormatError",
     "FrameNotFoundError",
     "IdentificationError",
     "MappingError",
     "NonFiniteError",
+    "OutputError",
     "ParameterError",
     "SimulationError",
     "SimulationWarning",
@@ -125,4 +146,6 @@ __all__ = [
     "UrdfWarning",
     "ViewerError",
     "ViewerWarning",
+    "WatchdogError",
+    "WatchdogWarning",
 ]

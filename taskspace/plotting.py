@@ -11,6 +11,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._files import save_figure
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -80,7 +82,7 @@ def plot_result(result: Result, path: str | Path | None = None) -> Figure:
     if title:
         fig.suptitle(f"{title}: max ‖e‖ = {result.max_error():.3g}, rms = {result.rms_error():.3g}")
     if path is not None:
-        fig.savefig(Path(path))
+        save_figure(fig, Path(path))
     return fig
 
 

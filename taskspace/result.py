@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import DimensionError, ParameterError
+from . import result_files
+from .errors import DimensionError, FileFormatError
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -117,42 +117,66 @@ class Result:
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
-        """Write every series and ``meta`` to a compressed ``.npz`` file."""
+        """Write every series and ``meta`` to a compressed ``.npz`` file, atomically.
+
+        The data goes to a temporary file in the same folder that replaces ``path`` only
+        once complete (:mod:`taskspace.result_files`): an interrupted save or a full disk
+        leaves the previous file intact. ``.npz`` is appended to a path without it.
+
+        Raises
+        ------
+        OutputError
+            If the file cannot be written (the message says why).
+        """
         path = Path(path)
-        arrays = {name: getattr(self, name) for name in _ARRAYS}
-        np.savez_compressed(path, **arrays, meta=np.array(json.dumps(self.meta, default=str)))
-        return path if path.suffix == ".npz" else path.with_name(path.name + ".npz")
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        return result_files.write_npz(self, path, _ARRAYS)
 
     @classmethod
-    def load(cls, path: str | Path) -> Result:
-        """Read a file written by :meth:`save`."""
+    def load(cls, path: str | Path, *, max_bytes: int = result_files.MAX_BYTES) -> Result:
+        """Read a file written by :meth:`save`.
+
+        Every header is checked before anything is allocated: the total the arrays need
+        must stay under ``max_bytes`` [bytes] (default 2 GiB).
+
+        Raises
+        ------
+        FileFormatError
+            If ``path`` is missing, not a ``.npz`` (a CSV, a ``.npy``, text), damaged
+            (truncated, bad zip, corrupt header, invalid JSON meta), holds pickled objects,
+            or claims more memory than ``max_bytes``.
+        """
+        path = Path(path)
+        kw, meta = result_files.load_arrays(path, _ARRAYS, max_bytes)
         try:
-            with np.load(Path(path), allow_pickle=False) as f:
-                kw: dict[str, Any] = {name: f[name] for name in _ARRAYS}
-                meta = json.loads(str(f["meta"])) if "meta" in f else {}
-        except KeyError as err:
-            raise ParameterError(f"{path} is not a taskspace Result file: missing {err}") from err
-        return cls(**kw, meta=meta)
+            return cls(**kw, meta=meta)
+        except DimensionError as err:
+            raise FileFormatError(f"{str(path)!r} is inconsistent: {err}") from err
 
     def columns(self) -> dict[str, np.ndarray]:
-        """Flat named columns (``q0``, ``x_des1``, …) as used by :meth:`to_csv`."""
-        cols: dict[str, np.ndarray] = {"t": self.t}
-        for name in _ARRAYS[1:]:
-            arr = getattr(self, name)
-            if arr.ndim == 1:
-                cols[name] = arr
-            else:
-                for k in range(arr.shape[1]):
-                    cols[f"{name}{k}"] = arr[:, k]
-        return cols
+        """Flat labelled columns as used by :meth:`to_csv` and :meth:`to_pandas`.
+
+        ``t [s]``, ``q.<coordinate> [rad]``, ``v.<joint> [rad/s]``, ``x.x [m]``, …,
+        ``torque.<joint> [N m]``, ``voltage.<joint> [V]``, ``current.<joint> [A]``,
+        ``det_j``, ``manipulability``; a Result without names in ``meta`` (made by hand)
+        gets ``t``, ``q0``, ``q1``, …
+        """
+        return result_files.columns(self, _ARRAYS)
 
     def to_csv(self, path: str | Path) -> Path:
-        """Write one row per sample with a header line (t, q0…, v0…, x0…, …)."""
-        path = Path(path)
-        cols = self.columns()
-        data = np.column_stack(list(cols.values())) if len(self) else np.zeros((0, len(cols)))
-        np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.10g")
-        return path
+        """Write one row per sample under a header of :meth:`columns` labels (atomic).
+
+        Numbers are written with 17 significant digits, so they read back bit for bit.
+        """
+        return result_files.write_csv(self, Path(path), _ARRAYS)
+
+    def to_pandas(self) -> Any:
+        """A :class:`pandas.DataFrame` of :meth:`columns`, indexed by time.
+
+        ``frame.attrs["meta"]`` holds a copy of :attr:`meta`. Needs pandas.
+        """
+        return result_files.to_pandas(self, _ARRAYS)
 
     def plot(self, path: str | Path | None = None) -> Figure:
         """Plot task tracking, error, joints and drive signals (matplotlib, imported lazily).

@@ -40,6 +40,7 @@ from .errors import (
 )
 from .plant import Plant, PlantState
 from .result import Result
+from .result_files import arm_labels
 from .sensors import Sensors, as_sensors
 from .stepper import Stepper, check_integrator
 from .trajectories import Reference, Trajectory, as_trajectory
@@ -180,6 +181,7 @@ def simulate(
         "task_rows": [int(r) for r in arm.task_rows],
         "voltage_driven": plant.voltage_driven,
         "controller": repr(controller),
+        **arm_labels(arm),
     }
     result = log.result(last + 1, meta)
     warn_about_run(

@@ -89,7 +89,7 @@ def test_simulate_two_link(tmp_path, elsewhere, trajectory, capsys):
     assert res.x.shape[1] == 2  # task xy
     assert (out / "run.png").stat().st_size > 1000
     header = (out / "run.csv").read_text().splitlines()[0]
-    assert header.startswith("t,q0,q1,")
+    assert header.startswith("t [s],q.joint1 [rad],q.joint2 [rad],")
     assert "peak error" in capsys.readouterr().out
 
 

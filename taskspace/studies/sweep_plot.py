@@ -7,6 +7,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._files import save_figure
+
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
@@ -65,7 +67,7 @@ def plot_sweep(
     n = len(result)
     fig.suptitle(f"Sweep of {n} runs: J⁻¹ / J⁺ / DLS / Jᵀ under link-length errors (eq. 18, 22)")
     if path is not None:
-        fig.savefig(path, dpi=120)
+        save_figure(fig, path, dpi=120)
     return fig
 
 
