@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import DimensionError, NonFiniteError, ParameterError
+from .errors import DimensionError, NonFiniteError, ParameterError, TaskspaceError
 
 
 def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
@@ -106,21 +106,29 @@ def as_matrix(
     return np.ascontiguousarray(arr)
 
 
-def positive(name: str, value: Any, *, allow_zero: bool = False) -> float:
+def positive(
+    name: str,
+    value: Any,
+    *,
+    allow_zero: bool = False,
+    error: type[TaskspaceError] = ParameterError,
+) -> float:
     """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0).
 
     Numbers and 0-d arrays are accepted; strings, booleans and complex numbers are not.
+    ``error`` is the :class:`~taskspace.errors.TaskspaceError` subclass raised (default
+    :class:`~taskspace.errors.ParameterError`), e.g. ``TrajectoryError`` for a trajectory.
     """
     if isinstance(value, (str, bytes, bool, np.bool_)) or _complex(value):
-        raise ParameterError(f"{name} must be a number (real, not a string or bool), got {value!r}")
+        raise error(f"{name} must be a number (real, not a string or bool), got {value!r:.80}")
     try:
         x = float(value)
     except (TypeError, ValueError) as err:
-        raise ParameterError(f"{name} must be a number, got {value!r}") from err
+        raise error(f"{name} must be a number, got {value!r:.80}") from err
     ok = x >= 0.0 if allow_zero else x > 0.0
     if not np.isfinite(x) or not ok:
         bound = ">= 0" if allow_zero else "> 0"
-        raise ParameterError(f"{name} must be finite and {bound}, got {value!r}")
+        raise error(f"{name} must be finite and {bound}, got {value!r}")
     return x
 
 

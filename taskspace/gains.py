@@ -72,6 +72,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._validation import positive
 from .arm import Arm
 from .errors import MappingError, ParameterError, SingularJacobianError
 from .mappings import Mapping, make_mapping
@@ -203,15 +204,15 @@ def suggest(
         Scalar gains for a single-block task (``"xy"``, ``"position"``), per-axis gains
         for a task with position and orientation rows.
     """
-    omega = _positive("bandwidth", bandwidth)
-    zeta = _positive("damping_ratio", damping_ratio)
+    omega = positive("bandwidth", bandwidth)
+    zeta = positive("damping_ratio", damping_ratio)
     if integral_ratio is None:
         integral_ratio = min(1.0 / (16.0 * zeta * zeta), 0.5)
-    rho = _positive("integral_ratio", integral_ratio)
+    rho = positive("integral_ratio", integral_ratio)
     if rho >= 1.0:
         raise ParameterError(f"integral_ratio must be < 1 (Routh-Hurwitz margin), got {rho!r}")
-    modes = task_modes(arm, mapping, q, motors=motors, spread=_positive("spread", spread))
-    lag = 0.0 if dt is None else _positive("dt", dt)
+    modes = task_modes(arm, mapping, q, motors=motors, spread=positive("spread", spread))
+    lag = 0.0 if dt is None else positive("dt", dt)
     if motors is not None:
         lag = max(lag, float(max(m.inductance / m.resistance for m in motors)))
     kp, kd, ki = (np.zeros(arm.task_dim) for _ in range(3))
@@ -264,7 +265,7 @@ def joint_damping(
     """
     if arm.task_dim >= arm.nv:
         return 0.0
-    ceiling, fraction = _positive("ceiling", ceiling), _positive("fraction", fraction)
+    ceiling, fraction = positive("ceiling", ceiling), positive("fraction", fraction)
     if dt is None:
         return ceiling
     rng = np.random.default_rng(0)
@@ -273,10 +274,10 @@ def joint_damping(
         configs.append(arm.check_q(q))
     armature = np.diag(_armature(arm, motors))
     lam = min(float(np.linalg.eigvalsh(arm.mass_matrix(c) + armature)[0]) for c in configs)
-    d = min(ceiling, fraction * lam / _positive("dt", dt))
+    d = min(ceiling, fraction * lam / positive("dt", dt))
     if pid is not None:
         qc = arm.neutral() if q is None else arm.check_q(q)
-        d = min(d, _positive("task_fraction", task_fraction) * _task_damping(arm, mapping, pid, qc))
+        d = min(d, positive("task_fraction", task_fraction) * _task_damping(arm, mapping, pid, qc))
     return float(d)
 
 
@@ -291,13 +292,6 @@ def _task_damping(arm: Arm, mapping: str | Mapping, pid: PID, q: np.ndarray) -> 
     B = T @ (kd[:, None] * J)
     rank = max(1, int(np.linalg.matrix_rank(J)))
     return float(np.sort(np.linalg.eigvalsh(0.5 * (B + B.T)))[::-1][rank - 1])
-
-
-def _positive(name: str, value: float) -> float:
-    x = float(value)
-    if not np.isfinite(x) or x <= 0:
-        raise ParameterError(f"{name} must be finite and > 0, got {value!r}")
-    return x
 
 
 __all__ = ["TaskModes", "joint_damping", "suggest", "task_modes"]

@@ -27,7 +27,7 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg.lapack as lapack
 
-from ._validation import as_matrix, as_vector
+from ._validation import as_matrix, as_vector, positive
 from .errors import MappingError, ParameterError, SingularJacobianError
 
 Adaptive = Literal["manipulability", "sigma"]
@@ -244,8 +244,7 @@ class DampedLeastSquares(Mapping):
         adaptive: Adaptive | None = None,
         threshold: float | None = None,
     ) -> None:
-        if not np.isfinite(damping) or damping <= 0:
-            raise ParameterError(f"damping must be finite and > 0, got {damping!r}")
+        damping = positive("damping", damping)
         if adaptive not in (None, "manipulability", "sigma"):
             raise ParameterError(
                 f"adaptive must be None, 'manipulability' or 'sigma', got {adaptive!r}"

@@ -123,9 +123,7 @@ class PID:
         )
         if tracking_time is None:
             tracking_time = self._default_tracking_time()
-        if not np.isfinite(tracking_time) or tracking_time <= 0:
-            raise ParameterError(f"tracking_time must be finite and > 0 s, got {tracking_time!r}")
-        self.tracking_time = float(tracking_time)
+        self.tracking_time = positive("tracking_time [s]", tracking_time)
         sizes = {a.shape[0] for a in (self.kp, self.ki, self.kd) if a.ndim == 1}
         if len(sizes) > 1:
             raise DimensionError(f"per-axis PID gains must have equal lengths, got {sorted(sizes)}")

@@ -136,12 +136,6 @@ def stderr_is_terminal() -> bool:
         return False
 
 
-def positive_option(option: str, value: float) -> None:
-    """Refuse a negative, zero or non-finite value of a time option (exit code 2)."""
-    if not (np.isfinite(value) and value > 0):
-        raise UsageError(f"{option} must be a positive number of seconds, got {value:g}")
-
-
 def fail(code: int, message: str) -> int:
     """Print ``taskspace: error: message`` as one line on stderr; return ``code``."""
     line = "; ".join(part.strip() for part in message.splitlines() if part.strip())

@@ -21,7 +21,6 @@ from ._common import (
     fail,
     out_dir,
     output_path,
-    positive_option,
     show_progress,
     warn_large_link_errors,
 )
@@ -85,8 +84,6 @@ def run(args: argparse.Namespace) -> int:
     out = out_dir(args.out)
     stem = output_path(out, args.name)
     arm = load_arm(args, default_example="ur5")
-    positive_option("--duration", args.duration)
-    positive_option("--dt", args.dt)
     mappings = args.mappings
     if mappings is None:  # default: every mapping the task's Jacobian admits
         mappings = [m for m in MAPPING_CHOICES if m != "inverse" or arm.task_dim == arm.nv]

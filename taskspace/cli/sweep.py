@@ -24,7 +24,7 @@ from typing import Any
 from ..errors import ControlWarning, ParameterError, SimulationError, TaskspaceError
 from ..studies.sweep import DEFAULT_OUT, sweep, sweep_grid
 from ..studies.sweep_run import TRAJECTORIES
-from ._common import HelpFormatter, UsageError, make_out, positive_option, show_progress
+from ._common import HelpFormatter, UsageError, make_out, show_progress
 
 
 def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -290,8 +290,6 @@ def run(args: argparse.Namespace) -> int:
 
     args.quiet = not show_progress(args)  # no bar unless stderr is a terminal
     make_out(args.out)  # a path that cannot be a folder: a one-line usage error
-    positive_option("--duration", args.duration)
-    positive_option("--dt", args.dt)
     try:
         specs = specs_from_args(args)
         spec = specs[0].resolved()

@@ -30,6 +30,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._validation import positive
 from ..arm import Arm
 from ..controller import TaskSpaceController
 from ..controller_base import Controller, Measurement
@@ -167,8 +168,7 @@ class JointSegmentPath(Trajectory):
     """
 
     def __init__(self, arm: Arm, q0: np.ndarray, q_near: np.ndarray, duration: float) -> None:
-        if not duration > 0:
-            raise ParameterError(f"duration must be > 0 s, got {duration!r}")
+        duration = positive("duration [s]", duration)
         self.arm = arm
         self.q0 = np.array(q0, dtype=float)
         self.dq = np.array(q_near, dtype=float) - self.q0

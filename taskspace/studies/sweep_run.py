@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from .._validation import positive
 from ..arm import Arm
 from ..controller import TaskSpaceController
 from ..errors import ParameterError, TaskspaceError
@@ -133,9 +134,7 @@ class RunSpec:
             "joint_damping",
             "diverge_error",
         ):
-            value = float(getattr(self, name))
-            if not math.isfinite(value) or value < 0:
-                raise ParameterError(f"RunSpec.{name} must be finite and >= 0, got {value!r}")
+            value = positive(f"RunSpec.{name}", getattr(self, name), allow_zero=True)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "seed", int(self.seed))
         if self.trajectory not in TRAJECTORIES:

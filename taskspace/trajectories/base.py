@@ -12,7 +12,7 @@ from typing import Any, NamedTuple, overload
 
 import numpy as np
 
-from .._validation import as_vector
+from .._validation import as_vector, positive
 from ..errors import TrajectoryError
 
 
@@ -57,15 +57,7 @@ def _times(ts: Any) -> np.ndarray:
 
 
 def _positive(name: str, value: Any, owner: str) -> float:
-    if _not_a_number(value):
-        raise TrajectoryError(f"{owner}: {name} must be a number, got {value!r:.80}")
-    try:
-        x = float(value)
-    except (TypeError, ValueError) as err:
-        raise TrajectoryError(f"{owner}: {name} must be a number, got {value!r:.80}") from err
-    if not (math.isfinite(x) and x > 0.0):
-        raise TrajectoryError(f"{owner}: {name} must be finite and > 0, got {value!r}")
-    return x
+    return positive(f"{owner}: {name}", value, error=TrajectoryError)
 
 
 class Trajectory(ABC):
