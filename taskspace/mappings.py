@@ -315,6 +315,9 @@ _NAMES: dict[str, type[Mapping]] = {
     "dls": DampedLeastSquares,
     "transpose": Transpose,
 }
+MAPPING_NAMES: tuple[str, ...] = tuple(_NAMES)
+"""The mapping names :func:`make_mapping` accepts (the one list: CLI choices, compare)."""
+
 _ALIASES = {
     "inv": "inverse",
     "pseudoinverse": "pinv",
@@ -353,6 +356,7 @@ def make_mapping(spec: str | Mapping) -> Mapping:
 
 
 __all__ = [
+    "MAPPING_NAMES",
     "DampedLeastSquares",
     "Inverse",
     "Mapping",

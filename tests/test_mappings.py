@@ -164,3 +164,17 @@ def test_adaptive_damping_of_a_tall_jacobian_uses_its_singular_values() -> None:
     dls = ts.DampedLeastSquares(0.1, adaptive="sigma", threshold=1.0)
     dls.task_to_joint(J, np.ones(6))
     assert dls.last_damping == pytest.approx(0.1 * np.sqrt(1 - 0.8**2))
+
+
+def test_mapping_names_are_one_list_used_by_the_cli_and_compare() -> None:
+    from taskspace.cli._main import build_parser
+    from taskspace.mappings import MAPPING_NAMES
+    from taskspace.studies.compare import MAPPINGS
+
+    assert {"inverse", "pinv", "dls", "transpose"} <= set(MAPPING_NAMES)
+    assert all(ts.make_mapping(n).name == n for n in MAPPING_NAMES)  # each name builds
+    assert MAPPINGS == MAPPING_NAMES
+    sub = next(a for a in build_parser()._actions if a.dest == "command")
+    for command, dest in (("simulate", "mapping"), ("compare", "mappings"), ("sweep", "mapping")):
+        action = next(a for a in sub.choices[command]._actions if a.dest == dest)
+        assert tuple(action.choices) == MAPPING_NAMES, command

@@ -24,6 +24,7 @@ from ..errors import (
     SingularJacobianError,
     ViewerError,
 )
+from ..mappings import MAPPING_NAMES
 
 PROG = "taskspace"
 
@@ -33,7 +34,7 @@ RUNTIME_ERRORS = (SimulationError, IdentificationError, SingularJacobianError, V
 error (exit code 2): something on the command line or in an input file must change."""
 
 
-MAPPING_CHOICES = ("inverse", "pinv", "dls", "transpose")
+MAPPING_CHOICES = MAPPING_NAMES
 TASK_CHOICES = ("xy", "position", "pose")
 TRAJECTORY_CHOICES = ("circle", "line", "fixed")
 
@@ -146,7 +147,7 @@ def fail(code: int, message: str) -> int:
 def cli_syntax(message: str) -> str:
     """Library spelling to command-line spelling: mapping='dls' -> --mapping dls."""
     message = re.sub(r"(mapping|task)='(\w+)'", r"--\1 \2", message)
-    return re.sub(r"'(inverse|pinv|dls|transpose)'", r"\1", message)
+    return re.sub(rf"'({'|'.join(MAPPING_NAMES)})'", r"\1", message)
 
 
 def warn_large_link_errors(arm: Any, std: float) -> None:

@@ -56,7 +56,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         choices=MAPPING_CHOICES,
         default=None,
         metavar="MAPPING",
-        help="mappings to compare, among inverse pinv dls transpose (default all four; "
+        help=f"mappings to compare, among {' '.join(MAPPING_CHOICES)} (default all; "
         "inverse only when J is square, i.e. the task has as many rows as the arm has joints)",
     )
     p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (%(default)s)")

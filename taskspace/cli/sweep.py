@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ControlWarning, ParameterError, SimulationError, TaskspaceError
+from ..mappings import MAPPING_NAMES
 from ..studies.sweep import DEFAULT_OUT, sweep, sweep_grid
 from ..studies.sweep_run import TRAJECTORIES
 from ._common import HelpFormatter, UsageError, make_out, show_progress
@@ -55,7 +56,7 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--mapping",
         nargs="+",
         default=["inverse", "transpose"],
-        choices=["inverse", "pinv", "dls", "transpose"],
+        choices=MAPPING_NAMES,
         help="task-to-joint mappings to run (default: inverse transpose)",
     )
     p.add_argument(

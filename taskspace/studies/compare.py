@@ -37,6 +37,7 @@ from ..controller_base import Controller, Measurement
 from ..errors import MappingError, ParameterError, SimulationError, SingularJacobianError
 from ..gains import joint_damping as suggested_joint_damping
 from ..gains import suggest
+from ..mappings import MAPPING_NAMES
 from ..motor import DCMotor
 from ..plant import Plant
 from ..result import Result
@@ -44,7 +45,7 @@ from ..simulate import simulate
 from ..trajectories import Reference, Trajectory, min_jerk_profile
 from ._progress import progress_reporter
 
-MAPPINGS: tuple[str, ...] = ("inverse", "pinv", "dls", "transpose")
+MAPPINGS: tuple[str, ...] = MAPPING_NAMES
 """The mappings compared by default (names of :func:`taskspace.make_mapping`)."""
 
 START_CONFIGURATIONS: dict[str, tuple[float, ...]] = {
