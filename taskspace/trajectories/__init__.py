@@ -16,18 +16,27 @@ simulation grid. Before its start every trajectory holds its start point at rest
 - :func:`paper_two_link` — the two-link study path of the paper (section 6), see there.
 - :func:`as_trajectory` — turn a plain array into a :class:`Fixed` target, check ``dim``.
 
+Pose tasks: a target or waypoint may be a 6-vector ``[p; log₃(R)]``, a ``pin.SE3`` or
+a ``(position, rotation matrix | quaternion (x, y, z, w))`` pair (:func:`pose_vector`);
+the orientation moves on SO(3) (geodesic for :class:`MinJerk`, a spline on SO(3) for
+:class:`Waypoints`) and the angular ``xd``/``xdd`` are world-frame ω, ω̇ (see
+:class:`Reference`).
+
 Sampled values are read-only arrays for :class:`Fixed`; other trajectories return
 fresh arrays on every call.
 
 Modules: :mod:`.base` (Reference, Trajectory, Fixed, as_trajectory, min_jerk_profile),
-:mod:`.shapes` (MinJerk, Circle, Waypoints), :mod:`.paper` (the paper's two-link path).
+:mod:`.shapes` (MinJerk, Circle), :mod:`.waypoints`, :mod:`.poses` (pose targets),
+:mod:`.so3` (ω, ω̇ of rotation paths), :mod:`.paper` (the paper's two-link path).
 """
 
 from __future__ import annotations
 
 from .base import Fixed, Reference, Trajectory, as_trajectory, min_jerk_profile
 from .paper import PaperTwoLink, paper_two_link, paper_two_link_start_q, two_link_ik
-from .shapes import Circle, Line, MinJerk, Waypoints
+from .poses import is_pose, pose_vector
+from .shapes import Circle, Line, MinJerk
+from .waypoints import Waypoints
 
 __all__ = [
     "Circle",
@@ -39,8 +48,10 @@ __all__ = [
     "Trajectory",
     "Waypoints",
     "as_trajectory",
+    "is_pose",
     "min_jerk_profile",
     "paper_two_link",
     "paper_two_link_start_q",
+    "pose_vector",
     "two_link_ik",
 ]

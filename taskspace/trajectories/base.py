@@ -12,8 +12,9 @@ from typing import Any, NamedTuple, overload
 
 import numpy as np
 
-from .._validation import as_vector, positive
+from .._validation import positive
 from ..errors import TrajectoryError
+from .poses import task_vector
 
 
 class Reference(NamedTuple):
@@ -22,6 +23,16 @@ class Reference(NamedTuple):
     Each field is a ``(dim,)`` array from :meth:`Trajectory.sample`, or an
     ``(N, dim)`` array from :meth:`Trajectory.sample_many`. Units follow the task
     rows: [m], [m/s], [m/s²] for positions; [rad], [rad/s], [rad/s²] for angles.
+
+    Orientation convention (the three angular rows of a ``"pose"`` task): ``x`` holds
+    the rotation vector ``θ = log₃(R_d)`` of the desired world orientation ``R_d``
+    (any θ with ``exp₃(θ) = R_d`` is equivalent), while ``xd`` and ``xdd`` hold the
+    desired **world-frame angular velocity** ``ω_d`` [rad/s], ``[ω_d]× = Ṙ_d R_dᵀ``,
+    and **angular acceleration** ``ω̇_d`` [rad/s²] — not ``dθ/dt``, which differs from
+    ω as soon as the rotation axis moves or ``|θ|`` is large. This matches the frame
+    Jacobian's angular rows (LOCAL_WORLD_ALIGNED: ``ω = J_ω q̇``) and the controller's
+    error ``log₃(R_d Rᵀ)``. Every trajectory in this package follows it (orientation
+    along SO(3) geodesics or splines, :mod:`taskspace.trajectories.so3`).
     """
 
     x: np.ndarray
@@ -147,11 +158,12 @@ class Fixed(Trajectory):
     Parameters
     ----------
     x :
-        Target task position, shape ``(dim,)``.
+        Target task position, shape ``(dim,)``, or a pose (``pin.SE3``,
+        ``(position, rotation)``; :func:`~taskspace.trajectories.pose_vector`).
     """
 
     def __init__(self, x: Any) -> None:
-        self.x = as_vector("Fixed target x", x).copy()  # own copy: the caller's stays writable
+        self.x = task_vector("Fixed target x", x).copy()  # own copy: the caller's stays writable
         self.x.setflags(write=False)
         self.dim = int(self.x.shape[0])
         self.duration = None
@@ -177,8 +189,10 @@ class Fixed(Trajectory):
 def as_trajectory(obj: Any, dim: int | None = None) -> Trajectory:
     """Return ``obj`` as a :class:`Trajectory` of task dimension ``dim``.
 
-    A :class:`Trajectory` is returned as is; a plain array (list, tuple, ndarray) is a
-    fixed target, :class:`Fixed` (regulation, ``ẋ = ẍ = 0``).
+    A :class:`Trajectory` is returned as is; a plain array (list, tuple, ndarray) or a
+    pose (``pin.SE3``, ``(position, rotation matrix | quaternion (x, y, z, w))``, see
+    :func:`~taskspace.trajectories.pose_vector`) is a fixed target, :class:`Fixed`
+    (regulation, ``ẋ = ẍ = 0``).
 
     Raises
     ------
@@ -201,7 +215,7 @@ def as_trajectory(obj: Any, dim: int | None = None) -> Trajectory:
             f"a bare callable ({obj!r:.60}) is not a trajectory; subclass "
             "taskspace.trajectories.Trajectory and implement sample(t) -> Reference"
         )
-    x = as_vector("target (fixed trajectory)", obj, dim)
+    x = task_vector("target (fixed trajectory)", obj, dim)
     return Fixed(x)
 
 

@@ -1,16 +1,20 @@
-"""Moving shapes: :class:`MinJerk` (alias :class:`Line`), :class:`Circle`, :class:`Waypoints`."""
+"""Moving shapes: :class:`MinJerk` (alias :class:`Line`) and :class:`Circle`."""
 
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
+from scipy.spatial.transform import Rotation
 
 from .._validation import as_matrix, as_vector
 from ..errors import DimensionError, TrajectoryError
+from . import so3
 from .base import Reference, Trajectory, _positive, _time, _times, min_jerk_profile
+from .poses import task_vector
+from .so3 import orientation_rows
 
 # ---------------------------------------------------------------------------- MinJerk / Line
 
@@ -24,29 +28,58 @@ class MinJerk(Trajectory):
     ends; ``x0`` held for ``t < 0`` and ``x1`` for ``t > duration``. Peak speed is
     ``1.875 |x1 - x0| / T``, peak acceleration ``5.77 |x1 - x0| / T²``.
 
+    Orientation rows (a pose, see ``orientation``) move along the SO(3) geodesic, the
+    shortest rotation from ``R₀`` to ``R₁`` about a fixed world axis:
+
+    .. math::
+        R(t) = \\exp(s(t)\\,θ)\\,R_0,\\quad θ = \\log_3(R_1 R_0^T),\\quad
+        ω = \\dot s\\,θ,\\quad \\dot ω = \\ddot s\\,θ
+
+    so the reference's angular ``xd``/``xdd`` are the true world-frame ω [rad/s] and ω̇
+    [rad/s²], and its angular ``x`` is ``log₃(R(t))``.
+
     Parameters
     ----------
     start, end :
-        Task positions at ``t = 0`` and ``t = duration``, shape ``(dim,)``.
+        Task positions at ``t = 0`` and ``t = duration``, shape ``(dim,)``; for a pose
+        also a ``pin.SE3`` or a ``(position, rotation)`` pair
+        (:func:`~taskspace.trajectories.pose_vector`).
     duration :
         Duration ``T`` [s] of the motion (> 0).
+    orientation :
+        Which rows are a rotation vector: ``None`` the last three of a 6-D (pose)
+        trajectory, ``True`` the last three (also for a 3-row orientation task),
+        ``False`` none (every row on a straight line).
     """
 
-    def __init__(self, start: Any, end: Any, duration: float) -> None:
-        self.start = as_vector("MinJerk start", start)
+    def __init__(
+        self, start: Any, end: Any, duration: float, *, orientation: bool | None = None
+    ) -> None:
+        self.start = task_vector("MinJerk start", start)
         self.dim = int(self.start.shape[0])
-        self.end = as_vector("MinJerk end", end, self.dim)
+        self.end = task_vector("MinJerk end", end, self.dim)
         self.duration = self._T = _positive("duration [s]", duration, "MinJerk")
         self._delta = self.end - self.start
+        self._ang = orientation_rows(self.dim, orientation, "MinJerk")
+        if self._ang is not None:
+            self._base = Rotation.from_rotvec(self.start[self._ang])
+            self._delta[self._ang] = so3.relative(self.end[self._ang], self._base)
 
     def sample(self, t: float) -> Reference:
         s, sd, sdd = min_jerk_profile(_time(t), self._T)
-        return Reference(self.start + s * self._delta, sd * self._delta, sdd * self._delta)
+        x = self.start + s * self._delta
+        if self._ang is not None:
+            R0 = pin.exp3(self.start[self._ang])
+            x[self._ang] = pin.log3(pin.exp3(s * self._delta[self._ang]) @ R0)
+        return Reference(x, sd * self._delta, sdd * self._delta)
 
     def sample_many(self, ts: Any) -> Reference:
         s, sd, sdd = min_jerk_profile(_times(ts), self._T)
         d = self._delta
-        return Reference(self.start + np.outer(s, d), np.outer(sd, d), np.outer(sdd, d))
+        x = self.start + np.outer(s, d)
+        if self._ang is not None:
+            x[:, self._ang] = so3.compose(np.outer(s, d[self._ang]), self._base)
+        return Reference(x, np.outer(sd, d), np.outer(sdd, d))
 
     def __repr__(self) -> str:
         return (
@@ -143,6 +176,15 @@ class Circle(Trajectory):
         Duration ``T_r`` [s] of the smooth start (0: start at full speed).
     dim :
         Expected task dimension; checked against ``center`` if given.
+    orientation :
+        Which rows are a rotation vector (as for :class:`MinJerk`; default: the last
+        three of a 6-D pose). ``center`` may then be a pose (``pin.SE3``,
+        ``(position, rotation)``). With in-plane axes that have angular components, the
+        orientation turns on SO(3) as ``R(t) = exp(δ(t)) R_c`` with ``δ`` the angular
+        rows of ``x(t) - c`` (a circle of world-frame rotation vectors about the centre's
+        orientation ``R_c``); the angular ``xd``/``xdd`` are its true world-frame ω and ω̇
+        (:func:`~taskspace.trajectories.so3.world_rates`). With purely positional axes (the
+        usual case) the orientation stays ``R_c``.
     """
 
     def __init__(
@@ -157,8 +199,9 @@ class Circle(Trajectory):
         phase: float = 0.0,
         ramp_time: float = 0.0,
         dim: int | None = None,
+        orientation: bool | None = None,
     ) -> None:
-        self.center = as_vector("Circle center", center, dim)
+        self.center = task_vector("Circle center", center, dim)
         self.dim = int(self.center.shape[0])
         self.radius = _positive("radius [m]", radius, "Circle")
         self.period = _positive("period [s]", period, "Circle")
@@ -170,6 +213,17 @@ class Circle(Trajectory):
         self.omega = 2.0 * math.pi / self.period
         self.axes = _circle_axes(self.dim, plane, normal, axes)
         self.duration = None
+        ang = orientation_rows(self.dim, orientation, "Circle")
+        self._ang = ang if ang is not None and np.any(self.axes[:, ang]) else None
+        if self._ang is not None:
+            self._base = Rotation.from_rotvec(self.center[self._ang])
+
+    def _turn(self, x: np.ndarray, xd: np.ndarray, xdd: np.ndarray) -> None:
+        """Angular rows in place (N, dim): δ = x − c → log₃(exp(δ) R_c), ω, ω̇ (docstring)."""
+        a = self._ang
+        delta = x[:, a] - self.center[a]
+        x[:, a] = so3.compose(delta, self._base)
+        xd[:, a], xdd[:, a] = so3.world_rates(delta, xd[:, a], xdd[:, a])
 
     def _angle(self, t: Any) -> tuple[Any, Any, Any]:
         """``φ, φ̇, φ̈`` at ``t`` (float or array)."""
@@ -195,7 +249,10 @@ class Circle(Trajectory):
         # rows: coefficients of (u, v) in x - c, ẋ, ẍ (one small matrix product)
         coef = [[c, s], [-phid * s, phid * c], [-phidd * s - w2 * c, phidd * c - w2 * s]]
         x, xd, xdd = np.array(coef) @ self.axes
-        return Reference(x + self.center, xd, xdd)
+        x += self.center
+        if self._ang is not None:
+            self._turn(x[None], xd[None], xdd[None])
+        return Reference(x, xd, xdd)
 
     def sample_many(self, ts: Any) -> Reference:
         phi, phid, phidd = self._angle(_times(ts))
@@ -204,11 +261,12 @@ class Circle(Trajectory):
         u, v = self.axes
         radial = c * u + s * v
         tangent = c * v - s * u
-        return Reference(
-            self.center + R * radial,
-            (R * phid)[:, None] * tangent,
-            (R * phidd)[:, None] * tangent - (R * phid * phid)[:, None] * radial,
-        )
+        x = self.center + R * radial
+        xd = (R * phid)[:, None] * tangent
+        xdd = (R * phidd)[:, None] * tangent - (R * phid * phid)[:, None] * radial
+        if self._ang is not None:
+            self._turn(x, xd, xdd)
+        return Reference(x, xd, xdd)
 
     def __repr__(self) -> str:
         return (
@@ -217,95 +275,4 @@ class Circle(Trajectory):
         )
 
 
-# ---------------------------------------------------------------------------- Waypoints
-
-
-class Waypoints(Trajectory):
-    """C² quintic spline through timed waypoints, at rest at both ends.
-
-    The interpolant is scipy's ``make_interp_spline(times, points, k=5)`` with the four
-    extra end conditions ``ẋ = ẍ = 0`` at ``times[0]`` and ``times[-1]``: it passes
-    through every point (without stopping there), is C⁴ inside, and because the end
-    velocity *and* acceleration are zero the hold before ``times[0]`` and after
-    ``times[-1]`` joins it C². With two points it is exactly :class:`MinJerk`. Like any
-    interpolating spline it may overshoot between unevenly spaced points. It is stored
-    as one quintic per interval, so :meth:`sample` is a lookup and a small matrix product.
-
-    Parameters
-    ----------
-    points :
-        Waypoints, shape ``(N, dim)``, ``N >= 2``.
-    times :
-        Times [s] at which they are reached, shape ``(N,)``, strictly increasing, >= 0.
-        ``duration`` is ``times[-1]``.
-    """
-
-    def __init__(self, points: Any, times: Any) -> None:
-        from scipy.interpolate import make_interp_spline
-
-        self.points = as_matrix("Waypoints points", points)
-        n, self.dim = self.points.shape
-        self.times = as_vector("Waypoints times", times)
-        if self.times.shape[0] != n:
-            raise DimensionError(
-                f"Waypoints times must have shape ({n},), one time per point, got "
-                f"{self.times.shape[0]} times for {n} points"
-            )
-        if n < 2:
-            raise TrajectoryError(f"Waypoints needs at least 2 points, got {n}")
-        steps = np.diff(self.times)
-        if (steps <= 0.0).any():
-            k = int(np.flatnonzero(steps <= 0.0)[0])
-            raise TrajectoryError(
-                f"Waypoints times must be strictly increasing, got times[{k + 1}]="
-                f"{self.times[k + 1]} <= times[{k}]={self.times[k]}"
-            )
-        if self.times[0] < 0.0:
-            raise TrajectoryError(f"Waypoints times must be >= 0 [s], got {self.times[0]}")
-        self.duration = float(self.times[-1])
-        zero = np.zeros(self.dim)
-        rest = [(1, zero), (2, zero)]
-        spline = make_interp_spline(self.times, self.points, k=5, bc_type=(rest, rest))
-        # Taylor coefficients of each piece about its left knot: coef[i, k] = f⁽ᵏ⁾(tᵢ)/k!
-        left, mid = self.times[:-1], 0.5 * (self.times[:-1] + self.times[1:])
-        coef = np.empty((n - 1, 6, self.dim))
-        for k in range(6):
-            at = mid if k == 5 else left  # 5th derivative is constant per piece
-            coef[:, k, :] = spline(at, nu=k) / math.factorial(k)
-        self._coef = coef
-        self._knots = self.times.tolist()
-
-    def _powers(self, h: Any) -> np.ndarray:
-        """Rows ``d^j/dh^j [1, h, ..., h⁵]`` for j = 0, 1, 2 (h float or array)."""
-        one, zero = h**0, 0.0 * h
-        return np.array(
-            [
-                [one, h, h**2, h**3, h**4, h**5],
-                [zero, one, 2 * h, 3 * h**2, 4 * h**3, 5 * h**4],
-                [zero, zero, 2 * one, 6 * h, 12 * h**2, 20 * h**3],
-            ]
-        )
-
-    def sample(self, t: float) -> Reference:
-        t = _time(t)
-        knots = self._knots
-        if t <= knots[0]:
-            return Reference(self.points[0].copy(), np.zeros(self.dim), np.zeros(self.dim))
-        if t >= knots[-1]:
-            return Reference(self.points[-1].copy(), np.zeros(self.dim), np.zeros(self.dim))
-        i = bisect_right(knots, t) - 1
-        x, xd, xdd = self._powers(t - knots[i]) @ self._coef[i]
-        return Reference(x, xd, xdd)
-
-    def sample_many(self, ts: Any) -> Reference:
-        t = np.clip(_times(ts), self.times[0], self.times[-1])
-        i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self._knots) - 2)
-        P = self._powers(t - self.times[i])  # (3, 6, N)
-        out = np.einsum("jkn,nkd->jnd", P, self._coef[i])
-        return Reference(out[0], out[1], out[2])
-
-    def __repr__(self) -> str:
-        return f"Waypoints(n={len(self._knots)}, dim={self.dim}, duration={self.duration})"
-
-
-__all__ = ["Circle", "Line", "MinJerk", "Waypoints"]
+__all__ = ["Circle", "Line", "MinJerk"]
