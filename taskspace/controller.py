@@ -342,14 +342,14 @@ class TaskSpaceController(Controller):
 
     def _voltage(self, tau: np.ndarray, v: np.ndarray, m: MotorArrays) -> np.ndarray:
         """``i* = (τ + N² Bm q̇)/(N Km)``, ``u = R i* + Kb N q̇``, clipped to ±max_voltage."""
-        current = (tau + m.reflected_friction * v) / m.torque_gain
+        current = m.current_for_torque(tau, v)
         ratio = 1.0
         if self._current_limited:
             over_i = np.abs(current) > m.max_current
             if over_i.any():
                 ratio = float(np.min(m.max_current[over_i] / np.abs(current[over_i])))
                 np.clip(current, -m.max_current, m.max_current, out=current)
-        u = m.resistance * current + m.back_emf_gain * v
+        u = m.voltage_for_current(current, v)
         mag = np.abs(u)
         over = mag > m.max_voltage
         if over.any():
@@ -372,8 +372,7 @@ class TaskSpaceController(Controller):
         (``τ = J⁻¹ v``, J⁺, DLS) gives ``Δv = J Δτ``; Jᵀ (``τ = Jᵀ v``) gives the least
         squares ``Δv = (Jᵀ)⁺ Δτ``. The PID's back-calculation uses it at the next step.
         """
-        delivered = m.torque_gain * (u - m.back_emf_gain * v) / m.resistance
-        d_tau = delivered - m.reflected_friction * v - tau
+        d_tau = m.torque_for_voltage(u, v) - tau
         J = self._J
         assert J is not None
         if self.mapping.inverts:

@@ -149,18 +149,18 @@ class DCMotor:
         ``i* = (τ + N² Bm q̇) / (N Km)`` (the rotor-inertia term is left to the arm's
         armature).
         """
-        n = self.gear_ratio
-        return (torque + n * n * self.viscous_friction * joint_velocity) / (
-            n * self.torque_constant
-        )
+        return float(self._arrays().current_for_torque(_one(torque), _one(joint_velocity))[0])
 
     def voltage_for_torque(self, torque: float, joint_velocity: float = 0.0) -> float:
         """Steady terminal voltage [V] for joint torque ``torque`` at joint speed ``q̇``.
 
         ``v = R i* + Kb N q̇`` with ``i*`` from :meth:`current_for_torque`; not clipped.
         """
-        i = self.current_for_torque(torque, joint_velocity)
-        return self.resistance * i + self.back_emf_constant * self.gear_ratio * joint_velocity
+        return float(self._arrays().voltage_for_torque(_one(torque), _one(joint_velocity))[0])
+
+    def _arrays(self) -> MotorArrays:
+        """This motor as one-joint :class:`MotorArrays` (where the equations live)."""
+        return stack_motors([self], 1)
 
     def no_load_speed(self, voltage: float) -> float:
         """Steady joint speed [rad/s] at constant ``voltage`` [V] with no load.
@@ -182,6 +182,10 @@ class DCMotor:
         )
 
 
+def _one(value: float) -> np.ndarray:
+    return np.array([value], dtype=float)
+
+
 class MotorArrays(NamedTuple):
     """Per-joint motor parameters stacked into ``(nv,)`` arrays (joint side).
 
@@ -198,10 +202,36 @@ class MotorArrays(NamedTuple):
     max_voltage: np.ndarray  #: [V]
     max_current: np.ndarray  #: [A], +inf where unlimited
 
+    # The motor equations at the joints, each written once (controller, plant, simulate).
+    def torque(self, current: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
+        """Joint torque of the motors ``τ = N Km i - N² Bm q̇`` [N·m]."""
+        return self.torque_gain * current - self.reflected_friction * joint_velocity
+
+    def current_for_torque(self, torque: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
+        """Steady armature currents ``i* = (τ + N² Bm q̇) / (N Km)`` [A] for torques ``τ``."""
+        return (torque + self.reflected_friction * joint_velocity) / self.torque_gain
+
+    def voltage_for_current(self, current: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
+        """Steady terminal voltages ``v = R i + Kb N q̇`` [V] (``di/dt = 0``), not clipped."""
+        return self.resistance * current + self.back_emf_gain * joint_velocity
+
     def voltage_for_torque(self, torque: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
         """Steady voltages ``v = R (τ + N² Bm q̇)/(N Km) + Kb N q̇`` [V], not clipped."""
-        current = (torque + self.reflected_friction * joint_velocity) / self.torque_gain
-        return self.resistance * current + self.back_emf_gain * joint_velocity
+        current = self.current_for_torque(torque, joint_velocity)
+        return self.voltage_for_current(current, joint_velocity)
+
+    def torque_for_voltage(self, voltage: np.ndarray, joint_velocity: np.ndarray) -> np.ndarray:
+        """Steady joint torques ``τ = N Km (v - Kb N q̇)/R - N² Bm q̇`` [N·m] at voltages ``v``."""
+        current = (voltage - self.back_emf_gain * joint_velocity) / self.resistance
+        return self.torque(current, joint_velocity)
+
+    def di_dt(
+        self, voltage: np.ndarray, current: np.ndarray, joint_velocity: np.ndarray
+    ) -> np.ndarray:
+        """Armature circuit ``di/dt = (v - R i - Kb N q̇) / L`` [A/s]."""
+        return (
+            voltage - self.resistance * current - self.back_emf_gain * joint_velocity
+        ) / self.inductance
 
 
 def stack_motors(motors: Sequence[DCMotor], nv: int) -> MotorArrays:

@@ -119,7 +119,7 @@ class Plant:
                 "joint_torque() needs a voltage-driven plant; a torque plant's torque is its input"
             )
         m = self.motor_arrays
-        return m.torque_gain * state.current - m.reflected_friction * state.v
+        return m.torque(state.current, state.v)
 
     def energy(self, state: PlantState) -> float:
         """Stored energy [J]: ``½ q̇ᵀ (M(q) + N²Jm) q̇`` + potential + magnetic ``½ L i²``."""

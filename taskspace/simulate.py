@@ -240,7 +240,7 @@ class _Log:
             current = voltage.copy()
         else:
             current, voltage = self.i[:n].copy(), self.u[:n].copy()
-            torque = ma.torque_gain * current - ma.reflected_friction * v
+            torque = ma.torque(current, v)
         return Result(
             t=np.arange(n) * float(meta["dt"]),
             q=q.copy(),

@@ -219,7 +219,7 @@ class Stepper:
         if self.m is None:
             tau_now = self.u
         else:
-            tau_now = self.m.torque_gain * i - self.m.reflected_friction * v
+            tau_now = self.m.torque(i, v)
         self._a_prev[:] = pin.aba(self.model, self.data, q, v, tau_now)
         if self._fast:
             vm[:] = v + 0.5 * self.h * self._a_prev
@@ -309,9 +309,8 @@ class Stepper:
             a = pin.aba(self.model, self.data, q, v, self.u)
             return v, a, i
         m = self.m
-        tau = m.torque_gain * i - m.reflected_friction * v
-        a = pin.aba(self.model, self.data, q, v, tau)
-        di = (self.u - m.resistance * i - m.back_emf_gain * v) / m.inductance
+        a = pin.aba(self.model, self.data, q, v, m.torque(i, v))
+        di = m.di_dt(self.u, i, v)
         return v, a, di
 
     def _substep_general(self) -> None:

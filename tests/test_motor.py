@@ -7,6 +7,7 @@ a near-infinite link inertia locks the rotor, a massless link leaves it unloaded
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -157,3 +158,23 @@ def test_voltage_is_clipped_to_max_voltage() -> None:
     res = ts.simulate(plant, ConstantVoltage(100.0), np.zeros(2), duration=0.05, dt=1e-3)
     np.testing.assert_array_equal(res.voltage[:, 0], 24.0)
     assert res.current[-1, 0] == pytest.approx(24.0 / motor.resistance, rel=1e-4)
+
+
+def test_motor_equations_at_the_joints_invert_each_other_and_are_the_odes_steady_state() -> None:
+    """τ(i) and i*(τ) are inverses; v(τ) holds di/dt = 0; τ(v) inverts v(τ)."""
+    rng = np.random.default_rng(3)
+    m = ts.DCMotor.paper_default()
+    arrays = stack_motors([m, replace(m, gear_ratio=30.0, viscous_friction=1e-3)], 2)
+    tau, qd = rng.normal(0.0, 20.0, 2), rng.normal(0.0, 2.0, 2)
+    i = arrays.current_for_torque(tau, qd)
+    np.testing.assert_allclose(arrays.torque(i, qd), tau, rtol=1e-12)
+    u = arrays.voltage_for_torque(tau, qd)
+    np.testing.assert_allclose(arrays.di_dt(u, i, qd), 0.0, atol=1e-9)
+    np.testing.assert_allclose(arrays.torque_for_voltage(u, qd), tau, rtol=1e-12)
+    # by hand for joint 0: N Km i - N² Bm q̇ and R i + Kb N q̇
+    n = m.gear_ratio
+    assert arrays.torque(i, qd)[0] == pytest.approx(
+        n * m.torque_constant * i[0] - n * n * m.viscous_friction * qd[0]
+    )
+    assert u[0] == pytest.approx(m.resistance * i[0] + m.back_emf_constant * n * qd[0])
+    assert m.voltage_for_torque(tau[0], qd[0]) == pytest.approx(u[0])
