@@ -3,19 +3,31 @@
 Ratios are against raw numpy / Pinocchio doing the unavoidable part in the same run:
 ``numpy.linalg.lstsq`` on the stacked eq. (9) regressor, and one Pinocchio forward-kinematics
 pass over the 300 poses (a Levenberg–Marquardt iteration needs at least one).
+The 7-DOF fit is also timed with the code of ``BASELINE`` (main before the noise-floor stopping
+rule and the single-threaded BLAS of issue 13), in a subprocess on the same samples, in the same
+run: once with the default BLAS threads (what a user got) and once with one BLAS thread.
 ``run.py`` and ``scaling.py`` time the cases built here. Run: ``python benchmarks/identify.py``.
 """
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import tarfile
+import tempfile
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 import taskspace as ts
+
+BASELINE = "96dd30e"
+"""The commit whose ``identify.kinematics`` is "today's" in the comparison."""
 
 PLANAR_GOAL_S, KINEMATICS_GOAL_S = 0.05, 1.0
 """Goals of the identification issue [s]: planar fit of 1e5 samples, 7-DOF fit of 300 poses."""
@@ -104,6 +116,7 @@ def seven_dof() -> None:
         f"rank {fit.rank}/{len(fit.names)}; one Pinocchio FK pass {t_fk * 1e3:.2f} ms "
         f"(fit = {t_fit / t_fk:.0f} FK passes)"
     )
+    compare_with_baseline(t_fit)
     rngh = np.random.default_rng(3)
     qh = np.array([arm.random_configuration(rngh) for _ in range(200)])
     err = np.array(
@@ -116,6 +129,71 @@ def seven_dof() -> None:
         f"   held-out position RMS {np.sqrt(np.mean(np.sum(err**2, 1))) * 1e3:.4f} mm "
         "(goal < 0.1 mm)"
     )
+
+
+_BASELINE_SCRIPT = """
+import sys, time
+sys.path.insert(0, sys.argv[1])
+sys.path.insert(1, sys.argv[2])
+import identify as bench
+import taskspace as ts
+assert ts.__file__.startswith(sys.argv[1]), ts.__file__
+arm = ts.Arm.from_example("panda", ee="panda_hand")
+_, q, x = bench.kinematics_samples(arm)
+t0 = time.perf_counter()
+try:
+    fit = ts.identify.kinematics(arm, q, x)
+    print(time.perf_counter() - t0, fit.extra["iterations"])
+except Exception as err:
+    print(time.perf_counter() - t0, "raised", type(err).__name__, str(err)[:80])
+"""
+
+
+def baseline(one_thread: bool) -> str:
+    """Time the ``BASELINE`` commit's 7-DOF fit in a subprocess; '' when git cannot provide it."""
+    repo = Path(__file__).resolve().parent.parent
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = Path(tmp) / "base.tar"
+        done = subprocess.run(
+            ["git", "-C", str(repo), "archive", "-o", str(archive), BASELINE, "taskspace"],
+            capture_output=True,
+            check=False,
+        )
+        if done.returncode != 0:
+            return ""
+        with tarfile.open(archive) as tar:
+            tar.extractall(tmp, filter="data")
+        env = dict(os.environ)
+        if one_thread:
+            env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+        out = subprocess.run(
+            [sys.executable, "-c", _BASELINE_SCRIPT, tmp, str(Path(__file__).parent)],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=False,
+        )
+        return out.stdout.strip() or out.stderr.strip().splitlines()[-1]
+
+
+def compare_with_baseline(t_fit: float) -> None:
+    for one_thread in (False, True):
+        line = baseline(one_thread)
+        label = "1 BLAS thread" if one_thread else "default BLAS threads"
+        if not line:
+            print(f"   baseline {BASELINE}: not available (no git checkout)")
+            return
+        seconds, *rest = line.split(maxsplit=1)
+        try:
+            t_base = float(seconds)
+        except ValueError:
+            print(f"   baseline {BASELINE} ({label}): failed: {line}")
+            continue
+        print(
+            f"   baseline {BASELINE} ({label}): {t_base * 1e3:7.1f} ms ({' '.join(rest)}"
+            f"{' LM iterations' if rest and rest[0].isdigit() else ''}); today / baseline = "
+            f"{t_fit / t_base:.2f}"
+        )
 
 
 def online() -> None:

@@ -125,6 +125,10 @@ class WatchdogWarning(TaskspaceWarning):
     """A stale measurement was replaced by the watchdog's safe command (hold or zero)."""
 
 
+class IdentificationWarning(TaskspaceWarning):
+    """An identification returned a result that needs care (e.g. not converged)."""
+
+
 __all__ = [
     "ControlWarning",
     "DimensionError",
@@ -132,6 +136,7 @@ __all__ = [
     "FileFormatError",
     "FrameNotFoundError",
     "IdentificationError",
+    "IdentificationWarning",
     "MappingError",
     "NonFiniteError",
     "OutputError",

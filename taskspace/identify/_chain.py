@@ -87,18 +87,16 @@ class Chain:
         model, data = self.model, self.data
         N = Q.shape[0]
         nj = self.model.njoints
-        Rw = np.empty((N, nj, 3, 3))
-        pw = np.empty((N, nj, 3))
-        P = np.empty((N, 3))
-        R = np.empty((N, 3, 3))
+        H = np.empty((N, nj, 4, 4))
+        E = np.empty((N, 4, 4))
+        oMi, ee_id = data.oMi, self.ee_id
         for k in range(N):
             pin.forwardKinematics(model, data, Q[k])
-            M = pin.updateFramePlacement(model, data, self.ee_id)
-            P[k], R[k] = M.translation, M.rotation
+            E[k] = pin.updateFramePlacement(model, data, ee_id).homogeneous
             if jacobian:
-                for j in range(nj):
-                    oM = data.oMi[j]
-                    Rw[k, j], pw[k, j] = oM.rotation, oM.translation
+                H[k] = [M.homogeneous for M in oMi]
+        P, R = E[:, :3, 3], E[:, :3, :3]
+        Rw, pw = H[:, :, :3, :3], H[:, :, :3, 3]
         if not jacobian:
             return P, R, None, None
         Jp = np.zeros((N, 3, self.n_params))

@@ -23,6 +23,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from ..arm import Arm
+    from ..description.dh import DH
 
 
 _NEGLIGIBLE = 1e-9
@@ -71,6 +72,18 @@ class Fit:
         Number of samples N used.
     orientation_rms :
         RMS of the orientation residual angle [rad], NaN without orientation data.
+    converged :
+        True when the solver met its stopping rule; False when it ran out of
+        iterations (the best fit so far is returned, with a warning).
+    outliers :
+        Indices of the samples that a robust loss rejected (their residual norm is
+        beyond ``extra["outlier_threshold"]`` [m]); empty for least squares.
+    dh :
+        The fitted :class:`~taskspace.DH` table (from :func:`~taskspace.identify.dh`),
+        else None.
+    extra :
+        Solver details: ``iterations``, ``singular_values``, ``weights`` (robust
+        weight per sample), ``inlier_rms`` [m], ``noise_sigma`` [m] (robust fits).
     """
 
     parameters: np.ndarray
@@ -87,6 +100,9 @@ class Fit:
     n_samples: int = 0
     orientation_rms: float = float("nan")
     extra: dict[str, object] = field(default_factory=dict)
+    converged: bool = True
+    outliers: tuple[int, ...] = ()
+    dh: DH | None = None
 
     def __getitem__(self, name: str) -> float:
         """Value of the parameter called ``name``."""
@@ -102,7 +118,13 @@ class Fit:
             f"{len(self.names)}, condition number {self.condition_number:.3g}, "
             f"observability index {self.observability_index:.3g}, "
             f"residual RMS {self.residual_rms:.3g} m"
+            + ("" if self.converged else " (NOT converged: best fit so far)")
         ]
+        if self.outliers:
+            lines.append(
+                f"  {len(self.outliers)} outlier sample(s) rejected by the robust loss: "
+                f"{list(self.outliers)}"
+            )
         alone = np.asarray(self.extra.get("determined", self.estimated), dtype=bool)
         if not alone.all():
             lines.append(

@@ -50,8 +50,8 @@ import numpy as np
 from .._validation import as_measurement, as_vector, positive
 from ..errors import DimensionError, IdentificationError, ParameterError
 from ._chain import Chain
+from ._estimate import explain as _explain
 from .fit import analyse
-from .kinematic import _explain
 
 if TYPE_CHECKING:
     from ..arm import Arm
