@@ -22,13 +22,14 @@ is free, the true arm is always reachable: noise-free data are fitted exactly.
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .._validation import positive
-from ..errors import ParameterError
+from ..errors import IdentificationWarning, ParameterError
 from . import _advice
 from ._chain import Chain
 from ._data import Samples
@@ -131,5 +132,26 @@ def kinematics(
     with threadpool_limits(1, user_api="blas"):  # small matrices: threads only contend
         fields = estimate("kinematics", evaluate, chain.names, data, w, options, advise)
         chain.set(fields["parameters"])
+        _warn_large_change(fields["parameters"], chain.names, advise)
         fields["extra"]["nominal"] = model_arm
         return Fit(arm=chain.identified_arm(), **fields)
+
+
+LARGE_CHANGE = (0.05, 0.2)
+"""[m], [rad]: a placement change beyond these is a different arm, not a calibration."""
+
+
+def _warn_large_change(theta: np.ndarray, names: tuple[str, ...], advise: Any) -> None:
+    """Warn when the fit moves a placement by more than ``LARGE_CHANGE`` (with the advice)."""
+    d = theta.reshape(-1, 6)
+    shift, turn = np.linalg.norm(d[:, :3], axis=1), np.linalg.norm(d[:, 3:], axis=1)
+    k = int(np.argmax(np.maximum(shift / LARGE_CHANGE[0], turn / LARGE_CHANGE[1])))
+    if shift[k] > LARGE_CHANGE[0] or turn[k] > LARGE_CHANGE[1]:
+        where = names[6 * k].rsplit(".", 1)[0]
+        warnings.warn(
+            f"kinematics: the fit moves the placement of {where!r} by {shift[k]:.3g} m and "
+            f"{turn[k]:.3g} rad, far beyond manufacturing tolerances: "
+            + "; ".join(advise() or ["check that the data and the nominal arm match"]),
+            IdentificationWarning,
+            stacklevel=3,
+        )
