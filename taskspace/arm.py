@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from . import joints as _joints
 from ._validation import as_matrix, as_vector
 from .description.examples import EXAMPLES, example_urdf
 from .description.link_errors import perturb_placements
@@ -284,6 +285,21 @@ class Arm:
                 theta = rng.uniform(-np.pi, np.pi)
                 q[j.idx_q : j.idx_q + 2] = (math.cos(theta), math.sin(theta))
         return q
+
+    def angles(self, q: Any) -> np.ndarray:
+        """Joint angles θ (nv,) [rad; m for prismatic] of q: ``q ⊖ neutral``.
+
+        A continuous joint's ``(cos θ, sin θ)`` becomes ``θ ∈ (−π, π]``; the order is that
+        of :attr:`joint_names` (:mod:`taskspace.joints`).
+        """
+        return _joints.angles(self.model, q)
+
+    def q_from_angles(self, theta: Any) -> np.ndarray:
+        """Configuration q (nq,) from joint angles θ (nv,): ``neutral ⊕ θ``.
+
+        The inverse of :meth:`angles` (continuous joints: ``(cos θ, sin θ)``).
+        """
+        return _joints.q_from_angles(self.model, theta)
 
     def integrate(self, q: Any, dq: Any) -> np.ndarray:
         """q ⊕ dq on the configuration manifold (``pin.integrate``)."""

@@ -149,8 +149,11 @@ def test_failed_and_diverged_runs_are_rows() -> None:
 
 
 def test_a_singular_start_fails_and_names_the_error() -> None:
-    """J⁻¹ of the stretched (singular) arm: nothing runs, the row says why."""
-    row = run_spec(RunSpec(mapping="inverse", trajectory="hold", duration=0.1))
+    """J⁻¹ of the stretched (singular) arm: nothing runs, the row says why.
+
+    The default start is well conditioned (taskspace.start); q0 forces the stretched arm."""
+    assert run_spec(RunSpec(mapping="inverse", trajectory="hold", duration=0.1))["samples"] > 0
+    row = run_spec(RunSpec(mapping="inverse", trajectory="hold", duration=0.1, q0=(0.0, 0.0)))
     assert row["status"] == "failed" and row["samples"] == 0
     assert row["message"].startswith("SingularJacobianError")
 

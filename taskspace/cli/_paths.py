@@ -16,22 +16,10 @@ from ..errors import ParameterError, SimulationWarning
 
 
 def start_configuration(arm: Any) -> np.ndarray:
-    """A well-conditioned start: preset, paper start (two-link), neutral, or the best of 32."""
-    from ..studies.compare import preset_configuration
-    from ..trajectories import paper_two_link_start_q
+    """The start of every entry point: :func:`taskspace.start.start_configuration`."""
+    from ..start import start_configuration as choose
 
-    if arm.name == "two_link":
-        lengths = [float(np.linalg.norm(p.translation)) for p in arm.link_placements()[1:]]
-        return paper_two_link_start_q(lengths[0], lengths[1])
-    preset = preset_configuration(arm)
-    if preset is not None:
-        return preset
-    q = arm.neutral()
-    if arm.manipulability(q) > 1e-3:
-        return q
-    rng = np.random.default_rng(0)
-    candidates = [arm.random_configuration(rng) for _ in range(32)]
-    return max(candidates, key=arm.manipulability)
+    return choose(arm)
 
 
 def _directions(

@@ -42,17 +42,15 @@ from ..motor import DCMotor
 from ..plant import Plant
 from ..result import Result
 from ..simulate import simulate
+from ..start import PRESETS, dof_limits, start_configuration
 from ..trajectories import Reference, Trajectory, min_jerk_profile
 from ._progress import progress_reporter
 
 MAPPINGS: tuple[str, ...] = MAPPING_NAMES
 """The mappings compared by default (names of :func:`taskspace.make_mapping`)."""
 
-START_CONFIGURATIONS: dict[str, tuple[float, ...]] = {
-    "ur5": (0.0, -1.2, 1.6, -1.9, -1.5708, 0.0),
-    "panda": (0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.785),
-}
-"""Well-conditioned start configurations [rad] of some example arms (by ``arm.name``)."""
+START_CONFIGURATIONS: dict[str, tuple[float, ...]] = PRESETS
+"""Well-conditioned starts [rad] of some example arms: :data:`taskspace.start.PRESETS`."""
 
 COLUMNS: tuple[str, ...] = (
     "mapping",
@@ -136,19 +134,22 @@ def near_singular_configuration(
 ) -> np.ndarray:
     """Configuration near a singularity, reached from ``q0`` by moving one joint.
 
-    Moves each joint alone from ``q0`` towards either limit (at most ±π away) in ``samples``
-    steps, stopping where the manipulability ``w = sqrt(det(J Jᵀ))`` falls below
+    Moves each joint angle alone (:meth:`~taskspace.Arm.angles`, so continuous joints
+    count once) from ``q0`` towards either limit (at most ±π away) in ``samples`` steps,
+    stopping where the manipulability ``w = sqrt(det(J Jᵀ))`` falls below
     ``singular_fraction`` · w(q0), and returns the configuration of lowest ``w`` met: the
     joint segment ``q0 → q_near`` comes near a singularity without crossing it.
     """
     w0 = arm.manipulability(q0)
-    lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
+    lo, hi = dof_limits(arm)
+    theta0 = arm.angles(q0)
     best, best_w = np.array(q0, dtype=float), np.inf
-    for j in range(arm.nq):
-        for end in (max(lo[j], q0[j] - np.pi), min(hi[j], q0[j] + np.pi)):
-            for value in np.linspace(q0[j], end, samples)[1:]:
-                q = np.array(q0, dtype=float)
-                q[j] = value
+    for j in range(arm.nv):
+        for end in (max(lo[j], theta0[j] - np.pi), min(hi[j], theta0[j] + np.pi)):
+            for value in np.linspace(theta0[j], end, samples)[1:]:
+                dq = np.zeros(arm.nv)
+                dq[j] = value - theta0[j]
+                q = arm.integrate(q0, dq)
                 w = arm.manipulability(q)
                 if w < singular_fraction * w0:
                     break  # do not cross the singularity
@@ -160,19 +161,21 @@ def near_singular_configuration(
 class JointSegmentPath(Trajectory):
     """Task path of the true arm moving along the joint segment ``q0 → q_near → q0``.
 
-    ``q(t) = q0 + s(t) (q_near − q0)`` with a min-jerk ``s`` from 0 to 1 in the first half
-    of ``duration`` and back to 0 in the second; the reference is the true arm's task
-    position ``x = FK(q)``, its velocity ``ẋ = J(q) q̇`` and acceleration
-    ``ẍ = J q̈ + J̇ q̇`` (J̇ q̇ by a central difference of J along q̇). Angular rows of a
-    pose task therefore carry the angular velocity ω [rad/s] the controller expects
-    (:mod:`taskspace.controller`), not the derivative of a rotation vector.
+    ``q(t) = q0 ⊕ s(t) Δ``, ``Δ = q_near ⊖ q0`` (nv,) (``pin.integrate`` /
+    ``pin.difference``, so continuous joints move along their circle) with a min-jerk
+    ``s`` from 0 to 1 in the first half of ``duration`` and back to 0 in the second;
+    the reference is the true arm's task position ``x = FK(q)``, its velocity
+    ``ẋ = J(q) q̇`` and acceleration ``ẍ = J q̈ + J̇ q̇`` (J̇ q̇ by a central difference
+    of J along q̇). Angular rows of a pose task therefore carry the angular velocity
+    ω [rad/s] the controller expects (:mod:`taskspace.controller`), not the derivative
+    of a rotation vector.
     """
 
     def __init__(self, arm: Arm, q0: np.ndarray, q_near: np.ndarray, duration: float) -> None:
         duration = positive("duration [s]", duration)
         self.arm = arm
-        self.q0 = np.array(q0, dtype=float)
-        self.dq = np.array(q_near, dtype=float) - self.q0
+        self.q0 = arm.check_q(np.array(q0, dtype=float)).copy()
+        self.dq = arm.difference(self.q0, q_near)
         self.duration: float = float(duration)
         self.dim = arm.task_dim
 
@@ -185,10 +188,15 @@ class JointSegmentPath(Trajectory):
 
     def sample(self, t: float) -> Reference:
         s, sd, sdd = self._progress(float(t))
-        q, qd, qdd = self.q0 + s * self.dq, sd * self.dq, sdd * self.dq
-        J = self.arm.jacobian(q)
+        arm = self.arm
+        q, qd, qdd = arm.integrate(self.q0, s * self.dq), sd * self.dq, sdd * self.dq
+        J = arm.jacobian(q)
         h = 1e-6
-        Jdot_qd = (self.arm.jacobian(q + h * qd) - self.arm.jacobian(q - h * qd)) @ qd / (2 * h)
+        Jdot_qd = (
+            (arm.jacobian(arm.integrate(q, h * qd)) - arm.jacobian(arm.integrate(q, -h * qd)))
+            @ qd
+            / (2 * h)
+        )
         return Reference(self.arm.task_position(q), J @ qd, J @ qdd + Jdot_qd)
 
 
@@ -203,13 +211,6 @@ def preset_configuration(arm: Arm) -> np.ndarray | None:
     """The arm's entry of :data:`START_CONFIGURATIONS` [rad], or ``None`` if it has none."""
     preset = START_CONFIGURATIONS.get(arm.name.lower())
     return np.array(preset) if preset is not None and len(preset) == arm.nq else None
-
-
-def _start(arm: Arm, q0: Any) -> np.ndarray:
-    if q0 is not None:
-        return arm.check_q(q0)
-    preset = preset_configuration(arm)
-    return arm.neutral() if preset is None else preset
 
 
 def compare_mappings(
@@ -248,7 +249,8 @@ def compare_mappings(
     seed :
         Seed of the link errors.
     q0 :
-        Start configuration [rad]; default a preset (:data:`START_CONFIGURATIONS`) or neutral.
+        Start configuration (nq,); default :func:`taskspace.start.start_configuration`
+        (the same start as the CLI and a sweep: well-conditioned, inside the joint limits).
     trajectory :
         Desired path; default :func:`near_singular_path`.
     motors :
@@ -271,7 +273,7 @@ def compare_mappings(
         raise ParameterError(f"mappings must name at least one of {', '.join(MAPPINGS)}")
     std = link_error_std
     true_arm = model.with_link_errors(std=std, seed=seed) if np.any(np.asarray(std) > 0) else model
-    start = _start(model, q0)
+    start = start_configuration(model, q0)
     q_near = near_singular_configuration(model, start, singular_fraction)
     n = max(1, round(duration / dt))
     traj = (

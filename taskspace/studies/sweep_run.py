@@ -39,21 +39,14 @@ from ..pid import PID
 from ..plant import Plant
 from ..sensors import Sensors
 from ..simulate import simulate
+from ..start import start_configuration
 from ..trajectories import Circle, Fixed, Trajectory, paper_two_link
 
-SCHEMA = 1
+SCHEMA = 2
 """Version of the row format and of the spec → run recipe (part of every run id)."""
 
 TRAJECTORIES = ("auto", "paper", "circle", "hold")
 """Names accepted by ``RunSpec.trajectory``."""
-
-_HOME: dict[str, tuple[float, ...]] = {
-    # well-conditioned start poses (the neutral poses of these arms are singular)
-    "ur3": (0.0, -1.2, 1.5, -1.9, -1.5708, 0.0),
-    "ur5": (0.0, -1.2, 1.5, -1.9, -1.5708, 0.0),
-    "ur10": (0.0, -1.2, 1.5, -1.9, -1.5708, 0.0),
-    "panda": (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
-}
 
 
 @dataclass(frozen=True)
@@ -100,6 +93,10 @@ class RunSpec:
     diverge_error :
         A run whose peak task error exceeds this [m] counts as diverged (as does one the
         simulator stops on NaN/Inf).
+    q0 :
+        Start configuration (nq,) [rad]; ``None`` for
+        :func:`taskspace.start.start_configuration` (the start the CLI and
+        :func:`~taskspace.studies.compare_mappings` use too).
     """
 
     arm: str = "two_link"
@@ -118,8 +115,11 @@ class RunSpec:
     gravity: bool = True
     joint_damping: float = 0.0
     diverge_error: float = 0.5
+    q0: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.q0 is not None:
+            object.__setattr__(self, "q0", tuple(float(v) for v in self.q0))
         if self.gains is not None:
             g = tuple(float(v) for v in self.gains)
             if len(g) != 3:
@@ -164,6 +164,7 @@ class RunSpec:
         """The resolved fields as a JSON-able dict (``gains`` as a list or None)."""
         d = asdict(self.resolved())
         d["gains"] = None if d["gains"] is None else list(d["gains"])
+        d["q0"] = None if d["q0"] is None else list(d["q0"])
         return d
 
     @classmethod
@@ -223,8 +224,7 @@ def start_and_path(spec: RunSpec, model: Arm) -> tuple[np.ndarray, Trajectory]:
         l1, l2 = (float(np.linalg.norm(M.translation)) for M in model.link_placements()[1:])
         path = paper_two_link(l1, l2)
         return path.start_q(), path
-    home = _HOME.get(spec.arm)
-    q0 = model.neutral() if home is None or len(home) != model.nq else np.array(home)
+    q0 = start_configuration(model, spec.q0)
     x0 = model.task_position(q0)
     if spec.trajectory == "hold":
         target = x0.copy()
