@@ -37,12 +37,13 @@ from ..controller_base import Controller, Measurement
 from ..errors import MappingError, ParameterError, SimulationError, SingularJacobianError
 from ..gains import joint_damping as suggested_joint_damping
 from ..gains import suggest
+from ..limits import dof_limits
 from ..mappings import MAPPING_NAMES
 from ..motor import DCMotor
 from ..plant import Plant
 from ..result import Result
 from ..simulate import simulate
-from ..start import PRESETS, dof_limits, start_configuration
+from ..start import PRESETS, start_configuration
 from ..trajectories import Reference, Trajectory, min_jerk_profile
 from ._progress import progress_reporter
 
