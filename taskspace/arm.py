@@ -18,7 +18,9 @@ import numpy as np
 import pinocchio as pin
 
 from . import joints as _joints
+from ._numerics import finite_result
 from ._validation import as_matrix, as_vector
+from .description.checks import check_moving_mass
 from .description.examples import EXAMPLES, example_urdf
 from .description.link_errors import perturb_placements
 from .description.load import load_urdf, reduce_model, resolve_frame
@@ -155,12 +157,11 @@ class Arm:
             Folders for ``package://`` paths (default: the file's folder and
             its parents).
         """
-        if package_dirs is None:
-            package_dirs = _default_package_dirs(path_or_text)
         loaded = load_urdf(path_or_text, package_dirs)
         full = loaded.model
         ee_id = resolve_frame(full, ee)
         model = reduce_model(full, ee_id, lock_joints)
+        check_moving_mass(model, loaded.source)
         g = gravity if gravity is not None else loaded.gravity
         if g is not None:
             model.gravity.linear = as_vector("gravity", g, 3)
@@ -170,7 +171,7 @@ class Arm:
             task,
             name=name or full.name,
             source_urdf=loaded.text,
-            package_dirs=package_dirs,
+            package_dirs=loaded.package_dirs,
         )
         return arm
 
@@ -385,10 +386,14 @@ class Arm:
         return pin.computeGeneralizedGravity(self.model, self.data, self.check_q(q))
 
     def rnea(self, q: Any, v: Any, a: Any) -> np.ndarray:
-        """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) [N·m] (RNEA)."""
-        return pin.rnea(
-            self.model, self.data, self.check_q(q), self.check_v(v), self.check_v(a, "a")
-        )
+        """Inverse dynamics τ = M(q) a + C(q, v) v + g(q) [N·m] (RNEA).
+
+        A non-finite τ from finite inputs (e.g. v = 1e200 rad/s, whose square overflows) is
+        a :class:`~taskspace.errors.NumericalOverflowError`, never NaN.
+        """
+        q, v, a = self.check_q(q), self.check_v(v), self.check_v(a, "a")
+        tau = pin.rnea(self.model, self.data, q, v, a)
+        return finite_result("rnea", tau, {"q": q, "v": v, "a": a}, self.model)
 
     def mass_matrix(self, q: Any) -> np.ndarray:
         """Joint-space inertia M(q) [kg·m²], symmetric, (nv, nv), armature included (CRBA)."""
@@ -397,13 +402,20 @@ class Arm:
 
     def coriolis(self, q: Any, v: Any) -> np.ndarray:
         """Coriolis matrix C(q, v) with Ṁ - 2C skew-symmetric, (nv, nv)."""
-        return pin.computeCoriolisMatrix(self.model, self.data, self.check_q(q), self.check_v(v))
+        q, v = self.check_q(q), self.check_v(v)
+        C = pin.computeCoriolisMatrix(self.model, self.data, q, v)
+        return finite_result("coriolis", C, {"q": q, "v": v}, self.model)
 
     def forward_dynamics(self, q: Any, v: Any, tau: Any) -> np.ndarray:
-        """Joint accelerations q̈ = M⁻¹(τ - C v - g) [rad/s²] (ABA, armature included)."""
-        return pin.aba(
-            self.model, self.data, self.check_q(q), self.check_v(v), self.check_v(tau, "tau")
-        )
+        """Joint accelerations q̈ = M⁻¹(τ - C v - g) [rad/s²] (ABA, armature included).
+
+        Never returns NaN: overflowing inputs (e.g. τ = 1e308 N·m) raise
+        :class:`~taskspace.errors.NumericalOverflowError`, a singular M(q) (links with no
+        mass or inertia) :class:`~taskspace.errors.NumericalError`.
+        """
+        q, v, tau = self.check_q(q), self.check_v(v), self.check_v(tau, "tau")
+        a = pin.aba(self.model, self.data, q, v, tau)
+        return finite_result("forward_dynamics", a, {"q": q, "v": v, "tau": tau}, self.model)
 
     # ------------------------------------------------------------ modification
     def copy(self, task: str | Sequence[int] | None = None) -> Arm:
@@ -540,10 +552,3 @@ class Arm:
         from .description.export import write_urdf
 
         return write_urdf(self, Path(path))
-
-
-def _default_package_dirs(path_or_text: str | Path) -> list[str]:
-    if isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
-        return []
-    p = Path(path_or_text).resolve().parent
-    return [str(d) for d in [p, *list(p.parents)[:3]]]

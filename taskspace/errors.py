@@ -57,6 +57,14 @@ class SingularJacobianError(TaskspaceError, ArithmeticError):
         self.condition_number = condition_number
 
 
+class NumericalError(TaskspaceError, ArithmeticError):
+    """Finite inputs gave a non-finite result (e.g. a singular mass matrix M(q))."""
+
+
+class NumericalOverflowError(NumericalError, OverflowError):
+    """Inputs so large that float64 overflows (beyond ±1.8e308) inside the computation."""
+
+
 class TrajectoryError(TaskspaceError, ValueError):
     """A trajectory is ill-defined or does not match the task dimension."""
 
@@ -139,6 +147,8 @@ __all__ = [
     "IdentificationWarning",
     "MappingError",
     "NonFiniteError",
+    "NumericalError",
+    "NumericalOverflowError",
     "OutputError",
     "ParameterError",
     "SimulationError",

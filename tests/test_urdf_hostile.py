@@ -283,7 +283,8 @@ def _chain(n: int) -> str:
     return f'<robot name="chain">{links}{joints}</robot>'
 
 
-def test_long_chain_needs_no_recursion() -> None:
+def test_long_chain_needs_no_recursion(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(urdf_checks.tree, "MAX_DOF", 10**6)  # the tree check itself is O(n)
     text = _chain(3 * sys.getrecursionlimit())
     urdf_checks.check_urdf_text(text, "<chain>")
     bad = text.replace('<parent link="l0"/>', '<parent link="l7"/>')  # a loop l1..l7

@@ -1,27 +1,48 @@
 """From a URDF file or string to a validated, reduced Pinocchio model.
 
-The pipeline is: read (with a size limit) → :func:`~taskspace.description.checks.check_urdf_text`
-(no DOCTYPE, no entities: nothing is expanded or fetched) → Pinocchio's parser →
-:func:`~taskspace.description.checks.check_model` (Pinocchio loads a zero joint axis, a
-negative mass or a NaN inertia silently) → end-effector frame resolution →
-locking of the joints that do not move the end effector (fingers, other branches).
+The pipeline is: read (with a size limit; UTF-8, UTF-16 with a byte-order mark) →
+:func:`~taskspace.description.checks.check_urdf_text` (one hardened parse: no DOCTYPE, no
+entities, nothing is expanded or fetched; then the tree and every number) → Pinocchio's
+parser, with urdfdom's console output captured at the file-descriptor level and forwarded
+into the error or warning → :func:`~taskspace.description.checks.check_model` (Pinocchio
+loads a zero joint axis, a negative mass or a NaN inertia silently) → end-effector frame
+resolution → locking of the joints that do not move the end effector (fingers, other
+branches).
 """
 
 from __future__ import annotations
 
+import contextlib
+import difflib
+import os
 import re
-from collections.abc import Iterable, Mapping, Sequence
+import stat
+import sys
+import tempfile
+import warnings
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
-from ..errors import FrameNotFoundError, UrdfError
+from ..errors import FrameNotFoundError, UrdfError, UrdfWarning
 from . import checks as urdf_checks
+from .checks import gravity_hint
+from .checks._problems import user_stacklevel
 
-MAX_URDF_BYTES = getattr(urdf_checks, "MAX_URDF_BYTES", 50 * 1024 * 1024)
-_GRAVITY_HINT = re.compile(r"<gravity\s+xyz\s*=\s*\"([^\"]*)\"\s*/>")
+MAX_URDF_BYTES = urdf_checks.MAX_URDF_BYTES
+_MAX_PATH = 4096  # longer strings are not file paths (PATH_MAX on Linux)
+_ANSI = re.compile(r"\x1b\[[0-9;]*[A-Za-z]")
+_SOURCE_LINE = re.compile(r"at line \d+ in \S+\Z")  # urdfdom's C++ source positions
+_BOMS = (
+    (b"\xef\xbb\xbf", "utf-8-sig"),
+    (b"\xff\xfe", "utf-16"),
+    (b"\xfe\xff", "utf-16"),
+)
+
+__all__ = ["LoadedUrdf", "gravity_hint", "load_urdf", "read_urdf_text"]
 
 
 class LoadedUrdf(NamedTuple):
@@ -31,66 +52,179 @@ class LoadedUrdf(NamedTuple):
     text: str
     source: str
     gravity: np.ndarray | None
+    package_dirs: list[str]
 
 
 def read_urdf_text(path_or_text: str | Path) -> tuple[str, str]:
-    """Return (text, source name) from a path or from URDF text itself."""
-    if isinstance(path_or_text, str) and path_or_text.lstrip().startswith("<"):
-        return path_or_text, "<URDF string>"
-    if not isinstance(path_or_text, (str, Path)):
+    """Return (text, source name) from a path or from URDF text itself.
+
+    A string whose first character other than whitespace and a byte-order mark is ``<``
+    is URDF text; any other string is a file path.
+
+    Raises
+    ------
+    UrdfError
+        A value that is neither; a path that does not exist, is a folder, a FIFO or
+        another non-regular file, loops through symbolic links, is too long, or names a
+        file that is too large or not text (UTF-8, or UTF-16 with a byte-order mark).
+    """
+    if isinstance(path_or_text, str):
+        text = path_or_text.lstrip("\ufeff")
+        if text.lstrip().startswith("<"):  # an XML declaration must come first: drop the rest
+            return (text.lstrip() if text.lstrip().startswith("<?xml") else text), "<URDF string>"
+        if len(path_or_text) > _MAX_PATH or "\n" in path_or_text:
+            raise UrdfError(
+                f"expected a URDF file path or URDF text, got a {len(path_or_text)}-character "
+                f"string starting {_excerpt(path_or_text)}: URDF text starts with '<' and a "
+                "path holds no newline and is at most 4096 characters"
+            )
+    elif not isinstance(path_or_text, Path):
         raise UrdfError(
             f"expected a URDF file path or URDF text, got {type(path_or_text).__name__}"
         )
     path = Path(path_or_text)
-    if path.is_dir():
-        raise UrdfError(f"URDF path {str(path)!r} is a directory; pass the .urdf file inside it")
-    if not path.is_file():
+    _check_regular_file(path)
+    return _decode(path.read_bytes(), path), str(path)
+
+
+def _excerpt(text: str, size: int = 40) -> str:
+    return repr(text[:size]) + ("..." if len(text) > size else "")
+
+
+def _check_regular_file(path: Path) -> None:
+    """The path names an existing regular file of at most MAX_URDF_BYTES (UrdfError)."""
+    shown = _excerpt(str(path), 200)
+    try:
+        info = path.stat()
+    except FileNotFoundError:
         raise UrdfError(
-            f"URDF file {str(path)!r} does not exist (text not starting with '<' is read as a "
+            f"URDF file {shown} does not exist (text not starting with '<' is read as a "
             "file path); check the path, or pass the URDF XML itself"
-        )
-    size = path.stat().st_size
-    if size > MAX_URDF_BYTES:
+        ) from None
+    except (OSError, RuntimeError, ValueError, UnicodeError) as err:  # ELOOP, ENAMETOOLONG...
+        raise UrdfError(f"URDF path {shown} cannot be read: {_os_reason(err)}") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise UrdfError(f"URDF path {shown} is a directory; pass the .urdf file inside it")
+    if not stat.S_ISREG(info.st_mode):
+        kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else "not a regular file"
         raise UrdfError(
-            f"{path}: {size / 1e6:.1f} MB is larger than the {MAX_URDF_BYTES / 1e6:.0f} MB "
-            "limit for a URDF; is this the right file?"
+            f"URDF path {shown} is {kind}; taskspace reads URDFs from regular files only "
+            "(read the stream yourself and pass the text)"
         )
-    raw = path.read_bytes()
+    if info.st_size > MAX_URDF_BYTES:
+        raise UrdfError(
+            f"{path}: {info.st_size / 1e6:.1f} MB is larger than the "
+            f"{MAX_URDF_BYTES / 1e6:.0f} MB limit for a URDF; is this the right file?"
+        )
+
+
+def _os_reason(err: BaseException) -> str:
+    if isinstance(err, OSError) and err.strerror:
+        return err.strerror.lower()
+    return str(err) or type(err).__name__
+
+
+def _decode(raw: bytes, path: Path) -> str:
+    """UTF-8 (optionally with a BOM) or UTF-16 with a BOM; anything else is refused."""
+    for bom, codec in _BOMS:
+        if raw.startswith(bom):
+            try:
+                return raw.decode(codec)
+            except UnicodeDecodeError as err:
+                raise UrdfError(f"{path}: not valid {codec.upper()} text ({err})") from None
+    if raw[:2] in (b"<\x00", b"\x00<"):
+        raise UrdfError(
+            f"{path}: UTF-16 text without a byte-order mark; save it as UTF-8 (or UTF-16 "
+            "with a BOM)"
+        )
     if b"\x00" in raw[:8192]:
         raise UrdfError(f"{path}: binary data, not a URDF (XML text) file")
     try:
-        return raw.decode("utf-8"), str(path)
+        return raw.decode("utf-8")
     except UnicodeDecodeError as err:
-        raise UrdfError(f"{path}: not UTF-8 text ({err}); a URDF must be an XML text file") from err
+        raise UrdfError(
+            f"{path}: not UTF-8 text ({err}); a URDF must be an XML text file"
+        ) from None
 
 
-def gravity_hint(text: str, source: str) -> np.ndarray | None:
-    """The ``<gravity xyz="..."/>`` hint of taskspace URDFs (e.g. the two-link arm), or None."""
-    match = _GRAVITY_HINT.search(text)
-    if match is None:
-        return None
-    try:
-        g = np.array([float(v) for v in match.group(1).split()])
-    except ValueError as err:
-        raise UrdfError(f"{source}: <gravity xyz={match.group(1)!r}> is not 3 numbers") from err
-    if g.shape != (3,) or not np.isfinite(g).all():
-        raise UrdfError(f"{source}: <gravity xyz={match.group(1)!r}> must be 3 finite numbers")
-    return g
+def default_package_dirs(source: str) -> list[str]:
+    """The folder of a URDF file and three above it (for ``package://`` paths); none for text."""
+    if not os.path.isfile(source):
+        return []
+    folder = Path(source).resolve().parent
+    return [str(d) for d in [folder, *list(folder.parents)[:3]]]
 
 
-def load_urdf(path_or_text: str | Path, package_dirs: Sequence[str] = ()) -> LoadedUrdf:
-    """Read, check and parse a URDF into a full (unreduced) Pinocchio model."""
+def load_urdf(path_or_text: str | Path, package_dirs: Sequence[str] | None = None) -> LoadedUrdf:
+    """Read, check and parse a URDF into a full (unreduced) Pinocchio model.
+
+    ``package_dirs=None`` searches the file's folder and the three above it.
+    """
     text, source = read_urdf_text(path_or_text)
-    if not text.strip():
-        raise UrdfError(f"{source}: empty file; a URDF needs a <robot> element")
+    dirs = default_package_dirs(source) if package_dirs is None else list(package_dirs)
     urdf_checks.check_urdf_text(text, source)
-    try:
-        model = pin.buildModelFromXML(text)
-    except Exception as err:  # Pinocchio/urdfdom raise bare ValueError/RuntimeError
-        raise UrdfError(f"{source}: Pinocchio could not parse this URDF: {err}") from err
+    model = _build_model(text, source)
     urdf_checks.check_model(model, text, source)
-    urdf_checks.check_mesh_paths(text, package_dirs, source)
-    return LoadedUrdf(model, text, source, gravity_hint(text, source))
+    urdf_checks.check_mesh_paths(text, dirs, source)
+    return LoadedUrdf(model, text, source, gravity_hint(text, source), dirs)
+
+
+def _build_model(text: str, source: str) -> pin.Model:
+    """``pin.buildModelFromXML`` with urdfdom's console output turned into the message."""
+    with _captured_output() as output:
+        try:
+            model = pin.buildModelFromXML(text)
+        except Exception as err:  # Pinocchio/urdfdom raise bare ValueError/RuntimeError
+            failure: Exception | None = err
+        else:
+            failure = None
+    said = _meaningful(output)
+    if failure is not None:
+        extra = f"; urdfdom said: {said}" if said else ""
+        raise UrdfError(
+            f"{source}: Pinocchio could not parse this URDF: {failure}{extra}"
+        ) from failure
+    if said:
+        warnings.warn(
+            f"{source}: urdfdom reported while parsing: {said}",
+            UrdfWarning,
+            stacklevel=user_stacklevel(),
+        )
+    return model
+
+
+@contextlib.contextmanager
+def _captured_output() -> Iterator[list[str]]:
+    """Redirect file descriptors 1 and 2 (where urdfdom's C++ code prints) to a temporary
+    file; the captured text is in the yielded list after the block."""
+    output: list[str] = []
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(Exception):
+            stream.flush()
+    try:
+        saved = [os.dup(1), os.dup(2)]
+    except OSError:  # no such descriptors (e.g. a daemon): nothing can reach a terminal
+        yield output
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield output
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            sink.seek(0)
+            output.append(sink.read(1 << 16).decode("utf-8", "replace"))
+
+
+def _meaningful(output: list[str], limit: int = 500) -> str:
+    """The captured lines, without colour codes and blank lines, joined and shortened."""
+    lines = [_ANSI.sub("", line).strip() for text in output for line in text.splitlines()]
+    said = " | ".join(line for line in lines if line and not _SOURCE_LINE.match(line))
+    return said if len(said) <= limit else said[:limit] + " ..."
 
 
 def resolve_frame(model: pin.Model, name: str | None) -> int:
@@ -106,13 +240,23 @@ def resolve_frame(model: pin.Model, name: str | None) -> int:
     matches = [i for i, f in enumerate(model.frames) if f.name == name]
     if not matches:
         links = [model.frames[i].name for i in bodies]
-        others = sorted({f.name for f in model.frames} - set(links))
         raise FrameNotFoundError(
-            f"no frame named {name!r}; links: {', '.join(links)}"
-            + (f"; other frames: {', '.join(others)}" if others else "")
+            f"no frame named {_excerpt(str(name), 60)}{_suggest(str(name), links, 'links')}"
         )
     body_matches = [i for i in matches if model.frames[i].type == pin.BODY]
     return body_matches[0] if body_matches else matches[-1]
+
+
+def _suggest(name: str, known: list[str], what: str, shown: int = 3) -> str:
+    """``; did you mean 'a', 'b'? N links: 'x', 'y', ..., 'z'`` (a short message)."""
+    close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+    hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
+    if len(known) <= 2 * shown:
+        listed = ", ".join(_excerpt(k) for k in known)
+    else:
+        ends = [*known[:shown], "...", *known[-shown:]]
+        listed = ", ".join(k if k == "..." else _excerpt(k) for k in ends)
+    return f"{hint}; {len(known)} {what}: {listed}"
 
 
 def support_joints(model: pin.Model, frame_id: int) -> list[int]:
@@ -143,8 +287,10 @@ def reduce_model(
     )
     for name, value in named.items():
         if not model.existJointName(name):
-            joints = ", ".join(list(model.names)[1:])
-            raise FrameNotFoundError(f"cannot lock joint {name!r}: no such joint; joints: {joints}")
+            raise FrameNotFoundError(
+                f"cannot lock joint {_excerpt(str(name), 60)}: no such joint"
+                + _suggest(str(name), list(model.names)[1:], "joints")
+            )
         jid = model.getJointId(name)
         to_lock.add(jid)
         if value is not None:

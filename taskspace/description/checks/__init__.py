@@ -23,17 +23,25 @@ listing them, each naming the link or joint, what was found and what is expected
 
 from __future__ import annotations
 
+from .gravity import MAX_GRAVITY, gravity_hint
 from .mesh import check_mesh_paths
-from .model import check_model
+from .model import MAX_INERTIA, MAX_MASS, MIN_MASS, check_model, check_moving_mass
 from .text import MAX_URDF_BYTES, MAX_XML_DEPTH, MAX_XML_ELEMENTS
-from .tree import JOINT_TYPES, check_urdf_text
+from .tree import JOINT_TYPES, MAX_DOF, check_urdf_text
 
 __all__ = [
     "JOINT_TYPES",
+    "MAX_DOF",
+    "MAX_GRAVITY",
+    "MAX_INERTIA",
+    "MAX_MASS",
     "MAX_URDF_BYTES",
     "MAX_XML_DEPTH",
     "MAX_XML_ELEMENTS",
+    "MIN_MASS",
     "check_mesh_paths",
     "check_model",
+    "check_moving_mass",
     "check_urdf_text",
+    "gravity_hint",
 ]

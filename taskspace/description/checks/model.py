@@ -17,6 +17,12 @@ from .text import parse
 from .values import INERTIA, to_float, to_vector
 
 _MOVABLE = ("revolute", "continuous", "prismatic")
+MAX_MASS = 1e6
+"""Largest link mass accepted [kg] (1000 t); larger is a unit error or a typo."""
+MIN_MASS = 1e-12
+"""Smallest non-zero link mass accepted [kg] (a nanogram); smaller ones overflow M⁻¹."""
+MAX_INERTIA = 1e6
+"""Largest |inertia component| accepted [kg·m²]."""
 _AXIS_TOL = 1e-4  # |‖axis‖ - 1| above this is reported; below it is print rounding
 
 
@@ -46,8 +52,7 @@ def check_model(model: pin.Model, text: str, source: str) -> None:
         An axis whose norm is not 1 (Pinocchio normalises it); principal moments violating
         the triangle inequality I₁ + I₂ ≥ I₃ (no rigid body has them); a revolute or
         prismatic joint with lower = upper (it cannot move); a floating or planar joint
-        (taskspace would drive its degrees of freedom as if actuated); a mimic joint that
-        names a missing joint.
+        (taskspace would drive its degrees of freedom as if actuated).
     """
     urdf = parse(text, source)
     problems = Problems(source)
@@ -62,9 +67,8 @@ def check_model(model: pin.Model, text: str, source: str) -> None:
         )
     for link in urdf.links:
         _check_inertial(link, problems)
-    joint_names = {j.get("name") for j in urdf.joints}
     for joint in urdf.joints:
-        _check_joint(joint, joint_names, problems)
+        _check_joint(joint, problems)
     if not problems.errors:  # backstop: what reached the model must be finite and ordered
         _check_model_values(model, problems)
     problems.finish()
@@ -80,9 +84,21 @@ def _check_inertial(link: ET.Element, problems: Problems) -> None:
     mass = to_float(mass_elem.get("value") if mass_elem is not None else None, 0.0)
     if mass < 0:
         problems.errors.append(f"link {name!r}: mass {mass:g} kg is negative; a mass is >= 0 kg")
+    elif mass > MAX_MASS or 0 < mass < MIN_MASS:
+        problems.errors.append(
+            f"link {name!r}: mass {mass:g} kg is outside [{MIN_MASS:g}, {MAX_MASS:g}] kg "
+            "(taskspace.description.checks.model.MIN_MASS, MAX_MASS): the dynamics would "
+            "overflow; check the unit (kg) and the exponent, or write 0 for a massless link"
+        )
     if inertia is None:
         return
     xx, xy, xz, yy, yz, zz = (to_float(inertia.get(a), 0.0) for a in INERTIA)
+    if max(abs(xx), abs(xy), abs(xz), abs(yy), abs(yz), abs(zz)) > MAX_INERTIA:
+        problems.errors.append(
+            f"link {name!r}: an inertia component exceeds {MAX_INERTIA:g} kg·m² "
+            "(taskspace.description.checks.model.MAX_INERTIA); check the unit (kg·m²)"
+        )
+        return
     moments = np.linalg.eigvalsh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
     if not np.isfinite(moments).all():
         return  # reported by check_urdf_text
@@ -101,18 +117,13 @@ def _check_inertial(link: ET.Element, problems: Problems) -> None:
         )
 
 
-def _check_joint(joint: ET.Element, joint_names: set[str | None], problems: Problems) -> None:
-    """Axis of movable joints, limit order, unusual joint types, mimic targets."""
+def _check_joint(joint: ET.Element, problems: Problems) -> None:
+    """Axis of movable joints, limit order, unusual joint types."""
     name, kind = joint.get("name"), joint.get("type")
     if kind in ("floating", "planar"):
         problems.warnings.append(
             f"joint {name!r} is {kind} ({6 if kind == 'floating' else 3} degrees of freedom); "
             "taskspace drives every degree of freedom as if a motor acted on it"
-        )
-    mimic = joint.find("mimic")
-    if mimic is not None and mimic.get("joint") not in joint_names:
-        problems.warnings.append(
-            f"joint {name!r} mimics {mimic.get('joint')!r}, which is not a joint of this robot"
         )
     if kind not in _MOVABLE:
         return
@@ -184,3 +195,44 @@ def _check_model_values(model: pin.Model, problems: Problems) -> None:
     for frame in model.frames:
         if not np.isfinite(frame.placement.homogeneous).all():
             problems.errors.append(f"frame {frame.name!r}: NaN or Inf in its placement")
+
+
+def check_moving_mass(model: pin.Model, source: str) -> None:
+    """Warn (UrdfWarning) about joints that move nothing with mass or inertia.
+
+    The diagonal of the joint-space inertia M(q) at the neutral configuration is
+    Mᵢᵢ = Sᵢᵀ Iᶜᵢ Sᵢ, the inertia of the links joint i moves about (along) its axis. A
+    zero Mᵢᵢ makes M singular: the kinematics still work, but gravity compensation is
+    meaningless and ``forward_dynamics``/``simulate`` refuse the arm
+    (:class:`~taskspace.errors.NumericalError`). Run on the model actually controlled
+    (after the joints that do not move the end effector are locked).
+
+    Parameters
+    ----------
+    model :
+        The reduced Pinocchio model.
+    source :
+        File path or label used in messages.
+    """
+    if model.nv == 0:
+        return
+    M = pin.crba(model, model.createData(), pin.neutral(model))
+    dead = [j for j in range(1, model.njoints) if _moves_nothing(model, M, j)]
+    if not dead:
+        return
+    problems = Problems(source)
+    joints = ", ".join(repr(model.names[j]) for j in dead[:8])
+    more = f" and {len(dead) - 8} more" if len(dead) > 8 else ""
+    problems.warnings.append(
+        f"joint{'s' if len(dead) > 1 else ''} {joints}{more} "
+        f"move{'' if len(dead) > 1 else 's'} links with zero total mass "
+        "and inertia, so the mass matrix M(q) is singular: kinematics work, but "
+        "forward_dynamics and simulate will refuse this arm; give the links an <inertial>"
+    )
+    problems.finish()
+
+
+def _moves_nothing(model: pin.Model, M: np.ndarray, j: int) -> bool:
+    v = slice(model.idx_vs[j], model.idx_vs[j] + model.nvs[j])
+    diagonal = np.diag(M)[v]
+    return model.nvs[j] > 0 and not bool((diagonal > 0).all())

@@ -1,10 +1,12 @@
 """Checks on the raw URDF text, and its one parse into an XML tree.
 
 The text is refused (:class:`~taskspace.errors.UrdfError`) before any parser runs when it
-is not a string, empty, larger than :data:`MAX_URDF_BYTES`, holds binary data or a markup
-declaration (``<!DOCTYPE``, ``<!ENTITY``: nothing is ever expanded or fetched, so no
-"billion laughs" and no external entities). It is then read in 64 kB chunks with a depth
-and an element-count limit, so memory stays bounded.
+is not a string, empty, larger than :data:`MAX_URDF_BYTES`, or holds binary data or a lone
+surrogate. It is then parsed once, in 64 kB chunks, by the hardened parser of
+:mod:`defusedxml` with a depth and an element-count limit, so memory stays bounded. Any
+``<!DOCTYPE`` (hence any ``<!ENTITY``) is refused as the parser meets it: nothing is ever
+expanded or fetched, so no "billion laughs" and no external entities. A ``<!DOCTYPE``
+inside a comment or a CDATA section is text, not a declaration, and is not refused.
 """
 
 from __future__ import annotations
@@ -12,7 +14,10 @@ from __future__ import annotations
 import functools
 import re
 import xml.etree.ElementTree as ET
-from typing import NamedTuple
+from typing import Any, NamedTuple
+
+from defusedxml import DefusedXmlException
+from defusedxml.ElementTree import DefusedXMLParser
 
 from ...errors import UrdfError
 
@@ -24,8 +29,13 @@ MAX_XML_ELEMENTS = 100_000
 """Most XML elements accepted (a Panda has about 300), bounding parser memory."""
 
 _CHUNK = 1 << 16
-_DECLARATION = re.compile(r"<!(?!--|\[CDATA\[)")
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f]")
+_SURROGATE = re.compile(r"[\ud800-\udfff]")
+_REFUSED = (
+    "refused: taskspace never processes DOCTYPE or ENTITY declarations, so no entity is "
+    "expanded and no external file or URL is read; remove the declaration (URDF does not "
+    "use it)"
+)
 
 
 class Urdf(NamedTuple):
@@ -38,7 +48,7 @@ class Urdf(NamedTuple):
 
 @functools.lru_cache(maxsize=2)
 def parse(text: str, source: str) -> Urdf:
-    """Guard, then parse ``text`` (cached: the checks share one parse).
+    """Guard, then parse ``text`` once (cached: every check shares this parse).
 
     Raises
     ------
@@ -70,15 +80,12 @@ def guard(text: str, source: str) -> None:
             f"{source}: binary data (control character U+{ord(match.group()):04X} at line "
             f"{line_of(text, match.start())}); a URDF must be XML text"
         )
-    match = _DECLARATION.search(text)
+    match = _SURROGATE.search(text)
     if match is not None:
-        word = re.match(r"<!\s*([A-Za-z\[]*)", text[match.start() : match.start() + 20])
-        kind = word.group(1) if word else ""
         raise UrdfError(
-            f"{source}: markup declaration <!{kind} at line {line_of(text, match.start())} "
-            "refused: taskspace never processes DOCTYPE or ENTITY declarations, so no entity "
-            "is expanded and no external file or URL is read; remove the declaration (URDF "
-            "does not use it)"
+            f"{source}: lone surrogate U+{ord(match.group()):04X} at line "
+            f"{line_of(text, match.start())} is not a character; the text was decoded wrongly "
+            "(a URDF file is UTF-8)"
         )
 
 
@@ -87,42 +94,50 @@ def line_of(text: str, index: int) -> int:
     return text.count("\n", 0, index) + 1
 
 
+class _BoundedBuilder(ET.TreeBuilder):
+    """A tree builder that refuses excessive depth or element count as elements arrive."""
+
+    def __init__(self, source: str) -> None:
+        super().__init__()
+        self.source = source
+        self.depth = self.count = 0
+
+    def start(self, tag: Any, attrs: Any) -> ET.Element:
+        self.depth, self.count = self.depth + 1, self.count + 1
+        if self.depth > MAX_XML_DEPTH:
+            raise UrdfError(
+                f"{self.source}: XML nested deeper than {MAX_XML_DEPTH} levels (a URDF needs "
+                "about 6); refused"
+            )
+        if self.count > MAX_XML_ELEMENTS:
+            raise UrdfError(
+                f"{self.source}: more than {MAX_XML_ELEMENTS} XML elements; refused as too "
+                "large for a robot description"
+            )
+        return super().start(tag, attrs)
+
+    def end(self, tag: Any) -> ET.Element:
+        self.depth -= 1
+        return super().end(tag)
+
+
 def _xml_root(text: str, source: str) -> ET.Element:
-    """Parse in chunks, refusing excessive depth or size early; return the root element."""
-    parser: ET.XMLPullParser = ET.XMLPullParser(events=("start", "end"))
-    root: ET.Element | None = None
-    depth = count = 0
+    """Parse in chunks with defusedxml (no DTD, no entities); return the root element."""
+    parser = DefusedXMLParser(target=_BoundedBuilder(source), forbid_dtd=True)
     try:
         for start in range(0, len(text), _CHUNK):
             parser.feed(text[start : start + _CHUNK])
-            for event, elem in parser.read_events():  # type: ignore[misc]
-                if event == "end":
-                    depth -= 1
-                    continue
-                depth, count = depth + 1, count + 1
-                if root is None:
-                    root = elem  # type: ignore[assignment]
-                _check_size(depth, count, source)
-        parser.close()
+        root: ET.Element = parser.close()
+    except DefusedXmlException:
+        line = parser.parser.CurrentLineNumber
+        raise UrdfError(
+            f"{source}: markup declaration <!DOCTYPE at line {line} {_REFUSED}"
+        ) from None
     except ET.ParseError as err:
         raise UrdfError(f"{source}: not well-formed XML ({err}){_parse_hint(str(err))}") from None
-    assert root is not None  # close() raises "no element found" otherwise
     if root.tag != "robot":
         raise UrdfError(f"{source}: root element is <{root.tag}>, expected <robot>")
     return root
-
-
-def _check_size(depth: int, count: int, source: str) -> None:
-    if depth > MAX_XML_DEPTH:
-        raise UrdfError(
-            f"{source}: XML nested deeper than {MAX_XML_DEPTH} levels (a URDF needs about 6); "
-            "refused"
-        )
-    if count > MAX_XML_ELEMENTS:
-        raise UrdfError(
-            f"{source}: more than {MAX_XML_ELEMENTS} XML elements; refused as too large for a "
-            "robot description"
-        )
 
 
 def _parse_hint(message: str) -> str:

@@ -10,10 +10,22 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 from ._problems import Problems, names
+from .mimic import check_mimics
 from .text import Urdf, parse
 from .values import JOINT_NUMBERS, LINK_NUMBERS, check_numbers, to_float
 
 JOINT_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+# Elements urdfdom reads once per owner: a second one is silently ignored (the first wins).
+_SINGLE_IN_JOINT = (
+    "origin", "axis", "limit", "parent", "child", "dynamics", "mimic", "calibration",
+    "safety_controller",
+)  # fmt: skip
+_SINGLE_IN_LINK = ("inertial",)
+_DOF = {"revolute": 1, "continuous": 1, "prismatic": 1, "planar": 3, "floating": 6}
+MAX_DOF = 100
+"""Most degrees of freedom accepted (overridable). Pinocchio's data for one model grows
+as nv³: about 70 MB at nv = 100, 0.5 GB at 200 and 4 GB at 400; a real arm has 6 or 7."""
+_SINGLE_IN_INERTIAL = ("origin", "mass", "inertia")
 
 
 def check_urdf_text(text: str, source: str) -> None:
@@ -40,6 +52,9 @@ def check_urdf_text(text: str, source: str) -> None:
     urdf = parse(text, source)
     problems = Problems(source)
     if _check_tree(urdf, problems):
+        _check_dof(urdf, problems)
+        _check_duplicates(urdf, problems)
+        check_mimics(urdf.joints, problems)
         for link in urdf.links:
             check_numbers(link, f"link {link.get('name')!r}", LINK_NUMBERS, problems)
             _check_inertial_parts(link, problems)
@@ -184,3 +199,38 @@ def _check_limit_element(joint: ET.Element, problems: Problems) -> None:
                 f"joint {name!r}: <limit {attr}={limit.get(attr)!r}> is negative; it is a bound "
                 "on |value| and must be >= 0"
             )
+
+
+def _check_dof(urdf: Urdf, problems: Problems) -> None:
+    """Bounded memory: at most MAX_DOF degrees of freedom (read at call time)."""
+    limit = MAX_DOF
+    nv = sum(_DOF.get(str(j.get("type")), 0) for j in urdf.joints)
+    if nv > limit:
+        problems.errors.append(
+            f"{nv} degrees of freedom exceed the limit of {limit} "
+            "(taskspace.description.checks.tree.MAX_DOF): Pinocchio's data would take about "
+            f"{0.07 * (nv / 100) ** 3:.3g} GB per copy (it grows as nv³); raise the limit if "
+            "you mean it"
+        )
+
+
+def _check_duplicates(urdf: Urdf, problems: Problems) -> None:
+    """At most one <origin>, <axis>, <limit>... per joint, one <inertial> (and one <mass>,
+    <inertia>, <origin> in it) per link: urdfdom silently keeps the first."""
+    owners: list[tuple[str, ET.Element, tuple[str, ...]]] = [
+        (f"joint {j.get('name')!r}", j, _SINGLE_IN_JOINT) for j in urdf.joints
+    ]
+    for link in urdf.links:
+        where = f"link {link.get('name')!r}"
+        owners.append((where, link, _SINGLE_IN_LINK))
+        owners += [
+            (f"{where} <inertial>", i, _SINGLE_IN_INERTIAL) for i in link.findall("inertial")
+        ]
+    for where, owner, tags in owners:
+        for tag in tags:
+            count = len(owner.findall(tag))
+            if count > 1:
+                problems.errors.append(
+                    f"{where} has {count} <{tag}> elements; urdfdom would silently use the "
+                    "first and ignore the others: keep one"
+                )

@@ -7,13 +7,17 @@ attribute it reads must hold the right count of plain finite decimal numbers.
 from __future__ import annotations
 
 import re
+import unicodedata
 import xml.etree.ElementTree as ET
 
 import numpy as np
 
 from ._problems import Problems
 
-NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?\Z")
+NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\Z")
+"""The strict float grammar: ASCII digits only (``\\d`` and :func:`float` also accept
+Arabic-Indic, Devanagari, fullwidth... digits, which urdfdom cannot read: it would drop the
+value, and with a mass the whole ``<inertial>``)."""
 
 Spec = tuple[tuple[str, tuple[tuple[str, int, bool], ...]], ...]
 """(element path, ((attribute, number count, required), ...)) read by urdfdom."""
@@ -71,6 +75,13 @@ def _number_problem(raw: str, count: int, inertial: bool) -> str | None:
         return None
     word = bad[0] if bad else raw
     drop = " (urdfdom would silently drop the <inertial>)" if inertial else ""
+    foreign = next((c for c in word if not c.isascii()), None)
+    if foreign is not None:
+        return (
+            f": {word!r} holds the non-ASCII character U+{ord(foreign):04X} "
+            f"({unicodedata.name(foreign, 'unnamed')}){drop}; write numbers with the ASCII "
+            "digits 0-9"
+        )
     return (
         f": {word!r} is not a finite number{drop};"
         " write plain decimal numbers without NaN, Inf or padding"

@@ -1,0 +1,71 @@
+"""Checks on ``<mimic>`` elements, before Pinocchio sees them (urdfdom refuses some with
+console output only, and loads others that make no sense)."""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from ._problems import Problems
+
+_MOVABLE = ("revolute", "continuous", "prismatic")
+
+
+def check_mimics(joints: list[ET.Element], problems: Problems) -> None:
+    """Each mimic names another existing one-degree-of-freedom joint; chains end.
+
+    Errors: no ``joint=``, a joint mimicking itself, a fixed, floating or planar joint
+    mimicking or mimicked, a cycle of mimics. Warnings: a missing target (urdfdom ignores
+    the mimic), a prismatic joint mimicking a revolute one or the reverse (the multiplier
+    converts between m and rad).
+    """
+    joint_types = {j.get("name"): j.get("type") for j in joints}
+    for joint in joints:
+        _check_mimic(joint, joint_types, problems)
+    _check_mimic_cycles(joints, problems)
+
+
+def _check_mimic(
+    joint: ET.Element, joint_types: dict[str | None, str | None], problems: Problems
+) -> None:
+    """A mimic names another existing one-degree-of-freedom joint, of the same kind."""
+    mimic = joint.find("mimic")
+    if mimic is None:
+        return
+    name, kind, target = joint.get("name"), joint.get("type"), mimic.get("joint")
+    if target is None:
+        problems.errors.append(f"joint {name!r}: <mimic> has no joint= attribute")
+    elif target == name:
+        problems.errors.append(f"joint {name!r} mimics itself; name the joint it follows")
+    elif target not in joint_types:
+        problems.warnings.append(
+            f"joint {name!r} mimics {target!r}, which is not a joint of this robot"
+        )
+    elif kind not in _MOVABLE or joint_types[target] not in _MOVABLE:
+        problems.errors.append(
+            f"joint {name!r} ({kind}) mimics {target!r} ({joint_types[target]}); only "
+            "revolute, continuous and prismatic joints can mimic or be mimicked"
+        )
+    elif (kind == "prismatic") != (joint_types[target] == "prismatic"):
+        problems.warnings.append(
+            f"joint {name!r} ({kind}) mimics {target!r} ({joint_types[target]}): the "
+            "multiplier converts between m and rad; check it"
+        )
+
+
+def _check_mimic_cycles(joints: list[ET.Element], problems: Problems) -> None:
+    """Mimic chains must end at a joint that mimics nothing."""
+    follows = {}
+    for joint in joints:
+        mimic = joint.find("mimic")
+        if mimic is not None and mimic.get("joint") not in (None, joint.get("name")):
+            follows[joint.get("name")] = mimic.get("joint")
+    reported: set[str | None] = set()
+    for start in follows:
+        chain, name = [start], follows[start]
+        while name in follows and name not in chain:
+            chain.append(name)
+            name = follows[name]
+        if name in chain and not reported & set(chain):
+            reported.update(chain)
+            loop = " -> ".join(repr(n) for n in [*chain[chain.index(name) :], name])
+            problems.errors.append(f"mimic joints form a cycle ({loop}); one must lead")
