@@ -69,6 +69,7 @@ nav:
       - Controllers and mappings: guide/controllers.md
       - Gains: guide/gains.md
       - Simulation: guide/simulation.md
+      - Use on a real robot: guide/real-robot.md
       - Identification: guide/identification.md
       - Denavit–Hartenberg tables: guide/dh.md
       - Meshcat viewer: guide/viewer.md
@@ -89,6 +90,7 @@ nav:
       - Simulation: api/simulate.md
       - Sensors: api/sensors.md
       - Result: api/result.md
+      - Own loop and plants: api/own-loop.md
       - Identification: api/identify.md
       - D-H tables: api/dh.md
       - Viewer: api/viewer.md

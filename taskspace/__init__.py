@@ -6,7 +6,7 @@ J⁻¹, a (damped) pseudo-inverse or Jᵀ (:class:`TaskSpaceController`), identi
 parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
 """
 
-from . import errors, gains, identify, result_files, stability, trajectories
+from . import errors, gains, identify, plants, result_files, stability, trajectories
 from .arm import Arm
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
@@ -17,6 +17,8 @@ from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Trans
 from .motor import DCMotor
 from .pid import PID
 from .plant import Plant, PlantState
+from .plants import PlantProtocol
+from .recorder import Recorder, ReferenceStream
 from .result import Result
 from .sensors import Sensors
 from .simulate import simulate
@@ -26,7 +28,8 @@ from .studies import (  # ts.paper, ts.compare: the paper's study, the mapping c
 )
 from .studies.sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep is the function
 from .trajectories import Reference, Trajectory
-from .viewer import MeshcatViewer  # meshcat itself is imported only when a viewer is made
+from .viewer import MeshcatViewer
+from .watchdog import Watchdog  # meshcat itself is imported only when a viewer is made
 
 __version__ = "0.1.0"
 
@@ -43,9 +46,12 @@ __all__ = [
     "MeshcatViewer",
     "PID",
     "Plant",
+    "PlantProtocol",
     "PlantState",
     "PseudoInverse",
+    "Recorder",
     "Reference",
+    "ReferenceStream",
     "Result",
     "RunSpec",
     "Sensors",
@@ -53,6 +59,7 @@ __all__ = [
     "TaskSpaceController",
     "Trajectory",
     "Transpose",
+    "Watchdog",
     # functions
     "available_examples",
     "make_mapping",
@@ -65,6 +72,7 @@ __all__ = [
     "gains",
     "identify",
     "paper",
+    "plants",
     "result_files",
     "stability",
     "trajectories",

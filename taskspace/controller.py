@@ -222,19 +222,66 @@ class TaskSpaceController(Controller):
             )
         self.arm = arm
 
-    def reset(self, plant: Any) -> None:
-        """Prepare a run on ``plant``: output kind, motor models, PID state."""
+    def reset(
+        self,
+        plant: Any = None,
+        *,
+        output: str | None = None,
+        motors: Sequence[DCMotor] | None = None,
+    ) -> None:
+        """Prepare a run: output kind, motor models, PID state (integral cleared).
+
+        The stable entry point of a loop of your own (a real robot) needs no plant::
+
+            ctrl.reset(output="torque")                  # u = step(...) in N·m
+            ctrl.reset(output="voltage", motors=motors)  # u in V through these motor models
+
+        Parameters
+        ----------
+        plant :
+            What :func:`~taskspace.simulate` passes: anything with a ``motors`` attribute
+            (``None`` for an ideal torque drive). Optional.
+        output :
+            ``"torque"`` or ``"voltage"``; default: ``"voltage"`` if the plant has motors,
+            else ``"torque"``.
+        motors :
+            Motor models for ``output="voltage"`` (one :class:`~taskspace.DCMotor` per
+            joint); default: the constructor's ``motors``, else the plant's.
+
+        Raises
+        ------
+        ParameterError
+            For an unknown ``output``, ``output="voltage"`` with no motor models,
+            ``motors`` with ``output="torque"``, or an ``output`` the plant cannot take.
+        """
         plant_motors = getattr(plant, "motors", None)
-        if plant_motors is not None:
-            self.output = "voltage"
-            self._motor_arrays = (
-                self._nominal
-                if self._nominal is not None
-                else stack_motors(plant_motors, self.arm.nv)
+        if output is None:
+            output = "voltage" if (plant_motors is not None or motors is not None) else "torque"
+        if output not in ("torque", "voltage"):
+            raise ParameterError(f"output must be 'torque' or 'voltage', got {output!r}")
+        if plant is not None and output != ("voltage" if plant_motors is not None else "torque"):
+            raise ParameterError(
+                f"output={output!r} does not fit the plant {plant!r}, which takes "
+                f"{'voltages' if plant_motors is not None else 'torques'}"
             )
-        else:
-            self.output = "torque"
-            self._motor_arrays = None
+        self._motor_arrays = None
+        if output == "voltage":
+            nominal = stack_motors(motors, self.arm.nv) if motors is not None else self._nominal
+            if nominal is None and plant_motors is not None:
+                nominal = stack_motors(plant_motors, self.arm.nv)
+            if nominal is None:
+                raise ParameterError(
+                    "output='voltage' needs motor models to turn torques into voltages: pass "
+                    "reset(output='voltage', motors=[ts.DCMotor(...)] * nv) or "
+                    "TaskSpaceController(..., motors=...)"
+                )
+            self._motor_arrays = nominal
+        elif motors is not None:
+            raise ParameterError(
+                "motors= only serves output='voltage' (torques need no motor model); "
+                "drop motors= or pass output='voltage'"
+            )
+        self.output = output
         self._current_limited = bool(
             self._motor_arrays is not None and np.isfinite(self._motor_arrays.max_current).any()
         )

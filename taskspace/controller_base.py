@@ -17,12 +17,9 @@ and holds the returned command constant (zero-order hold) until the next period:
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
-
-if TYPE_CHECKING:
-    from .plant import Plant
 
 
 class Measurement(NamedTuple):
@@ -60,10 +57,14 @@ class Controller(ABC):
     output: str = "torque"
 
     @abstractmethod
-    def reset(self, plant: Plant) -> None:
+    def reset(self, plant: Any) -> None:
         """Prepare for a run on ``plant`` (clear integrators, choose :attr:`output`).
 
-        ``plant.motors`` is ``None`` for an ideal torque-driven plant.
+        ``plant`` is a :class:`~taskspace.Plant` or any object with the plant protocol
+        (:class:`~taskspace.plants.PlantProtocol`); ``plant.motors`` is ``None`` for an
+        ideal torque-driven plant. A controller meant for loops of your own may accept
+        ``reset(output=..., motors=...)`` without a plant, as
+        :meth:`~taskspace.TaskSpaceController.reset` does.
         """
 
     @abstractmethod

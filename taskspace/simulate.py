@@ -38,11 +38,12 @@ from .errors import (
     TaskspaceError,
     ViewerWarning,
 )
-from .plant import Plant, PlantState
+from .plant import PlantState
+from .plants.base import PlantProtocol, StepperProtocol, missing_members
 from .result import Result
 from .result_files import arm_labels
 from .sensors import Sensors, as_sensors
-from .stepper import Stepper, check_integrator
+from .stepper import check_integrator
 from .trajectories import Reference, Trajectory, as_trajectory
 
 MOTOR_SUBSTEP = 1e-4
@@ -55,7 +56,7 @@ _ABSURD = 1e16  # |state|² beyond this (|q|, |q̇|, |i| ~ 1e8) counts as diverg
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
-def default_substeps(plant: Plant, dt: float) -> int:
+def default_substeps(plant: PlantProtocol, dt: float) -> int:
     """Substeps per control period: ≥ 10 and ``h <= 0.1 ms`` with motors, ``h <= 1 ms`` without."""
     if plant.voltage_driven:
         return max(10, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
@@ -63,7 +64,7 @@ def default_substeps(plant: Plant, dt: float) -> int:
 
 
 def simulate(
-    plant: Plant,
+    plant: PlantProtocol,
     controller: Controller,
     trajectory: Trajectory | Any,
     duration: float,
@@ -81,7 +82,9 @@ def simulate(
     Parameters
     ----------
     plant :
-        The true arm and its drive (:class:`~taskspace.Plant`).
+        The true arm and its drive: a :class:`~taskspace.Plant`, a
+        :class:`~taskspace.plants.MuJoCoPlant` or any object that follows
+        :class:`~taskspace.plants.PlantProtocol`.
     controller :
         A :class:`~taskspace.Controller`; its ``output`` after ``reset(plant)`` must be
         ``"voltage"`` for a plant with motors and ``"torque"`` otherwise.
@@ -129,8 +132,12 @@ def simulate(
         total, or the camera gave no finite reading at some instants (dropouts); the
         message gives the times.
     """
-    if not isinstance(plant, Plant):
-        raise ParameterError(f"plant must be a taskspace.Plant, got {type(plant).__name__}")
+    missing = missing_members(plant)
+    if missing:
+        raise ParameterError(
+            f"plant must be a taskspace.Plant or follow taskspace.plants.PlantProtocol; "
+            f"{type(plant).__name__} lacks {', '.join(missing)}"
+        )
     if not (
         callable(getattr(controller, "reset", None)) and callable(getattr(controller, "step", None))
     ):
@@ -208,7 +215,7 @@ def simulate(
 class _Log:
     """Preallocated per-sample arrays."""
 
-    def __init__(self, plant: Plant, n: int) -> None:
+    def __init__(self, plant: PlantProtocol, n: int) -> None:
         arm = plant.arm
         m, nv = arm.task_dim, plant.nv
         self.plant = plant
@@ -339,11 +346,11 @@ class _Run:
 
     def __init__(
         self,
-        plant: Plant,
+        plant: PlantProtocol,
         controller: Any,
         traj: Trajectory,
         dt: float,
-        stepper: Stepper,
+        stepper: StepperProtocol,
         log: _Log,
         sensors: Sensors | None,
         viewer: Any,
