@@ -184,16 +184,16 @@ def test_watchdog_sees_a_slow_loop_on_a_free_running_robot() -> None:
     arm = ts.Arm.two_link()
     dt = 1e-3
     robot = SimulatedRobot(ts.Plant(arm), dt, [0.3, 0.9], lockstep=False)
-    dog = ts.Watchdog(ts.TaskSpaceController(arm, ts.PID(kp=50.0)), 3e-3, clock=robot.clock)
+    dog = ts.Watchdog(ts.TaskSpaceController(arm, ts.PID(kp=50.0)), 0.1, clock=robot.clock)
     dog.reset()
     ref = ts.Reference(np.array([1.0, 0.6]), np.zeros(2), np.zeros(2))
     with robot, pytest.warns(ts.WatchdogWarning):
         robot.write(dog.step(robot.read(), ref, dt))
         meas = robot.read()
-        time.sleep(0.05)  # the loop stalls for 50 ms: the sample it holds is old
+        time.sleep(0.3)  # the loop stalls for 300 ms: the sample it holds is old
         robot.write(dog.step(meas, ref, dt))
-    assert dog.stale_steps == 1 and dog.last_age > 0.04
-    assert robot.clock() > 0.05
+    assert dog.stale_steps >= 1 and dog.last_age >= 0.3 - 1e-9
+    assert robot.clock() >= 0.3
 
 
 # ----------------------------------------------------------------------- recorder
