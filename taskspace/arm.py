@@ -26,7 +26,7 @@ from .description.link_errors import perturb_placements
 from .description.load import load_urdf, reduce_model, resolve_frame
 from .description.two_link import GRAVITY as TWO_LINK_GRAVITY
 from .description.two_link import two_link_urdf
-from .errors import DimensionError, ParameterError
+from .errors import DimensionError, ParameterError, UrdfError
 
 TASKS: dict[str, tuple[int, ...]] = {
     "xy": (0, 1),
@@ -83,6 +83,9 @@ class Arm:
         A label for messages, plots and files.
     source_urdf :
         The URDF text the model came from (for the viewer and :meth:`to_urdf`).
+    source_model :
+        The model as loaded from ``source_urdf`` (before any change): :meth:`to_urdf`
+        writes the placement changes since then into the source text.
     package_dirs :
         Folders against which ``package://`` mesh paths resolve.
 
@@ -104,6 +107,7 @@ class Arm:
         name: str | None = None,
         source_urdf: str | None = None,
         package_dirs: Sequence[str] = (),
+        source_model: pin.Model | None = None,
     ) -> None:
         self.model = model
         self.data = model.createData()
@@ -114,6 +118,7 @@ class Arm:
         self.task_dim = int(self.task_rows.size)
         self.name = name or model.name or "arm"
         self.source_urdf = source_urdf
+        self.source_model = source_model
         self.package_dirs = list(package_dirs)
         rows = self.task_rows
         contiguous = bool(np.all(np.diff(rows) == 1))
@@ -172,6 +177,7 @@ class Arm:
             name=name or full.name,
             source_urdf=loaded.text,
             package_dirs=loaded.package_dirs,
+            source_model=model.copy(),
         )
         return arm
 
@@ -427,6 +433,7 @@ class Arm:
             name=self.name,
             source_urdf=self.source_urdf,
             package_dirs=self.package_dirs,
+            source_model=self.source_model,
         )
         return new
 
@@ -541,14 +548,26 @@ class Arm:
         )
         return self.with_placements(placements[:-1], placements[-1])
 
-    def to_urdf(self, path: str | Path) -> Path:
-        """Write this arm (joint placements, limits, inertias) as a URDF file.
+    def to_urdf(self, path: str | Path, *, keep_source: bool | None = None) -> Path:
+        """Write this arm as a URDF file; return the path.
 
-        The file is generated from the Pinocchio model, so an identified or
-        perturbed arm is written as it is; links merged by fixed joints come
-        back as one link carrying their combined inertia; frames (the end
-        effector among them) come back as fixed joints. Meshes are not kept.
+        With a source URDF (``keep_source`` True, or None and the arm was loaded
+        from a URDF), the source text is written with the changed joint origins
+        (and the end-effector frame's fixed joint) edited in place: meshes,
+        materials, names, limits, dynamics and unknown tags are kept. Otherwise
+        (``keep_source=False``, or no source) the file is generated from the
+        Pinocchio model: links merged by fixed joints come back as one link
+        carrying their combined inertia, frames as fixed joints, no meshes.
+        See :mod:`taskspace.description.export`.
         """
-        from .description.export import write_urdf
+        from .description.export import write_into_source, write_urdf
 
+        has_source = self.source_urdf is not None and self.source_model is not None
+        if keep_source and not has_source:
+            raise UrdfError(
+                f"to_urdf: {self.name!r} has no source URDF to keep (it was not loaded with "
+                "Arm.from_urdf); pass keep_source=False to generate the file from the model"
+            )
+        if has_source and keep_source is not False:
+            return write_into_source(self, Path(path))
         return write_urdf(self, Path(path))
