@@ -7,6 +7,7 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
+from lxml import etree
 
 import taskspace as ts
 from taskspace.description.examples import robots_dir
@@ -15,14 +16,29 @@ SIGMA = 5e-5  # camera noise [m] (0.05 mm)
 ERRORS = (1e-3, np.deg2rad(0.1))  # 1 mm / 0.1° on every placement
 
 
+FILES = {
+    "talos": ("talos_data/robots/talos_left_arm.urdf", None),
+    "kinova": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
+}
+
+
+def erd_text(file: str) -> str:
+    """An example-robot-data URDF; <mimic> tags on fixed joints dropped.
+
+    The Talos arm's fixed gripper joints carry <mimic> tags, which the URDF checks
+    refuse; Pinocchio ignores them, so the kinematics are the file's.
+    """
+    root = etree.fromstring((robots_dir() / file).read_bytes())
+    for joint in root.findall("joint[@type='fixed']"):
+        for mimic in joint.findall("mimic"):
+            joint.remove(mimic)
+    return etree.tostring(root, encoding="unicode")
+
+
 def load(name: str) -> ts.Arm:
-    root = robots_dir()
-    files = {
-        "talos": ("talos_data/robots/talos_left_arm.urdf", None),
-        "kinova": ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),
-    }
-    path, ee = files[name]
-    return ts.Arm.from_urdf(root / path, ee, package_dirs=[str(root.parent.parent)])
+    file, ee = FILES[name]
+    dirs = [str(robots_dir().parent.parent)]
+    return ts.Arm.from_urdf(erd_text(file), ee, package_dirs=dirs)
 
 
 def measure(true: ts.Arm, n: int, seed: int, sigma: float = 0.0):

@@ -7,9 +7,10 @@ import copy
 import numpy as np
 import pytest
 from lxml import etree
+from test_identify_robust import load
 
 import taskspace as ts
-from taskspace.description.examples import example_urdf, robots_dir
+from taskspace.description.examples import example_urdf
 
 ERRORS = (1e-3, np.deg2rad(0.1))
 
@@ -74,17 +75,10 @@ def test_ur5_round_trip_keeps_meshes_and_everything_else(ur5_source: str, tmp_pa
     )
 
 
-@pytest.mark.parametrize(
-    ("file", "ee"),
-    [
-        ("talos_data/robots/talos_left_arm.urdf", None),  # a locked gripper joint in the chain
-        ("kinova_description/robots/kinova.urdf", "j2s6s200_end_effector"),  # continuous joints
-    ],
-)
-def test_reduced_and_continuous_arms_round_trip(file: str, ee: str | None, tmp_path) -> None:
-    root = robots_dir()
-    dirs = [str(root.parent.parent)]
-    arm = ts.Arm.from_urdf(root / file, ee, package_dirs=dirs)
+@pytest.mark.parametrize("name", ["talos", "kinova"])  # a locked gripper joint; continuous joints
+def test_reduced_and_continuous_arms_round_trip(name: str, tmp_path) -> None:
+    arm = load(name)
+    dirs = arm.package_dirs
     fit_arm = calibrated(arm, seed=3)
     path = fit_arm.to_urdf(tmp_path / "calibrated.urdf")
     back = ts.Arm.from_urdf(path, arm.ee, package_dirs=dirs)
