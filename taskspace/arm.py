@@ -27,42 +27,10 @@ from .description.load import load_urdf, reduce_model, resolve_frame
 from .description.two_link import GRAVITY as TWO_LINK_GRAVITY
 from .description.two_link import two_link_urdf
 from .errors import DimensionError, ParameterError, UrdfError
-
-TASKS: dict[str, tuple[int, ...]] = {
-    "xy": (0, 1),
-    "position": (0, 1, 2),
-    "pose": (0, 1, 2, 3, 4, 5),
-}
-"""Named tasks: rows of the 6-row frame Jacobian [linear (x, y, z); angular (x, y, z)]."""
+from .tasks import TASKS, TaskRows, task_rows
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 _F64 = np.dtype(np.float64)
-
-
-def task_rows(task: str | Sequence[int]) -> np.ndarray:
-    """Row indices into [v; ω] selected by a task name or an explicit sequence."""
-    if isinstance(task, str):
-        if task not in TASKS:
-            raise ParameterError(
-                f"unknown task {task!r}; use one of {', '.join(TASKS)} or a sequence of row "
-                "indices 0-5 into [vx, vy, vz, wx, wy, wz]"
-            )
-        return np.array(TASKS[task], dtype=int)
-    try:
-        rows = np.array(list(task), dtype=int)
-    except (TypeError, ValueError) as err:
-        raise ParameterError(
-            f"task must be a name or a sequence of row indices, got {task!r}"
-        ) from err
-    if (
-        rows.ndim != 1
-        or rows.size == 0
-        or rows.min() < 0
-        or rows.max() > 5
-        or len(set(rows)) != rows.size
-    ):
-        raise ParameterError(f"task rows must be distinct indices in 0..5, got {list(rows)}")
-    return rows
 
 
 class Arm:
@@ -114,17 +82,13 @@ class Arm:
         self.ee_id = resolve_frame(model, ee)
         self.ee = model.frames[self.ee_id].name
         self.task = task
-        self.task_rows = task_rows(task)
-        self.task_dim = int(self.task_rows.size)
+        self.rows = TaskRows(task_rows(task))
+        self.task_rows = self.rows.rows
+        self.task_dim = self.rows.size
         self.name = name or model.name or "arm"
         self.source_urdf = source_urdf
         self.source_model = source_model
         self.package_dirs = list(package_dirs)
-        rows = self.task_rows
-        contiguous = bool(np.all(np.diff(rows) == 1))
-        self._row_index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
-        self._angular = rows[rows >= 3] - 3
-        self._linear = rows[rows < 3]
         self._nq, self._nv = model.nq, model.nv
 
     # ------------------------------------------------------------------ loaders
@@ -324,8 +288,8 @@ class Arm:
         return pin.updateFramePlacement(self.model, self.data, self.ee_id).copy()
 
     def _task_coordinates(self, M: pin.SE3) -> np.ndarray:
-        if self._angular.size == 0:
-            return M.translation[self._linear]
+        if not self.rows.has_angular:
+            return M.translation[self.rows.linear_axes]
         full = np.empty(6)
         full[:3] = M.translation
         full[3:] = pin.log3(M.rotation)
@@ -353,12 +317,12 @@ class Arm:
         xa = as_vector("xa", xa, self.task_dim)
         xb = as_vector("xb", xb, self.task_dim)
         e = xa - xb
-        if self._angular.size == 3:
+        if self.rows.angular.size == 3:
             ang = slice(self.task_dim - 3, self.task_dim)
             Ra, Rb = pin.exp3(xa[ang]), pin.exp3(xb[ang])
             e[ang] = pin.log3(Ra @ Rb.T)
-        elif self._angular.size:
-            ang_idx = np.flatnonzero(self.task_rows >= 3)
+        elif self.rows.has_angular:
+            ang_idx = self.rows.angular
             e[ang_idx] = (e[ang_idx] + np.pi) % (2 * np.pi) - np.pi
         return e
 
@@ -373,12 +337,12 @@ class Arm:
         ẋ = J q̇ (eq. 8); for the two-link arm it is eq. (7).
         """
         q = self.check_q(q)
-        return pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[self._row_index]
+        return pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[self.rows.index]
 
     def task_position_and_jacobian(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
         """x(q) and J(q) from one kinematic pass (the controllers' fast path)."""
         q = self.check_q(q)
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[self._row_index]
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[self.rows.index]
         return self._task_coordinates(self.data.oMf[self.ee_id]), J
 
     def manipulability(self, q: Any) -> float:
@@ -571,3 +535,6 @@ class Arm:
         if has_source and keep_source is not False:
             return write_into_source(self, Path(path))
         return write_urdf(self, Path(path))
+
+
+__all__ = ["TASKS", "Arm", "TaskRows", "task_rows"]

@@ -182,13 +182,11 @@ class TaskSpaceController(Controller):
         self._ratio = 1.0
         self._deficit: np.ndarray | None = None
         self._back_calculation = pid.anti_windup == "back_calculation"
-        self._pose = bool((arm.task_rows >= 3).any())
+        self._pose = arm.rows.has_angular
         self._Jv = np.zeros(arm.task_dim)
         self._x_shape = (arm.task_dim,)
         self._q_shape, self._v_shape = (arm.nq,), (arm.nv,)
-        rows = np.asarray(arm.task_rows)
-        contiguous = bool(np.all(np.diff(rows) == 1))
-        self._rows: Any = slice(int(rows[0]), int(rows[-1]) + 1) if contiguous else rows
+        self._rows = arm.rows.index
         pid.reset(arm.task_dim)
 
     def __repr__(self) -> str:
@@ -213,7 +211,7 @@ class TaskSpaceController(Controller):
             parameters (link placements, inertias) may change.
         """
         old = self.arm
-        if (arm.nq, arm.nv) != (old.nq, old.nv) or not np.array_equal(arm.task_rows, old.task_rows):
+        if (arm.nq, arm.nv) != (old.nq, old.nv) or arm.rows != old.rows:
             raise DimensionError(
                 f"set_arm needs an arm with the same joints and task as {old.name!r} "
                 f"(nq = {old.nq}, nv = {old.nv}, task rows {list(old.task_rows)}), got "

@@ -90,11 +90,9 @@ class TaskModes(NamedTuple):
 
 
 def _blocks(arm: Arm, mapping: Mapping) -> list[np.ndarray]:
-    rows = np.asarray(arm.task_rows)
     if mapping.inverts:  # u ≈ k δq: one joint-space gain [N·m/rad] for every row
-        return [np.arange(rows.size)]
-    lin, ang = np.flatnonzero(rows < 3), np.flatnonzero(rows >= 3)
-    return [b for b in (lin, ang) if b.size]
+        return [np.arange(arm.task_dim)]
+    return [b for b in (arm.rows.linear, arm.rows.angular) if b.size]
 
 
 def _armature(arm: Arm, motors: Sequence[DCMotor] | None) -> np.ndarray:

@@ -267,7 +267,7 @@ class _Log:
 
 def _task_errors(arm: Any, x_des: np.ndarray, x: np.ndarray) -> np.ndarray:
     """``x_des ⊖ x`` row by row (vectorized for position rows)."""
-    if not (np.asarray(arm.task_rows) >= 3).any():
+    if not arm.rows.has_angular:
         return x_des - x
     return np.array([arm.task_difference(a, b) for a, b in zip(x_des, x, strict=True)]).reshape(
         x.shape
@@ -290,9 +290,9 @@ class _TaskKinematics:
     def __init__(self, arm: Any, n: int) -> None:
         model, data, frame = arm.model, arm.model.createData(), arm.ee_id
         jacobian, place, lwa = pin.computeFrameJacobian, pin.updateFramePlacement, _LWA
-        rows = np.asarray(arm.task_rows)
+        rows = arm.task_rows
         m, nv, size = len(rows), arm.nv, self.BLOCK
-        index: Any = slice(int(rows[0]), int(rows[-1]) + 1) if (np.diff(rows) == 1).all() else rows
+        index = arm.rows.index
         self.index, self.square = index, m == nv
         self.det_j, self.manipulability = np.full(n, np.nan), np.full(n, np.nan)
         self.frame_jacobians = J6 = np.empty((size, 6, nv))

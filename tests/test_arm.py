@@ -10,6 +10,7 @@ import pytest
 
 import taskspace as ts
 from taskspace.description.two_link import two_link_urdf
+from taskspace.tasks import TaskRows
 
 G = 9.81
 RNG = np.random.default_rng(20261212)
@@ -363,3 +364,24 @@ def test_lock_unknown_joint_is_refused() -> None:
 def test_lock_joints_at_value_reduces_the_model() -> None:
     arm = ts.Arm.from_example("ur5", lock_joints={"wrist_3_joint": 0.3})
     assert arm.nv == 5
+
+
+@pytest.mark.parametrize(
+    ("task", "index", "linear", "angular"),
+    [
+        ("xy", slice(0, 2), [0, 1], []),
+        ("pose", slice(0, 6), [0, 1, 2], [3, 4, 5]),
+        ([0, 2, 5], None, [0, 1], [2]),
+    ],
+)
+def test_task_rows_slice_the_frame_jacobian_once_for_every_layer(task, index, linear, angular):
+    arm = ts.Arm.two_link(task=task) if task == "xy" else ts.Arm.from_example("ur5", task=task)
+    rows = arm.rows
+    assert rows == TaskRows(arm.task_rows) and rows.size == arm.task_dim
+    assert rows.index == index if index is not None else list(rows.index) == [0, 2, 5]
+    assert rows.linear.tolist() == linear and rows.angular.tolist() == angular
+    assert rows.has_angular == bool(angular)
+    q = arm.random_configuration(np.random.default_rng(0))
+    np.testing.assert_array_equal(arm.jacobian(q), arm.frame_jacobian(q)[rows.index])
+    with pytest.raises(ValueError):  # a shared value: nobody may edit it in place
+        arm.task_rows[0] = 1

@@ -30,7 +30,7 @@ def _directions(
     With ``q0``, both are kept in the directions the arm can move at ``q0`` (the range of
     the linear rows of J): a planar arm with a 3-D position task gets its circle in its
     plane of motion."""
-    linear = np.flatnonzero(np.asarray(arm.task_rows) < 3)
+    linear = arm.rows.linear
     if len(linear) < (2 if kind == "circle" else 1):
         raise ParameterError(
             f"--trajectory {kind} needs {2 if kind == 'circle' else 1} linear task rows; the "
@@ -106,10 +106,10 @@ def _reach(arm: Any) -> float:
 
 def warn_unreachable(arm: Any, traj: Any, duration: float) -> None:
     """Warn when the desired path leaves the arm's workspace (farther than its reach)."""
-    linear = np.flatnonzero(np.asarray(arm.task_rows) < 3)
+    linear = arm.rows.linear
     if linear.size == 0:
         return
-    base = arm.link_placements()[0].translation[np.asarray(arm.task_rows)[linear]]
+    base = arm.link_placements()[0].translation[arm.rows.linear_axes]
     ref = traj.sample_many(np.linspace(0.0, duration, 201))
     distance = float(np.max(np.linalg.norm(np.asarray(ref.x)[:, linear] - base, axis=1)))
     reach = _reach(arm)

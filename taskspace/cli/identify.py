@@ -81,13 +81,13 @@ def identify_samples(args: argparse.Namespace, arm: Any, q: np.ndarray, x: np.nd
     import pinocchio as pin
 
     csv_name = f"--csv {args.csv!r}"
-    rows = np.asarray(arm.task_rows)
+    rows = arm.rows
     if args.two_link and args.task != "xy":
         raise UsageError(
             f"--two-link identify fits L1, L2 to the positions X1, X2 (eq. 10): --task must be "
             f"xy, got {args.task}"
         )
-    if np.any(rows >= 3):
+    if rows.has_angular:
         raise UsageError(
             f"identify reads positions only (columns x0, x1[, x2]); --task {args.task} has "
             "orientation rows, which the CSV cannot hold: use --task position (or xy)"

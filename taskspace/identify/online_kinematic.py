@@ -121,7 +121,7 @@ class OnlineKinematics:
         self._chain = chain = Chain(model_arm)
         self.names = chain.names
         p = chain.n_params
-        linear = [int(r) for r in model_arm.task_rows if r < 3]
+        linear = model_arm.rows.linear_axes.tolist()
         self._rows_alt = linear if linear and len(linear) < 3 else None
         prior = _prior_std(initial_std, p)
         if n_poses is None:
