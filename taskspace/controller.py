@@ -120,7 +120,8 @@ class TaskSpaceController(Controller):
         The *model* arm the controller believes in (Jacobian, FK, gravity).
     pid :
         The task-space PID (:class:`~taskspace.PID`); its gains' units depend on the
-        mapping (module docstring).
+        mapping (module docstring). The controller keeps a copy (:meth:`PID.copy`), so
+        one PID can configure several controllers; the copy is :attr:`pid`.
     mapping :
         ``"transpose"`` (default), ``"inverse"``, ``"pinv"``, ``"dls"`` or a
         :class:`~taskspace.mappings.Mapping`.
@@ -157,7 +158,7 @@ class TaskSpaceController(Controller):
         if not isinstance(pid, PID):
             raise ParameterError(f"pid must be a taskspace.PID, got {type(pid).__name__}")
         self.arm = arm
-        self.pid = pid
+        self.pid = pid.copy()  # the controller's own state; the caller's PID is left alone
         self.mapping = make_mapping(mapping)
         if isinstance(self.mapping, Inverse) and arm.task_dim != arm.nv:
             raise MappingError(
@@ -187,7 +188,7 @@ class TaskSpaceController(Controller):
         self._x_shape = (arm.task_dim,)
         self._q_shape, self._v_shape = (arm.nq,), (arm.nv,)
         self._rows = arm.rows.index
-        pid.reset(arm.task_dim)
+        self.pid.reset(arm.task_dim)
 
     def __repr__(self) -> str:
         return (

@@ -21,6 +21,7 @@ N·m/rad (see :mod:`taskspace.controller` and :func:`taskspace.gains.suggest`).
 
 from __future__ import annotations
 
+import copy
 from typing import Literal
 
 import numpy as np
@@ -155,6 +156,12 @@ class PID:
             f"PID(kp={fmt(self.kp)}, ki={fmt(self.ki)}, kd={fmt(self.kd)}, "
             f"anti_windup={self.anti_windup!r})"
         )
+
+    def copy(self) -> PID:
+        """A new PID with the same gains and settings and a zero state (``e``, ``ė``, ``∫e``)."""
+        new = copy.deepcopy(self)
+        new._allocate(self.integral.shape[0])
+        return new
 
     def reset(self, dim: int | None = None) -> None:
         """Zero the integral state; ``dim`` sets the task dimension for scalar gains."""

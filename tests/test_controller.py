@@ -376,3 +376,26 @@ def test_more_task_rows_than_joints_warns_that_only_n_directions_are_controlled(
         warnings.simplefilter("error", ts.ControlWarning)
         ts.TaskSpaceController(ts.Arm.two_link(), ts.PID(1.0, 0.0, 0.0), mapping="inverse")
         ts.TaskSpaceController(_arm("ur5", "position"), ts.PID(1.0, 0.0, 0.0))
+
+
+def test_the_controller_copies_the_pid_it_is_given_and_leaves_the_callers_alone() -> None:
+    arm = ts.Arm.two_link()
+    pid = ts.PID(kp=[100.0, 200.0], ki=10.0, kd=5.0)
+    pid.integral[:] = [0.5, -0.25]  # the caller's state, e.g. from an earlier loop
+    ctrl = ts.TaskSpaceController(arm, pid, mapping="transpose")
+    assert ctrl.pid is not pid
+    np.testing.assert_array_equal(pid.integral, [0.5, -0.25])  # not reset
+    np.testing.assert_array_equal(ctrl.pid.kp, pid.kp)
+    assert ctrl.pid.anti_windup == pid.anti_windup
+    assert ctrl.pid.tracking_time == pid.tracking_time
+    np.testing.assert_array_equal(ctrl.pid.integral, 0.0)
+    # two controllers from one PID integrate independently
+    other = ts.TaskSpaceController(arm, pid, mapping="transpose")
+    q = arm.neutral() + 0.3
+    meas = ts.Measurement(0.0, q, np.zeros(2), arm.task_position(q))
+    ref = ts.trajectories.Fixed(arm.task_position(q) + 0.01).sample(0.0)
+    for _ in range(3):
+        ctrl.step(meas, ref, 1e-3)
+    assert np.abs(ctrl.pid.integral).max() > 0
+    np.testing.assert_array_equal(other.pid.integral, 0.0)
+    np.testing.assert_array_equal(pid.integral, [0.5, -0.25])
