@@ -28,17 +28,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
         If it contains NaN or Inf.
     """
     expected = f"({size},)" if size is not None else "a 1-D array"
-    try:
-        arr = np.asarray(value, dtype=np.float64) if not _complex(value) else None
-    except (TypeError, ValueError) as err:
-        raise DimensionError(
-            f"{name} must be an array of numbers of shape {expected}, got "
-            f"{type(value).__name__}: {value!r:.80}"
-        ) from err
-    if arr is None:
-        raise DimensionError(
-            f"{name} must be real numbers of shape {expected}, got complex values: {value!r:.80}"
-        )
+    arr = float_array(name, value, f"shape {expected}")
     if arr.ndim != 1:
         if arr.ndim == 2 and 1 in arr.shape:
             arr = arr.reshape(-1)
@@ -64,14 +54,7 @@ def as_measurement(name: str, value: Any, expected: str) -> np.ndarray:
     with a :class:`~taskspace.errors.DimensionError` naming ``expected``, e.g. "shape (3,)
     [m]"); the caller checks the shape.
     """
-    try:
-        if _complex(value):
-            raise TypeError("complex")
-        return np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise DimensionError(
-            f"{name} must be real numbers of {expected}, got {value!r:.80}"
-        ) from err
+    return float_array(name, value, expected)
 
 
 def as_matrix(
@@ -81,14 +64,7 @@ def as_matrix(
 
     A single row (1-D array of length ``cols``) is promoted to shape ``(1, cols)``.
     """
-    try:
-        arr = np.asarray(value, dtype=np.float64) if not _complex(value) else None
-    except (TypeError, ValueError) as err:
-        raise DimensionError(
-            f"{name} must be a 2-D array of numbers, got {type(value).__name__}"
-        ) from err
-    if arr is None:
-        raise DimensionError(f"{name} must be real, got complex values")
+    arr = float_array(name, value, f"shape (N, {cols if cols is not None else 'n'})")
     if arr.ndim == 1 and cols is not None and arr.shape[0] == cols:
         arr = arr.reshape(1, cols)
     if arr.ndim != 2:
@@ -119,12 +95,17 @@ def positive(
     ``error`` is the :class:`~taskspace.errors.TaskspaceError` subclass raised (default
     :class:`~taskspace.errors.ParameterError`), e.g. ``TrajectoryError`` for a trajectory.
     """
-    if isinstance(value, (str, bytes, bool, np.bool_)) or _complex(value):
-        raise error(f"{name} must be a number (real, not a string or bool), got {value!r:.80}")
+    if isinstance(value, (str, bytes, bool, np.bool_, np.ma.MaskedArray)) or _complex(value):
+        raise error(
+            f"{name} must be a number (real, not a string, bool or masked value), got "
+            f"{_show(value)}"
+        )
     try:
         x = float(value)
+    except OverflowError:
+        raise error(f"{name} = {_show(value)} is too large for a float (beyond ±1.8e308)") from None
     except (TypeError, ValueError) as err:
-        raise error(f"{name} must be a number, got {value!r:.80}") from err
+        raise error(f"{name} must be a number, got {_show(value)}") from err
     ok = x >= 0.0 if allow_zero else x > 0.0
     if not np.isfinite(x) or not ok:
         bound = ">= 0" if allow_zero else "> 0"
@@ -132,6 +113,89 @@ def positive(
     return x
 
 
+def float_array(name: str, value: Any, expected: str) -> np.ndarray:
+    """``value`` as a float64 array (any shape; NaN kept), refusing what is not numbers.
+
+    Refused with a :class:`~taskspace.errors.DimensionError` naming ``name`` and
+    ``expected`` (e.g. "shape (6,)"): strings (also numeric ones such as ``"0.5"``) and
+    arrays of them, booleans (``True`` is not the angle 1 rad), numpy masked arrays (the
+    values hidden under the mask would be used), complex numbers, ragged lists and other
+    objects. Integers beyond float64's range are a :class:`~taskspace.errors.NonFiniteError`.
+    """
+    what = _not_numbers(value)
+    if what is not None:
+        raise DimensionError(f"{name} must be real: an array of numbers of {expected}, got {what}")
+    try:
+        raw = np.asarray(value)
+        kind = raw.dtype.kind
+        if kind == "b" or (kind == "O" and _holds(raw, (str, bytes, bool, np.bool_, type(None)))):
+            raise DimensionError(
+                f"{name} must be real: an array of numbers of {expected}, got "
+                f"{'booleans' if kind == 'b' else 'strings, booleans or None'}: {_show(value)}"
+            )
+        if kind in "USV":
+            raise DimensionError(
+                f"{name} must be real: an array of numbers of {expected}, got strings: "
+                f"{_show(value)}; convert them yourself (e.g. np.array(values, dtype=float))"
+            )
+        return raw.astype(np.float64, copy=False)
+    except OverflowError:
+        raise NonFiniteError(
+            f"{name} holds a number too large for float64 (beyond ±1.8e308): {_show(value)}"
+        ) from None
+    except (TypeError, ValueError) as err:
+        if isinstance(err, DimensionError):
+            raise
+        raise DimensionError(
+            f"{name} must be an array of numbers of {expected}, got "
+            f"{type(value).__name__}: {_show(value)}"
+        ) from err
+
+
+def _not_numbers(value: Any) -> str | None:
+    """What ``value`` is when it is plainly not an array of real numbers, else None."""
+    if isinstance(value, np.ma.MaskedArray):
+        return (
+            f"a numpy masked array ({int(np.ma.count_masked(value))} masked entries, whose "
+            "hidden values would be used); pass value.filled(x) or np.asarray(value) yourself"
+        )
+    if isinstance(value, (str, bytes)):
+        return f"a string {_show(value)}; convert it yourself (e.g. float(text))"
+    if _complex(value):
+        return f"complex values: {_show(value)}"
+    if isinstance(value, (list, tuple)) and _holds_in_list(value, (bool, np.bool_)):
+        return f"booleans: {_show(value)}"
+    return None
+
+
+def _holds(arr: np.ndarray, types: tuple[type, ...]) -> bool:
+    return any(isinstance(x, types) for x in arr.flat)
+
+
+def _holds_in_list(value: list[Any] | tuple[Any, ...], types: tuple[type, ...]) -> bool:
+    """True if a (nested) list holds an instance of ``types`` (mixed lists become floats)."""
+    todo: list[Any] = [value]
+    while todo:
+        item = todo.pop()
+        if isinstance(item, types):
+            return True
+        if isinstance(item, (list, tuple)):
+            todo.extend(item)
+    return False
+
+
+def _show(value: Any, size: int = 80) -> str:
+    """A short repr for messages (never the whole of a long value)."""
+    try:
+        text = repr(value)
+    except Exception:
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= size else text[: size - 3] + "..."
+
+
 def _complex(value: Any) -> bool:
     """True for complex scalars and arrays (which float64 conversion would silently truncate)."""
-    return isinstance(value, complex) or np.iscomplexobj(value)
+    try:
+        return isinstance(value, complex) or np.iscomplexobj(value)
+    except ValueError:  # a ragged list: not complex, refused by the conversion
+        return False

@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ._bounds import MAX_SAMPLES, allocate, check_run_size, sample_references
 from ._run_report import warn_about_run
 from ._validation import positive
 from .controller_base import Controller, Measurement
@@ -76,6 +77,7 @@ def simulate(
     viewer: Any = None,
     progress: bool = False,
     integrator: str = "semi-implicit",
+    max_samples: int | None = None,
 ) -> Result:
     """Simulate ``controller`` driving ``plant`` along ``trajectory``.
 
@@ -108,6 +110,9 @@ def simulate(
         Show a tqdm progress bar.
     integrator :
         ``"semi-implicit"`` (default) or ``"rk4"`` (see :mod:`taskspace.plant`).
+    max_samples :
+        Most samples ``duration / dt + 1`` to log (default :data:`MAX_SAMPLES`, 2·10⁶);
+        a longer run is refused before anything is allocated.
 
     Returns
     -------
@@ -157,6 +162,7 @@ def simulate(
         substeps = default_substeps(plant, dt)
     elif int(substeps) != substeps or substeps < 1:
         raise ParameterError(f"substeps must be a positive integer, got {substeps!r}")
+    check_run_size(plant, n_steps, int(substeps), max_samples)
     check_integrator(integrator)
     arm = plant.arm
     traj = as_trajectory(trajectory, arm.task_dim)
@@ -174,7 +180,7 @@ def simulate(
         )
     stepper = plant.stepper(dt / int(substeps), int(substeps), integrator)
     stepper.set_state(state0)
-    log = _Log(plant, n_steps + 1)
+    log = allocate(lambda: _Log(plant, n_steps + 1), n_steps + 1)
     log.sensors = sens is not None
     run = _Run(plant, controller, traj, dt, stepper, log, sens, viewer, progress)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -483,9 +489,11 @@ class _Run:
         return n_steps
 
     def _bad_command(self, u: Any, t: float, k: int) -> int:
+        u = np.asarray(u)
+        what = "a non-finite" if not np.isfinite(u).all() else "a float64-overflowing"
         self.failure = (
-            f"{type(self.controller).__name__} returned a non-finite "
-            f"{self.plant.input_name} command at t = {t:.6g} s: {np.asarray(u)}",
+            f"{type(self.controller).__name__} returned {what} "
+            f"{self.plant.input_name} command at t = {t:.6g} s: {u}",
             t,
         )
         return k
@@ -507,7 +515,7 @@ class _References:
     def fill(self, k: int) -> tuple[list[Reference], int, int]:
         """Sample ``t_k … t_k+BLOCK-1``: the references, ``k`` and the end index."""
         end = min(k + self.BLOCK, self.n)
-        ref = self.traj.sample_many(np.arange(k, end) * self.dt)
+        ref = sample_references(self.traj, np.arange(k, end) * self.dt, self.x_des.shape[1])
         x = self.x_des[k:end]
         x[:] = ref.x
         new = tuple.__new__
@@ -515,4 +523,4 @@ class _References:
         return self.block, k, end
 
 
-__all__ = ["Measurement", "PlantState", "default_substeps", "simulate"]
+__all__ = ["MAX_SAMPLES", "Measurement", "PlantState", "default_substeps", "simulate"]
