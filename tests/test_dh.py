@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import taskspace as ts
@@ -138,3 +139,55 @@ def test_bad_tables() -> None:
         ts.DH([0.1], [0.0], [0.0], joint_types="spherical")
     with pytest.raises(ts.NonFiniteError):
         ts.DH([np.nan], [0.0], [0.0])
+
+
+@pytest.mark.parametrize("convention", CONVENTIONS)
+@pytest.mark.parametrize("tilt", [2e-4, 0.05])
+def test_nearly_parallel_axes_use_hayati_beta(convention: str, tilt: float) -> None:
+    """A UR5 whose joint 3 is tilted (not exactly parallel to 2): β = the tilt, d stays small.
+
+    This used to raise "internal frame construction is not in D-H form" at 2e-4 rad.
+    """
+    arm = ts.Arm.from_example("ur5", ee="tool0")
+    rotation = np.zeros((7, 3))
+    rotation[2, 0] = tilt  # about joint 3's x: tilts its axis against joint 2's
+    tilted = arm.with_link_errors(rotation=rotation)
+    dh = ts.DH.from_arm(tilted, convention)
+    row = 1 if convention == "standard" else 2  # standard: row of joint 2; modified: joint 3
+    assert abs(dh.beta[row]) == pytest.approx(tilt, rel=1e-9)
+    assert np.count_nonzero(np.abs(dh.beta) > 1e-12) == 1
+    assert np.abs(dh.d).max() < 0.2  # no d of metres
+    for q in configurations(arm, 10, seed=4):
+        T = tilted.frame_placement(q).homogeneous
+        np.testing.assert_allclose(dh.forward_kinematics(q), T, atol=1e-12)
+        np.testing.assert_allclose(dh.source_arm().frame_placement(q).homogeneous, T, atol=1e-12)
+    # plain D-H (parallel_tol tiny) needs a huge d for the same arm, or raises for tiny tilts
+    if tilt > 1e-2:
+        plain = ts.DH.from_arm(tilted, convention, parallel_tol=1e-6)
+        assert plain.beta[row] == 0.0 and np.abs(plain.d).max() > 1.0
+
+
+def test_beta_in_the_textbook_product() -> None:
+    """Standard row with β: R_z(θ + q) T_z(d) T_x(a) R_x(α) R_y(β), written out."""
+    dh = ts.DH([0.3, 0.2], [0.1, 0.0], [0.05, 0.0], [0.2, 0.0], beta=[0.03, 0.0])
+    q = np.array([0.4, -0.3])
+
+    def rot(axis: int, t: float) -> np.ndarray:
+        R = np.eye(4)
+        R[:3, :3] = pin.exp3(t * np.eye(3)[axis])
+        return R
+
+    def tr(axis: int, s: float) -> np.ndarray:
+        T = np.eye(4)
+        T[axis, 3] = s
+        return T
+
+    T = rot(2, 0.6) @ tr(2, 0.05) @ tr(0, 0.3) @ rot(0, 0.1) @ rot(1, 0.03)
+    T = T @ rot(2, -0.3) @ tr(0, 0.2)
+    np.testing.assert_allclose(dh.forward_kinematics(q), T, atol=1e-12)
+    np.testing.assert_allclose(dh.to_arm().frame_placement(q).homogeneous, T, atol=1e-12)
+    assert "beta= 0.03" in repr(dh)
+    with pytest.raises(ts.ParameterError, match="unknown row"):
+        dh.replace(gamma=[0.0, 0.0])
+    with pytest.raises(ts.DimensionError, match="beta"):
+        dh.replace(beta=[0.0])

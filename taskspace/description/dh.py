@@ -16,13 +16,24 @@ For a prismatic joint q_i adds to d_i instead of θ_i. The forward kinematics
 is T(q) = base · ⁰T₁(q₁) ⋯ ⁿ⁻¹Tₙ(qₙ) · tool, the paper's eq. (1); ``base``
 and ``tool`` are the fixed transforms needed to match an arbitrary URDF.
 
-D-H parameters are ill-conditioned for (nearly) parallel consecutive axes (a
-0.1° tilt moves the common normal by metres): identify joint placements with
-:func:`taskspace.identify.kinematics` and convert, rather than identify D-H.
+Plain D-H parameters are ill-conditioned for nearly parallel consecutive axes (a
+0.1° tilt moves the common normal by metres). Hayati's modification adds a
+rotation β about the intermediate y axis, right after R_x(α), and holds the
+offset d that the tilt would blow up at zero:
+
+.. math:: {}^{i-1}T_i = R_z(θ_i + q_i)\\,T_z(d_i)\\,T_x(a_i)\\,R_x(α_i)\\,R_y(β_i) \\quad
+          \text{(standard)}, \\qquad
+          R_x(α_{i-1})\\,T_x(a_{i-1})\\,R_y(β_{i-1})\\,R_z(θ_i + q_i)\\,T_z(d_i)
+          \\quad\text{(modified)}.
+
+β = 0 (the default) is plain D-H. :meth:`DH.from_arm` uses β for axes within
+``parallel_tol`` of parallel (see :mod:`.dh_frames`), and
+:func:`taskspace.identify.dh` fits it there.
 """
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -32,27 +43,17 @@ import pinocchio as pin
 
 from .._validation import as_matrix, as_vector
 from ..errors import DimensionError, ParameterError
+from . import dh_frames
+from .dh_frames import rot as _rot
+from .dh_frames import trans as _trans
 
 if TYPE_CHECKING:
     from ..arm import Arm
 
 CONVENTIONS = ("standard", "modified")
 JOINT_TYPES = ("revolute", "continuous", "prismatic")
-_TOL = 1e-12
-
-
-def _rot(axis: int, angle: float) -> np.ndarray:
-    T = np.eye(4)
-    c, s = np.cos(angle), np.sin(angle)
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    T[i, i], T[i, j], T[j, i], T[j, j] = c, -s, s, c
-    return T
-
-
-def _trans(axis: int, dist: float) -> np.ndarray:
-    T = np.eye(4)
-    T[axis, 3] = dist
-    return T
+PARALLEL_TOL = 0.1
+"""[rad] consecutive axes closer than this to parallel get Hayati's β instead of d."""
 
 
 class DH:
@@ -68,6 +69,9 @@ class DH:
         Link offsets [m], shape (n,).
     theta :
         Joint angle offsets [rad], shape (n,) (default 0): θ_i + q_i is the D-H angle.
+    beta :
+        Hayati's twists about y [rad], shape (n,) (default 0: plain D-H), for rows
+        whose consecutive axes are nearly parallel (module docstring).
     joint_types :
         ``"revolute"``, ``"continuous"`` or ``"prismatic"`` per joint, or one
         string for all (default revolute).
@@ -91,6 +95,7 @@ class DH:
         alpha: Any,
         d: Any,
         theta: Any = None,
+        beta: Any = None,
         *,
         joint_types: str | Sequence[str] = "revolute",
         convention: str = "standard",
@@ -113,6 +118,9 @@ class DH:
         self.alpha = as_vector("alpha", alpha, n)
         self.d = as_vector("d", d, n)
         self.theta = np.zeros(n) if theta is None else as_vector("theta", theta, n)
+        self.beta = np.zeros(n) if beta is None else as_vector("beta", beta, n)
+        self.source: Arm | None = None  # the arm of from_arm (to_urdf writes into its URDF)
+        self.source_offsets: list[np.ndarray] = []  # ᴰᴴF_j⁻¹ F_j: source joint frames in D-H
         types = [joint_types] * n if isinstance(joint_types, str) else list(joint_types)
         if len(types) != n or any(t not in JOINT_TYPES for t in types):
             raise ParameterError(
@@ -156,27 +164,44 @@ class DH:
         return cls(L, z, z, z, base=base, **kwargs)
 
     def table(self) -> np.ndarray:
-        """The table as an (n, 4) array of rows [a, α, d, θ]."""
+        """The table as an (n, 4) array of rows [a, α, d, θ] (see ``beta`` for Hayati's β)."""
         return np.column_stack([self.a, self.alpha, self.d, self.theta])
 
     def __repr__(self) -> str:
         rows = "\n".join(
             f"  {nm:>20s} {t[0]:>4s}  a={a: .6g}  alpha={al: .6g}  d={d: .6g}  theta={th: .6g}"
-            for nm, t, (a, al, d, th) in zip(
-                self.joint_names, self.joint_types, self.table(), strict=True
+            + (f"  beta={be: .6g}" if be != 0.0 else "")
+            for nm, t, (a, al, d, th), be in zip(
+                self.joint_names, self.joint_types, self.table(), self.beta, strict=True
             )
         )
         return f"DH({self.convention}, n={self.n})\n{rows}"
+
+    def replace(self, **rows: Any) -> DH:
+        """A copy with some of ``a, alpha, d, theta, beta, base, tool`` replaced.
+
+        Everything else (names, types, limits, inertias, source) is carried over.
+        """
+        new = copy.copy(self)
+        for key, value in rows.items():
+            if key not in ("a", "alpha", "d", "theta", "beta", "base", "tool"):
+                raise ParameterError(f"DH.replace: unknown row or transform {key!r}")
+            shape = (4, 4) if key in ("base", "tool") else (self.n,)
+            arr = np.array(value, dtype=float)
+            if arr.shape != shape or not np.isfinite(arr).all():
+                raise DimensionError(f"DH.replace: {key} must be finite of shape {shape}")
+            setattr(new, key, arr)
+        return new
 
     # ----------------------------------------------------------- kinematics
     def _split(self, i: int) -> tuple[np.ndarray, np.ndarray]:
         """A_i, B_i with ⁱ⁻¹T_i(q) = A_i · X_i(q) · B_i, X = R_z(q) or T_z(q)."""
         prismatic = self.joint_types[i] == "prismatic"
-        a, al, d, th = self.a[i], self.alpha[i], self.d[i], self.theta[i]
+        a, al, d, th, be = self.a[i], self.alpha[i], self.d[i], self.theta[i], self.beta[i]
         if self.convention == "standard":
-            pre, post = np.eye(4), _trans(0, a) @ _rot(0, al)
+            pre, post = np.eye(4), _trans(0, a) @ _rot(0, al) @ _rot(1, be)
         else:
-            pre, post = _rot(0, al) @ _trans(0, a), np.eye(4)
+            pre, post = _rot(0, al) @ _trans(0, a) @ _rot(1, be), np.eye(4)
         A = pre @ _rot(2, th)
         if prismatic:
             return A @ _trans(2, d), post
@@ -260,19 +285,66 @@ class DH:
         return Arm(model, self.ee, task, name=name or self.name)
 
     def to_urdf(self, path: str | Path) -> Path:
-        """Write the arm of :meth:`to_arm` as a URDF file; returns the path."""
+        """Write the table as a URDF file; returns the path.
+
+        A table from :meth:`from_arm` (or fitted from one) is written into the
+        source arm's URDF (meshes, materials, names, limits kept; see
+        :meth:`taskspace.Arm.to_urdf`) with the joint origins of :meth:`source_arm`;
+        other tables are generated from :meth:`to_arm`.
+        """
+        if self.source is not None and self.source.source_urdf is not None:
+            return self.source_arm().to_urdf(path)
         return self.to_arm().to_urdf(path)
 
+    def joint_frames(self, q: Any = None) -> list[np.ndarray]:
+        """World poses (4 × 4) of the frames of :meth:`to_arm`'s joints at ``q`` (default 0).
+
+        Element i is joint i's frame after its motion (at q = 0: the frame it turns
+        or slides in); the last element is the end effector, n + 1 elements in all.
+        """
+        q = np.zeros(self.n) if q is None else as_vector("q", q, self.n)
+        T, out = self.base.copy(), []
+        for i in range(self.n):
+            A, B = self._split(i)
+            prismatic = self.joint_types[i] == "prismatic"
+            T = T @ A @ (_trans(2, q[i]) if prismatic else _rot(2, q[i]))
+            out.append(T.copy())
+            T = T @ B
+        out.append(T @ self.tool)
+        return out
+
+    def source_arm(self) -> Arm:
+        """The source arm of :meth:`from_arm` with this table's kinematics, in its own frames.
+
+        Joint j's frame in the source is the D-H joint frame times the constant
+        offset K_j = ᴰᴴF_j⁻¹ F_j recorded by :meth:`from_arm` (K_j maps the joint
+        axis onto z, so it commutes with the joint motion); its placement is
+        F'_{j−1}⁻¹ F'_j at q = 0, and the end effector's F'_n⁻¹ T_ee.
+        """
+        if self.source is None:
+            raise ParameterError("DH.source_arm: this table was not made by DH.from_arm")
+        frames = self.joint_frames()
+        world = [F @ K for F, K in zip(frames[:-1], self.source_offsets, strict=True)]
+        placements = [pin.SE3(world[0])]
+        placements += [pin.SE3(np.linalg.solve(world[j - 1], world[j])) for j in range(1, self.n)]
+        return self.source.with_placements(
+            placements, pin.SE3(np.linalg.solve(world[-1], frames[-1]))
+        )
+
     @classmethod
-    def from_arm(cls, arm: Arm, convention: str = "standard") -> DH:
+    def from_arm(
+        cls, arm: Arm, convention: str = "standard", parallel_tol: float = PARALLEL_TOL
+    ) -> DH:
         """Extract the D-H table of a serial arm with identical forward kinematics.
 
         The joint axes at q = neutral are read from Pinocchio's joint Jacobian;
-        consecutive axes define the common normals (x axes); parallel axes take
-        the normal through the previous origin (d = 0); ``base`` and ``tool``
-        absorb what the table cannot express. Joint variables are unchanged
-        (q_DH = q_arm), limits and inertias (re-expressed in the new joint
-        frames) are carried over, so dynamics match as well.
+        consecutive axes define the common normals (x axes); axes within
+        ``parallel_tol`` [rad] of parallel get Hayati's β with d = 0 (exactly
+        parallel ones: β = 0, the normal through the previous origin), see
+        :mod:`.dh_frames`; ``base`` and ``tool`` absorb what the table cannot
+        express. Joint variables are unchanged (q_DH = q_arm), limits and
+        inertias (re-expressed in the new joint frames) are carried over, so
+        dynamics match as well; the arm is kept as ``source`` for :meth:`to_urdf`.
 
         Raises
         ------
@@ -304,15 +376,12 @@ class DH:
             axes.append(axis / np.linalg.norm(axis))
             points.append(data.oMi[j].translation.copy())
         ee = data.oMf[arm.ee_id].homogeneous.copy()
-        frames = _frames(points, axes, ee[:3, 3], convention)
-        params = np.array(
-            [_decompose(np.linalg.solve(frames[i], frames[i + 1]), convention) for i in range(n)]
+        extract = dh_frames.standard if convention == "standard" else dh_frames.modified
+        rows, frames = extract(
+            points, axes, ee[:3, 3], dh_frames.parallel_pairs(axes, parallel_tol)
         )
         dh = cls(
-            params[:, 0],
-            params[:, 1],
-            params[:, 2],
-            params[:, 3],
+            *rows.T,
             joint_types=types,
             convention=convention,
             base=frames[0],
@@ -326,12 +395,14 @@ class DH:
             gravity=model.gravity.linear.copy(),
             name=arm.name,
         )
-        new_model, _ = dh.to_model()
-        new_data = new_model.createData()
-        pin.forwardKinematics(new_model, new_data, q0)
+        own = dh.joint_frames()
         dh.inertias = [
-            (new_data.oMi[j].inverse() * data.oMi[j]).act(model.inertias[j])
+            pin.SE3(np.linalg.solve(own[j - 1], data.oMi[j].homogeneous)).act(model.inertias[j])
             for j in range(1, n + 1)
+        ]
+        dh.source = arm
+        dh.source_offsets = [
+            np.linalg.solve(own[j - 1], data.oMi[j].homogeneous) for j in range(1, n + 1)
         ]
         return dh
 
@@ -349,102 +420,3 @@ def _joint_type(model: pin.Model, j: int) -> str:
         f"DH.from_arm: joint {model.names[j]!r} is a {short}; D-H tables need 1-DOF revolute, "
         "continuous or prismatic joints"
     )
-
-
-def _frame(origin: np.ndarray, z: np.ndarray, x: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, 0], T[:3, 2] = x, z
-    T[:3, 1] = np.cross(z, x)
-    T[:3, 3] = origin
-    return T
-
-
-def _perpendicular(z: np.ndarray, hint: np.ndarray) -> np.ndarray:
-    for h in (hint, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])):
-        x = h - (h @ z) * z
-        if np.linalg.norm(x) > 1e-6:
-            return x / np.linalg.norm(x)
-    raise AssertionError("unreachable")
-
-
-def _common_normal(
-    p: np.ndarray, u: np.ndarray, r: np.ndarray, v: np.ndarray, ref: np.ndarray, x_prev: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Feet A (on line p + s u), B (on r + t v) and direction x of the common normal."""
-    c = np.cross(u, v)
-    if np.linalg.norm(c) > _TOL:
-        w = p - r
-        b, dd, e = u @ v, u @ w, v @ w
-        den = 1.0 - b * b
-        A = p + (b * e - dd) / den * u
-        B = r + (e - b * dd) / den * v
-        gap = B - A
-        x = gap / np.linalg.norm(gap) if np.linalg.norm(gap) > _TOL else c / np.linalg.norm(c)
-        return A, B, x
-    A = p + ((ref - p) @ u) * u  # parallel: the normal through the previous origin (d = 0)
-    gap = (r - A) - ((r - A) @ v) * v
-    if np.linalg.norm(gap) > _TOL:
-        return A, A + gap, gap / np.linalg.norm(gap)
-    return A, A, x_prev  # coincident axes
-
-
-def _frames(
-    points: list[np.ndarray], axes: list[np.ndarray], p_ee: np.ndarray, convention: str
-) -> list[np.ndarray]:
-    """World poses (at q = neutral) of the D-H frames 0 … n."""
-    n = len(axes)
-    z1 = axes[0]
-    B_prev = points[0] + ((np.zeros(3) - points[0]) @ z1) * z1  # foot of the world origin on axis 1
-    x_prev = _perpendicular(z1, np.array([1.0, 0.0, 0.0]))
-    frames = [_frame(B_prev, z1, x_prev)]
-    for k in range(n - 1):
-        A, B, x = _common_normal(points[k], axes[k], points[k + 1], axes[k + 1], B_prev, x_prev)
-        if convention == "standard":
-            frames.append(_frame(B, axes[k + 1], x))
-        else:
-            frames.append(_frame(A, axes[k], x))
-        B_prev, x_prev = B, x
-    z = axes[-1]
-    if convention == "standard":
-        origin = B_prev + ((p_ee - B_prev) @ z) * z
-    else:
-        origin = points[-1] + ((p_ee - points[-1]) @ z) * z
-    radial = p_ee - origin
-    x = radial / np.linalg.norm(radial) if np.linalg.norm(radial) > 1e-9 else x_prev
-    if convention == "standard":
-        frames.append(_frame(p_ee if np.linalg.norm(radial) > 1e-9 else origin, z, x))
-    else:
-        frames.append(_frame(origin, z, x_prev))
-    return frames
-
-
-def _wrap(angle: float) -> float:
-    """Angle in (−π, π], with −π (and rounding around it) mapped to π; −0 to 0."""
-    a = float(np.arctan2(np.sin(angle), np.cos(angle)))
-    return np.pi if a <= -np.pi + 1e-12 else a + 0.0
-
-
-def _decompose(T: np.ndarray, convention: str) -> tuple[float, float, float, float]:
-    """(a, α, d, θ) of a relative frame transform that has D-H form (checked)."""
-    R, p = T[:3, :3], T[:3, 3]
-    if convention == "standard":
-        th = np.arctan2(R[1, 0], R[0, 0])
-        al = np.arctan2(R[2, 1], R[2, 2])
-        d = p[2]
-        a = p[0] * np.cos(th) + p[1] * np.sin(th)
-        th, al = _wrap(th), _wrap(al)
-        rebuilt = _rot(2, th) @ _trans(2, d) @ _trans(0, a) @ _rot(0, al)
-    else:
-        al = np.arctan2(-R[1, 2], R[2, 2])
-        th = np.arctan2(-R[0, 1], R[0, 0])
-        a = p[0]
-        d = -p[1] * np.sin(al) + p[2] * np.cos(al)
-        th, al = _wrap(th), _wrap(al)
-        rebuilt = _rot(0, al) @ _trans(0, a) @ _rot(2, th) @ _trans(2, d)
-    err = np.abs(rebuilt - T).max()
-    if err > 1e-9 * max(1.0, np.abs(p).max()):
-        raise ParameterError(
-            f"DH.from_arm: internal frame construction is not in D-H form (error {err:.3g}); "
-            "please report this arm"
-        )
-    return float(a), float(al), float(d), float(th)
