@@ -20,6 +20,7 @@ import pytest
 import taskspace as ts
 from taskspace.description import checks as urdf_checks
 from taskspace.description.checks import tree as tree_checks
+from taskspace.description.examples import robots_dir
 from taskspace.description.two_link import two_link_urdf
 from taskspace.errors import FrameNotFoundError, UrdfError, UrdfWarning
 
@@ -120,6 +121,27 @@ def test_mimic_cycle_is_refused() -> None:
     assert text.count("<mimic") == 2
     with pytest.raises(UrdfError, match=r"mimic joints form a cycle \('joint1' -> 'joint2'"):
         _load(text)
+
+
+def test_fixed_joint_with_mimic_loads_with_a_warning() -> None:
+    """A fixed joint cannot follow anything: its tag is ignored, said, and the arm loads."""
+    text = BASE.replace(
+        '<joint name="tip_joint" type="fixed">',
+        '<joint name="tip_joint" type="fixed"><mimic joint="joint1"/>',
+        1,
+    )
+    assert text.count("<mimic") == 1
+    with pytest.warns(UrdfWarning, match="joint 'tip_joint' is fixed: its <mimic> of 'joint1'"):
+        arm = ts.Arm.from_urdf(text)
+    assert arm.nq == 2
+
+
+def test_talos_arm_with_mimic_tags_on_fixed_joints_loads() -> None:
+    """example-robot-data's Talos arm: six fixed gripper joints carry <mimic> tags."""
+    path = robots_dir() / "talos_data" / "robots" / "talos_left_arm.urdf"
+    with pytest.warns(UrdfWarning, match="is fixed: its <mimic>"):
+        arm = ts.Arm.from_urdf(path, ee="arm_left_7_link")
+    assert arm.nq == 6  # arm_left_1..6 move arm_left_7_link (joint 7 is beyond it)
 
 
 def test_mimic_across_units_warns() -> None:

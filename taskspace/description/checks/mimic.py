@@ -13,10 +13,12 @@ _MOVABLE = ("revolute", "continuous", "prismatic")
 def check_mimics(joints: list[ET.Element], problems: Problems) -> None:
     """Each mimic names another existing one-degree-of-freedom joint; chains end.
 
-    Errors: no ``joint=``, a joint mimicking itself, a fixed, floating or planar joint
-    mimicking or mimicked, a cycle of mimics. Warnings: a missing target (urdfdom ignores
-    the mimic), a prismatic joint mimicking a revolute one or the reverse (the multiplier
-    converts between m and rad).
+    Errors: no ``joint=``, a joint mimicking itself, a floating or planar joint mimicking,
+    a joint mimicking one that is not revolute, continuous or prismatic, a cycle of mimics.
+    Warnings: a missing target (urdfdom ignores the mimic), a *fixed* joint carrying a
+    ``<mimic>`` (it cannot move, so the tag is ignored: real robots ship such tags, e.g.
+    example-robot-data's Talos grippers), a prismatic joint mimicking a revolute one or the
+    reverse (the multiplier converts between m and rad).
     """
     joint_types = {j.get("name"): j.get("type") for j in joints}
     for joint in joints:
@@ -39,6 +41,11 @@ def _check_mimic(
     elif target not in joint_types:
         problems.warnings.append(
             f"joint {name!r} mimics {target!r}, which is not a joint of this robot"
+        )
+    elif kind == "fixed":
+        problems.warnings.append(
+            f"joint {name!r} is fixed: its <mimic> of {target!r} is ignored (a fixed joint "
+            "cannot move); make it revolute, continuous or prismatic to have it follow"
         )
     elif kind not in _MOVABLE or joint_types[target] not in _MOVABLE:
         problems.errors.append(
