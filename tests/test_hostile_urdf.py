@@ -141,7 +141,7 @@ def test_talos_arm_with_mimic_tags_on_fixed_joints_loads() -> None:
     path = robots_dir() / "talos_data" / "robots" / "talos_left_arm.urdf"
     with pytest.warns(UrdfWarning, match="is fixed: its <mimic>"):
         arm = ts.Arm.from_urdf(path, ee="arm_left_7_link")
-    assert arm.nq == 6  # arm_left_1..6 move arm_left_7_link (joint 7 is beyond it)
+    assert arm.nq == 6  # the file starts at arm_left_1_link: joints 2 to 7 move the hand
 
 
 def test_mimic_across_units_warns() -> None:
