@@ -94,19 +94,41 @@ def test_inverse_driven_into_the_singularity_keeps_the_run_before_it() -> None:
     [
         ts.Transpose(),
         ts.DampedLeastSquares(damping=0.05),
-        ts.PseudoInverse(rcond=1e-3),
         ts.Inverse(max_condition=50.0, fallback=ts.DampedLeastSquares(damping=0.05)),
     ],
-    ids=["transpose", "dls", "pinv", "inverse+fallback"],
+    ids=["transpose", "dls", "inverse+fallback"],
 )
 def test_other_mappings_continue_through_the_singularity(mapping: ts.Mapping) -> None:
-    """Jᵀ, DLS, J⁺ and the documented J⁻¹ fallback run to the end: finite, stretched arm."""
+    """Jᵀ, DLS and the documented J⁻¹ fallback run to the end: finite, stretched arm.
+
+    Their joint speeds stay bounded near the singularity (Jᵀ and DLS have bounded gains),
+    so where the arm ends is determined, not luck.
+    """
     res = _run(mapping, _stretching_line(), 3.0)
     assert len(res) == 3001
     assert _physical(res, False) == []
     assert np.abs(np.sin(res.q[-1, 1])) < 0.2  # ended (nearly) stretched towards the target
     if isinstance(mapping, ts.Inverse):
         assert mapping.used_fallback
+
+
+def test_pinv_through_the_singularity_is_finite_and_reported() -> None:
+    """J⁺ with a hard cut-off runs to the end with every sample finite, and says where it was.
+
+    Through the singularity J⁺ is chaotic: near σ_min = rcond σ_max the commanded joint
+    speed jumps (the elbow whips at hundreds of rad/s), so which side the elbow ends on
+    depends on rounding and is not asserted. What J⁺ guarantees is asserted: a bounded,
+    finite command (‖u‖ ≤ ‖f‖ / (rcond σ_max)), hence a complete finite run, and the
+    passage reported in the result: det J = l1 l2 sin q2 (eq. 13) and the manipulability
+    |det J| at every sample, falling as the arm stretches.
+    """
+    res = _run(ts.PseudoInverse(rcond=1e-3), _stretching_line(), 3.0)
+    assert len(res) == 3001
+    assert _physical(res, False) == []
+    l1, l2 = 1.0, 0.5  # ts.Arm.two_link() defaults
+    np.testing.assert_allclose(res.det_j, l1 * l2 * np.sin(res.q[:, 1]), atol=1e-9)
+    np.testing.assert_allclose(res.manipulability, np.abs(res.det_j), atol=1e-9)
+    assert res.manipulability.min() < 0.2 * res.manipulability[0]  # driven to the singularity
 
 
 def test_transpose_from_the_exact_singularity_is_finite() -> None:
