@@ -161,8 +161,8 @@ def test_continuous_joints_have_nq_different_from_nv() -> None:
     assert arm.gravity(q).shape == (2,)
 
 
-def test_pose_orientation_is_rotation_vector() -> None:
-    arm = ts.Arm.from_example("ur5", task="pose")
+def test_pose_orientation_is_rotation_vector(ur5_pose) -> None:
+    arm = ur5_pose
     q = arm.random_configuration(5)
     M = arm.frame_placement(q)
     x = arm.task_position(q)
@@ -191,9 +191,9 @@ def test_to_urdf_round_trip_keeps_kinematics_and_inertias(name: str, tmp_path) -
         np.testing.assert_allclose(back.gravity(q), arm.gravity(q), atol=1e-9)
 
 
-def test_with_tool_offsets_the_end_effector_rigidly() -> None:
+def test_with_tool_offsets_the_end_effector_rigidly(ur5_pose) -> None:
     """x_tool = p_ee + R_ee d; its Jacobian matches central differences; rotation composes."""
-    arm = ts.Arm.from_example("ur5", task="pose")
+    arm = ur5_pose
     d = np.array([0.01, -0.02, 0.15])
     R = pin.utils.rpyToMatrix(0.1, -0.2, 0.3)
     tool = arm.with_tool(d, R, name="pen")
@@ -239,8 +239,8 @@ def test_with_link_errors_changes_lengths_by_the_requested_amount() -> None:
     )  # the original is untouched
 
 
-def test_with_link_errors_base_translation_shifts_the_end_effector() -> None:
-    arm = ts.Arm.from_example("ur5")
+def test_with_link_errors_base_translation_shifts_the_end_effector(ur5) -> None:
+    arm = ur5
     n = arm.nv
     dp = np.zeros((n + 1, 3))
     dp[0] = [1e-3, -2e-3, 0.5e-3]
@@ -250,8 +250,8 @@ def test_with_link_errors_base_translation_shifts_the_end_effector() -> None:
         np.testing.assert_allclose(moved.task_position(q) - arm.task_position(q), dp[0], atol=1e-12)
 
 
-def test_with_link_errors_random_offsets_have_the_requested_size() -> None:
-    arm = ts.Arm.from_example("panda")
+def test_with_link_errors_random_offsets_have_the_requested_size(panda) -> None:
+    arm = panda
     moved = arm.with_link_errors(std=(1e-3, 0.0), seed=7)
     offsets = np.array(
         [

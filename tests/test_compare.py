@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-import taskspace as ts
 from taskspace.errors import ParameterError
 from taskspace.studies.compare import (
     COLUMNS,
@@ -40,16 +39,16 @@ def test_panda_position_rows(panda):
     assert panda.task == "position (3×7)"
 
 
-def test_path_comes_near_the_singularity(panda):
-    arm = ts.Arm.from_example("panda", task="position")
+def test_path_comes_near_the_singularity(panda_position, panda):
+    arm = panda_position
     w0, w_near = arm.manipulability(panda.q0), arm.manipulability(panda.q_near)
     assert 0.1 * w0 <= w_near < 0.5 * w0
     for res in panda.results.values():
         assert res.manipulability.min() < 0.5 * w0
 
 
-def test_near_singular_configuration_does_not_cross():
-    arm = ts.Arm.from_example("ur5", task="position")
+def test_near_singular_configuration_does_not_cross(ur5):
+    arm = ur5
     q0 = np.array([0.0, -1.2, 1.6, -1.9, -1.5708, 0.0])
     q_near = near_singular_configuration(arm, q0, singular_fraction=0.1)
     w0 = arm.manipulability(q0)
@@ -59,8 +58,8 @@ def test_near_singular_configuration_does_not_cross():
     assert np.count_nonzero(q_near != q0) == 1  # one joint moved
 
 
-def test_path_starts_on_the_true_arm():
-    model = ts.Arm.from_example("ur5", task="position")
+def test_path_starts_on_the_true_arm(ur5):
+    model = ur5
     true_arm = model.with_link_errors(std=(0.005, 0.005), seed=3)
     q0 = np.array([0.0, -1.2, 1.6, -1.9, -1.5708, 0.0])
     q1 = q0 + np.array([0, 0, -1.0, 0, 0, 0])
@@ -92,9 +91,9 @@ def test_empty_mappings_refused():
         compare_mappings("panda", mappings=())
 
 
-def test_joint_segment_path_velocity_is_the_true_arm_twist():
+def test_joint_segment_path_velocity_is_the_true_arm_twist(ur5_pose):
     """ẋ = J q̇ (angular rows: ω) and ẍ match finite differences of the path (pose task)."""
-    arm = ts.Arm.from_example("ur5", task="pose")
+    arm = ur5_pose
     q0 = np.array([0.0, -1.2, 1.6, -1.9, -1.5708, 0.0])
     path = near_singular_path(arm, q0, q0 + np.array([0, 0, -1.0, 0.5, 0, 0]), 2.0)
     h = 1e-5

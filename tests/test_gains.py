@@ -62,8 +62,8 @@ def test_small_arm_converges_with_suggested_inverse_gains_not_with_transpose_siz
     assert diverged
 
 
-def test_pose_task_transpose_gains_are_per_block() -> None:
-    arm = ts.Arm.from_example("ur5", task="pose")
+def test_pose_task_transpose_gains_are_per_block(ur5_pose) -> None:
+    arm = ur5_pose
     pid = ts.gains.suggest(arm, "transpose")
     assert pid.kp.shape == (6,)
     assert np.ptp(pid.kp[:3]) == 0 and np.ptp(pid.kp[3:]) == 0
@@ -84,9 +84,9 @@ def test_motors_add_reflected_inertia_and_limit_the_bandwidth() -> None:
     assert lam.peak[0] * float(fast.kd) * 1e-3 == pytest.approx(1.0)
 
 
-def test_errors() -> None:
+def test_errors(panda) -> None:
     with pytest.raises(MappingError, match="square J"):
-        ts.gains.suggest(ts.Arm.from_example("panda"), "inverse")
+        ts.gains.suggest(panda, "inverse")
     arm = ts.Arm.two_link()
     with pytest.raises(ParameterError, match="bandwidth"):
         ts.gains.suggest(arm, bandwidth=-1.0)
@@ -124,10 +124,10 @@ def test_default_design_every_mode_decays_at_a_quarter_of_the_bandwidth() -> Non
     assert worst < 0.72 * 0.25 * omega
 
 
-def test_diagonal_task_gains_can_destabilise_the_inverse_mapping() -> None:
+def test_diagonal_task_gains_can_destabilise_the_inverse_mapping(ur5_pose) -> None:
     """Why J⁻¹ gets one scalar gain: eig(J M⁻¹ J⁻¹ D) leaves the right half plane for
     D = diag(d_pos I₃, d_ang I₃) at some UR5 configurations, never for D = I (≈ eig M⁻¹)."""
-    arm = ts.Arm.from_example("ur5", task="pose")
+    arm = ur5_pose
     rng = np.random.default_rng(0)
     D = np.diag([1.0, 1.0, 1.0, 0.05, 0.05, 0.05])
     unstable = 0

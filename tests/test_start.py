@@ -49,8 +49,7 @@ def test_iiwa_start_is_well_conditioned_and_inside_the_limits(iiwa: ts.Arm) -> N
     np.testing.assert_array_equal(start_configuration(iiwa), q)  # deterministic
 
 
-def test_override_and_a_good_neutral_is_kept() -> None:
-    ur5 = ts.Arm.from_example("ur5")
+def test_override_and_a_good_neutral_is_kept(ur5) -> None:
     q = np.array([0.1, -1.0, 1.2, -1.5, -1.5, 0.2])
     np.testing.assert_array_equal(start_configuration(ur5, q), q)
     with pytest.raises(DimensionError):
@@ -79,8 +78,7 @@ def test_gen3_continuous_joints(gen3: ts.Arm) -> None:
     assert conditioning(gen3, q) > 0.05
 
 
-def test_angles_helpers_on_a_revolute_arm_are_the_identity() -> None:
-    ur5 = ts.Arm.from_example("ur5")
+def test_angles_helpers_on_a_revolute_arm_are_the_identity(ur5) -> None:
     q = np.array([0.3, -1.0, 1.2, -1.5, -1.5, 0.2])
     np.testing.assert_array_equal(ur5.angles(q), q)
     np.testing.assert_array_equal(ur5.q_from_angles(q), q)
