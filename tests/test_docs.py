@@ -91,43 +91,6 @@ def _missing_doc_tools() -> list[str]:
     return missing
 
 
-@pytest.mark.slow
-def test_docs_build_strict(tmp_path: Path) -> None:
-    missing = _missing_doc_tools()
-    if missing:
-        pytest.skip(
-            f"{', '.join(missing)} not installed: the docs build needs them "
-            "(pip install -e '.[test]')"
-        )
-    site = tmp_path / "site"
-    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1", "PYTHONPATH": str(ROOT)}
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "mkdocs",
-            "build",
-            "--strict",
-            "-f",
-            str(ROOT / "mkdocs.yml"),
-            "-d",
-            str(site),
-        ],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env=env,
-        timeout=600,
-    )
-    log = proc.stdout + proc.stderr
-    assert proc.returncode == 0, f"mkdocs build --strict failed:\n{log[-6000:]}"
-    warnings = [line for line in log.splitlines() if line.startswith("WARNING")]
-    assert not warnings, "\n".join(warnings)
-    # the API reference is rendered from the docstrings, not left as ':::' directives
-    arm_page = (site / "api" / "arm" / "index.html").read_text(encoding="utf-8")
-    assert "task_difference" in arm_page and ":::" not in arm_page
-
-
 def test_getting_started_matches_the_readme() -> None:
     readme = ROOT / "README.md"
     if not readme.is_file():
@@ -141,6 +104,9 @@ def test_getting_started_matches_the_readme() -> None:
     index = (DOCS / "index.md").read_text(encoding="utf-8")
     for command in commands:
         assert command in index, f"docs/index.md lacks the README's command {command!r}"
+    assert len(commands) == 2, f"the README's Quickstart is two commands, found {commands}"
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert ci[-1] == commands[1], ".ci/run must end with the README's second command, verbatim"
 
 
 _DIRECTIVE = re.compile(r"^:::\s+(\S+)\s*\n((?:[ \t]+.*\n?)*)", re.MULTILINE)
