@@ -8,10 +8,10 @@ or an exception in the writer therefore leaves the previous file at that path ex
 as it was; the partial temporary file is removed when Python still runs (it stays
 behind, named ``.<name>.<random>.tmp``, only after a hard kill).
 
-:func:`out_lock` takes an exclusive advisory lock (``fcntl.flock``) on
-``<out>/.taskspace.lock`` for the duration of a command, so that two commands writing
-into the same ``--out`` cannot interleave their files: the second is refused at once
-with an :class:`~taskspace.OutputError` naming the holder's process id.
+:func:`out_lock` takes an exclusive advisory lock (``fcntl.flock`` on the folder) for
+the duration of a command, so that two commands writing into the same ``--out`` cannot
+interleave their files: the second is refused at once with an
+:class:`~taskspace.OutputError`.
 """
 
 from __future__ import annotations
@@ -25,9 +25,6 @@ from pathlib import Path
 from typing import IO, Any
 
 from .errors import OutputError
-
-LOCK_NAME = ".taskspace.lock"
-"""File in ``--out`` that :func:`out_lock` locks."""
 
 
 def _umask() -> int:
@@ -117,38 +114,38 @@ def save_figure(fig: Any, path: str | Path, **kwargs: Any) -> Path:
 
 @contextmanager
 def out_lock(out: str | Path) -> Iterator[Path]:
-    """Hold an exclusive lock on ``out`` (a folder) while the block runs.
+    """Hold an exclusive lock on the folder ``out`` while the block runs.
+
+    The lock is an advisory ``flock`` on the folder itself (no lock file is created); it
+    is released when the block ends or the process dies, even by ``kill -9``. Where
+    ``fcntl`` does not exist (Windows) no lock is taken.
 
     Raises
     ------
     OutputError
-        If another process holds it: "another taskspace run (pid N) is writing into …".
+        If another process holds it: "another taskspace run is writing into …".
     """
     out = Path(out)
-    lock_path = out / LOCK_NAME
     try:
         import fcntl
-    except ImportError:  # Windows: no flock; exclusive creation instead
-        fcntl = None  # type: ignore[assignment]
+    except ImportError:  # pragma: no cover - Windows
+        yield out
+        return
     try:
-        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = os.open(out, os.O_RDONLY)
     except OSError as err:
-        raise OutputError(_describe(err, lock_path)) from err
+        raise OutputError(_describe(err, out)) from err
     try:
-        if fcntl is not None:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as err:
-                holder = os.pread(fd, 32, 0).decode("ascii", "replace").strip() or "?"
-                raise OutputError(
-                    f"another taskspace run (pid {holder}) is writing into --out {str(out)!r}; "
-                    f"wait for it to finish or pick another --out"
-                ) from err
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as err:
+            raise OutputError(
+                f"another taskspace run is writing into --out {str(out)!r}; wait for it to "
+                f"finish or pick another --out"
+            ) from err
         yield out
     finally:
         os.close(fd)  # closing releases the flock
 
 
-__all__ = ["LOCK_NAME", "atomic_write", "out_lock", "save_figure", "write_text"]
+__all__ = ["atomic_write", "out_lock", "save_figure", "write_text"]

@@ -290,7 +290,7 @@ def test_second_writer_of_the_same_out_is_refused(tmp_path: Path) -> None:
     proc = subprocess.Popen([sys.executable, "-c", child], stdout=subprocess.PIPE, env=env)
     try:
         assert proc.stdout is not None and proc.stdout.readline().strip() == b"locked"
-        with pytest.raises(ts.OutputError, match=rf"another taskspace run \(pid {proc.pid}\)"):
+        with pytest.raises(ts.OutputError, match="another taskspace run is writing into"):
             with _files.out_lock(tmp_path):
                 pass
     finally:
@@ -298,3 +298,35 @@ def test_second_writer_of_the_same_out_is_refused(tmp_path: Path) -> None:
         proc.wait(timeout=30)
     with _files.out_lock(tmp_path):  # released when its holder died
         pass
+
+
+def test_two_cli_runs_into_the_same_out(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A second `taskspace simulate --out X` while the first runs is refused, exit code 1."""
+    from taskspace.cli import main
+
+    out = tmp_path / "results"
+    argv = ["simulate", "--two-link", "--duration", "0.01", "--out", str(out), "--quiet"]
+    child = textwrap.dedent(
+        f"""
+        import time
+        import taskspace.cli.simulate as sim
+        def slow(args):  # the first run, still busy writing its results
+            print("running", flush=True)
+            time.sleep(60)
+        sim.run = slow
+        from taskspace.cli import main
+        main({argv!r})
+        """
+    )
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", child], stdout=subprocess.PIPE, env=env)
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == b"running"
+        assert main(argv) == 1
+        assert "another taskspace run is writing into --out" in capsys.readouterr().err
+        assert not (out / "simulate.npz").exists()
+    finally:
+        proc.kill()
+        proc.wait(timeout=30)
+    assert main(argv) == 0  # the lock died with its holder
+    assert ts.Result.load(out / "simulate.npz").meta["arm"] == "two_link"

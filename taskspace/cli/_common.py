@@ -20,6 +20,7 @@ import numpy as np
 
 from ..errors import (
     IdentificationError,
+    OutputError,
     SimulationError,
     SingularJacobianError,
     ViewerError,
@@ -29,7 +30,13 @@ from ..mappings import MAPPING_NAMES
 PROG = "taskspace"
 
 
-RUNTIME_ERRORS = (SimulationError, IdentificationError, SingularJacobianError, ViewerError)
+RUNTIME_ERRORS = (
+    SimulationError,
+    IdentificationError,
+    SingularJacobianError,
+    ViewerError,
+    OutputError,
+)
 """Errors of the run itself (exit code 1); every other :class:`TaskspaceError` is a usage
 error (exit code 2): something on the command line or in an input file must change."""
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from .._files import out_lock
 from ..errors import (
     ExampleNotFoundError,
     FrameNotFoundError,
@@ -28,6 +29,7 @@ from ._common import (
     UsageError,
     cli_syntax,
     fail,
+    make_out,
 )
 
 EPILOG = """\
@@ -86,12 +88,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
+def _locked(args: argparse.Namespace) -> int:
+    """Run the command holding the lock of its ``--out`` (a second writer is refused)."""
+    if not getattr(args, "out", None):
+        return int(args.func(args))
+    with out_lock(make_out(args.out)):
+        return int(args.func(args))
+
+
 def _run(args: argparse.Namespace) -> int:
     """Run the command; turn errors into one line and an exit code."""
     if os.environ.get("TASKSPACE_TRACEBACK") == "1":
-        return int(args.func(args))
+        return _locked(args)
     try:
-        return int(args.func(args))
+        return _locked(args)
     except UsageError as err:
         return fail(2, str(err))
     except TaskspaceError as err:

@@ -8,6 +8,7 @@ import warnings
 from collections.abc import Sequence
 from typing import Any
 
+from .._files import atomic_write, write_text
 from ..errors import (
     ControlWarning,
 )
@@ -97,9 +98,9 @@ def run(args: argparse.Namespace) -> int:
         warnings.filterwarnings("once", category=ControlWarning)
         comp = _compare(args, arm, mappings)
     md = stem.with_suffix(".md")
-    md.write_text(comp.to_markdown(), encoding="utf-8")
+    write_text(md, comp.to_markdown())
     path = stem.with_suffix(".csv")
-    with path.open("w", newline="", encoding="utf-8") as f:
+    with atomic_write(path, "w", encoding="utf-8", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(COLUMNS)
         for row in comp.rows:

@@ -14,6 +14,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from .._files import write_text
 from ._arm import add_arm_options, load_arm
 from ._common import HelpFormatter, UsageError, add_output_options, input_file, out_dir, output_path
 
@@ -189,7 +190,7 @@ def run(args: argparse.Namespace) -> int:
         fit = kinematics(arm, q, x)
     urdf = fit.arm.to_urdf(stem.with_suffix(".urdf"))
     report = stem.with_name(stem.name + "_report.txt")
-    report.write_text(fit.summary() + "\n", encoding="utf-8")
+    write_text(report, fit.summary() + "\n")
     print(fit.summary())
     print(f"wrote {urdf}\nwrote {report}")
     return 0

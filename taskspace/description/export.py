@@ -24,6 +24,7 @@ import pinocchio as pin
 import yourdfpy
 from lxml import etree
 
+from .._files import write_text
 from ..errors import UrdfError, UrdfWarning
 
 if TYPE_CHECKING:
@@ -145,7 +146,7 @@ def write_urdf(arm: Arm, path: Path) -> Path:
         start = text.index("<robot")
         close = text.index(">", start) + 1
         text = text[:close] + "\n  " + hint + text[close:]
-    path.write_text(text)
+    write_text(path, text)
     return path
 
 
@@ -170,7 +171,7 @@ def write_into_source(arm: Arm, path: Path) -> Path:
     _write_ee(arm, root, joints)
     _warn_unwritten(arm)
     text = etree.tostring(root, encoding="unicode")
-    path.write_text('<?xml version="1.0"?>\n' + text + "\n")
+    write_text(path, '<?xml version="1.0"?>\n' + text + "\n")
     return path
 
 

@@ -35,6 +35,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._files import atomic_write, save_figure, write_text
 from ..arm import Arm
 from ..controller import TaskSpaceController
 from ..errors import ParameterError, SimulationError, SimulationWarning, SingularJacobianError
@@ -292,9 +293,9 @@ def write_table(
     """Write ``paper_table.md`` and ``paper_table.csv`` (columns :data:`TABLE_COLUMNS`)."""
     out = Path(out_dir)
     md = out / "paper_table.md"
-    md.write_text(_markdown(rows, comparisons), encoding="utf-8")
+    write_text(md, _markdown(rows, comparisons))
     path = out / "paper_table.csv"
-    with path.open("w", newline="", encoding="utf-8") as f:
+    with atomic_write(path, "w", encoding="utf-8", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(TABLE_COLUMNS)
         for r in rows:
@@ -317,8 +318,7 @@ def _figure(height: float = 3.2) -> Any:
 
 
 def _save(fig: Any, path: Path) -> Path:
-    fig.savefig(path, dpi=110)
-    return path
+    return save_figure(fig, path, dpi=110)
 
 
 def _error_figure(res: Result, title: str) -> Any:
