@@ -23,7 +23,8 @@ from ._validation import as_matrix, as_vector
 from .description.checks import check_moving_mass
 from .description.examples import EXAMPLES, example_urdf
 from .description.link_errors import perturb_placements
-from .description.load import load_urdf, reduce_model, resolve_frame
+from .description.load import default_package_dirs, load_urdf, reduce_model, resolve_frame
+from .description.mjcf import load_mjcf, looks_like_xacro, xacro_source
 from .description.two_link import GRAVITY as TWO_LINK_GRAVITY
 from .description.two_link import two_link_urdf
 from .errors import DimensionError, ParameterError, UrdfError
@@ -126,6 +127,10 @@ class Arm:
             Folders for ``package://`` paths (default: the file's folder and
             its parents).
         """
+        if looks_like_xacro(path_or_text):  # expanded by xacrodoc, or a clear refusal
+            if package_dirs is None and not str(path_or_text).lstrip().startswith("<"):
+                package_dirs = default_package_dirs(str(path_or_text))
+            path_or_text = xacro_source(path_or_text)
         loaded = load_urdf(path_or_text, package_dirs)
         full = loaded.model
         ee_id = resolve_frame(full, ee)
@@ -144,6 +149,46 @@ class Arm:
             source_model=model.copy(),
         )
         return arm
+
+    @classmethod
+    def from_mjcf(
+        cls,
+        path: str | Path,
+        ee: str | None = None,
+        task: str | Sequence[int] = "position",
+        *,
+        gravity: Sequence[float] | None = None,
+        lock_joints: Iterable[str] | Mapping[str, float] | None = None,
+        name: str | None = None,
+    ) -> Arm:
+        """Load an arm from a MuJoCo MJCF file (``pin.buildModelFromMJCF``).
+
+        Bodies, hinge/slide joints with their axes and ranges, inertias, ``armature``,
+        ``damping`` and ``frictionloss`` come through Pinocchio's MJCF parser; gravity from
+        ``<option gravity>`` (default ``0 0 -9.81``). Every body is a frame named after it
+        (``ee=None``: the last one). Geometry, actuators, tendons, equality constraints and
+        contacts are not read (:mod:`taskspace.description.mjcf`).
+
+        Raises
+        ------
+        UrdfError
+            If the file is missing, not MJCF, cannot be parsed, has a free or ball joint
+            or no movable joint.
+        """
+        full, file_gravity = load_mjcf(path)
+        ee_id = resolve_frame(full, ee)
+        model = reduce_model(full, ee_id, lock_joints)
+        check_moving_mass(model, str(path))
+        g = gravity if gravity is not None else file_gravity
+        if g is not None:
+            model.gravity.linear = as_vector("gravity", g, 3)
+        return cls(
+            model,
+            full.frames[ee_id].name,
+            task,
+            name=name or full.name or Path(path).stem,
+            source_model=model.copy(),
+        )
 
     @classmethod
     def from_example(
