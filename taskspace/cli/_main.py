@@ -31,6 +31,7 @@ from ._common import (
     fail,
     make_out,
 )
+from ._isolation import isolate_matplotlib, string_problem
 
 EPILOG = """\
 examples:
@@ -80,9 +81,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if "task" in args and args.command != "sweep" and args.task is None:
         args.task = "xy" if args.two_link else "position"
-    problem = _number_problem(args)
+    problem = string_problem(args) or _number_problem(args)
     if problem:
         return fail(2, problem)
+    isolate_matplotlib()
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
         return _run(args)
@@ -109,6 +111,8 @@ def _run(args: argparse.Namespace) -> int:
         return fail(1 if isinstance(err, RUNTIME_ERRORS) else 2, message + _hint(err))
     except OSError as err:
         return fail(1, f"{err.strerror or err} ({err.filename or 'file system'})")
+    except UnicodeError as err:  # e.g. a lone surrogate reaching a UTF-8 file
+        return fail(2, f"text that is not valid Unicode: {err}")
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import os
 import queue
+import re
 import subprocess
 import sys
 import tempfile
@@ -123,13 +124,29 @@ def start_server(
                 proc.wait()
                 errors.seek(0)
                 tail = errors.read().decode("utf-8", "replace").strip()[-2000:]
-                raise ServerStartError(tail or f"no urls within {timeout} s") from None
+                raise ServerStartError(summarize_failure(tail, port, timeout)) from None
             continue
         key, _, value = line.partition("=")
         if key in ("zmq_url", "web_url"):
             urls[key] = value
     errors.close()
     return proc, urls["zmq_url"], urls["web_url"]
+
+
+def summarize_failure(stderr: str, port: int | None, timeout: float) -> str:
+    """One line for why the server did not start: the exception line of its traceback
+    (never the traceback itself), with the fix for a port that is in use."""
+    lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+    if not lines:
+        return f"it reported no urls within {timeout} s"
+    last = next(
+        (line for line in reversed(lines) if re.match(r"[A-Za-z_.]*(Error|Exception)\b", line)),
+        lines[-1],
+    )
+    if "Address already in use" in last or "Errno 98" in last:
+        where = f"port {port}" if port is not None else "the default ports"
+        return f"{where} already in use ({last}); pass another port=, or port=None for a free one"
+    return last[:300]
 
 
 class Window(ViewerWindow):
