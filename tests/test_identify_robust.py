@@ -23,12 +23,14 @@ FILES = {
 
 
 def erd_text(file: str) -> str:
-    """An example-robot-data URDF; <mimic> tags on fixed joints dropped.
+    """An example-robot-data URDF without comments and without <mimic> on fixed joints.
 
     The Talos arm's fixed gripper joints carry <mimic> tags, which the URDF checks
-    refuse; Pinocchio ignores them, so the kinematics are the file's.
+    refuse, and its comments hold commented-out ``<xacro:…>`` elements, which the
+    loader takes for xacro; Pinocchio ignores both, so the kinematics are the file's.
     """
-    root = etree.fromstring((robots_dir() / file).read_bytes())
+    parser = etree.XMLParser(remove_comments=True)
+    root = etree.fromstring((robots_dir() / file).read_bytes(), parser)
     for joint in root.findall("joint[@type='fixed']"):
         for mimic in joint.findall("mimic"):
             joint.remove(mimic)
