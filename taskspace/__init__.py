@@ -7,6 +7,7 @@ parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
 """
 
 from . import errors, gains, identify, plants, result_files, stability, trajectories
+from ._version import __version__
 from .arm import Arm
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
@@ -30,8 +31,6 @@ from .studies.sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep i
 from .trajectories import Reference, Trajectory
 from .viewer import MeshcatViewer
 from .watchdog import Watchdog  # meshcat itself is imported only when a viewer is made
-
-__version__ = "0.1.0"
 
 __all__ = [
     # classes

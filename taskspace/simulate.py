@@ -44,24 +44,13 @@ from .plants.base import PlantProtocol, StepperProtocol, missing_members
 from .result import Result
 from .result_files import arm_labels
 from .sensors import Sensors, as_sensors
-from .stepper import check_integrator
+from .stepper import MOTOR_SUBSTEP, TORQUE_SUBSTEP, check_integrator, default_substeps
 from .trajectories import Reference, Trajectory, as_trajectory
 
-MOTOR_SUBSTEP = 1e-4
-"""Longest default physics substep [s] for voltage-driven plants (>= 10 kHz physics)."""
-TORQUE_SUBSTEP = 1e-3
-"""Longest default physics substep [s] for torque-driven plants."""
 VIEWER_PERIOD = 1.0 / 30.0
 """Simulated time [s] between two viewer updates."""
 _ABSURD = 1e16  # |state|² beyond this (|q|, |q̇|, |i| ~ 1e8) counts as diverged
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-def default_substeps(plant: PlantProtocol, dt: float) -> int:
-    """Substeps per control period: ≥ 10 and ``h <= 0.1 ms`` with motors, ``h <= 1 ms`` without."""
-    if plant.voltage_driven:
-        return max(10, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
-    return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
 
 
 def simulate(
@@ -523,4 +512,12 @@ class _References:
         return self.block, k, end
 
 
-__all__ = ["MAX_SAMPLES", "Measurement", "PlantState", "default_substeps", "simulate"]
+__all__ = [
+    "MAX_SAMPLES",
+    "MOTOR_SUBSTEP",
+    "TORQUE_SUBSTEP",
+    "Measurement",
+    "PlantState",
+    "default_substeps",
+    "simulate",
+]

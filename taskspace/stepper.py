@@ -7,13 +7,36 @@ The integration scheme (semi-implicit, exact in the motor current; or RK4) is de
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import math
+from typing import NamedTuple, Protocol
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ParameterError
 from .motor import MotorArrays
+
+MOTOR_SUBSTEP = 1e-4
+"""Longest default physics substep [s] for voltage-driven plants (>= 10 kHz physics)."""
+TORQUE_SUBSTEP = 1e-3
+"""Longest default physics substep [s] for torque-driven plants."""
+
+
+class _Drive(Protocol):
+    @property
+    def voltage_driven(self) -> bool: ...
+
+
+def default_substeps(plant: _Drive, dt: float) -> int:
+    """Substeps per control period: ≥ 10 and ``h <= 0.1 ms`` with motors, ``h <= 1 ms`` without.
+
+    ``plant`` is anything with ``voltage_driven`` (a :class:`~taskspace.Plant`, a plant of
+    :mod:`taskspace.plants`); ``dt`` is the control period [s].
+    """
+    if plant.voltage_driven:
+        return max(10, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
+    return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
+
 
 INTEGRATORS = ("semi-implicit", "rk4")
 """Names accepted by ``integrator=``."""
@@ -357,4 +380,13 @@ class Stepper:
         i += h * di
 
 
-__all__ = ["INTEGRATORS", "PlantState", "Stepper", "check_integrator", "is_additive"]
+__all__ = [
+    "INTEGRATORS",
+    "MOTOR_SUBSTEP",
+    "TORQUE_SUBSTEP",
+    "PlantState",
+    "Stepper",
+    "check_integrator",
+    "default_substeps",
+    "is_additive",
+]

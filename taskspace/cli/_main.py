@@ -52,7 +52,7 @@ COMMANDS = (paper, simulate, compare, identify, sweep, examples)
 
 def build_parser() -> argparse.ArgumentParser:
     """The argparse parser of the ``taskspace`` command."""
-    from .. import __version__
+    from .._version import __version__
 
     parser = Parser(
         prog=PROG,

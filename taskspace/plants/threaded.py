@@ -60,7 +60,7 @@ class SimulatedRobot:
         integrator: str = "semi-implicit",
         lockstep: bool = True,
     ) -> None:
-        from ..simulate import default_substeps
+        from ..stepper import default_substeps
 
         missing = missing_members(plant)
         if missing:
