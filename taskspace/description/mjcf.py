@@ -25,6 +25,7 @@ from ..errors import UrdfError
 
 _XACRO = re.compile(r"<\s*xacro:\w")  # a xacro element (a bare xmlns:xacro is common in URDFs)
 _HEAD = 1 << 16  # bytes of a file searched for xacro markers
+_COMMENT = re.compile(r"<!--.*?(?:-->|\Z)", re.S)  # xacro tags in comments do not count
 
 
 def _gravity(path: Path) -> np.ndarray | None:
@@ -80,12 +81,14 @@ def looks_like_xacro(path_or_text: str | Path) -> bool:
         if path.suffix.lower() == ".xacro":
             return True
         try:
+            if not path.is_file():  # never open a FIFO or a device (it could block)
+                return False
             with path.open("rb") as f:
                 head = f.read(_HEAD).decode("utf-8", "replace")
-        except (OSError, ValueError):
+        except (OSError, ValueError, RuntimeError):  # too long, NUL, symlink loop
             return False
-        return bool(_XACRO.search(head))
-    return bool(_XACRO.search(str(path_or_text)[:_HEAD]))
+        return bool(_XACRO.search(_COMMENT.sub("", head)))
+    return bool(_XACRO.search(_COMMENT.sub("", str(path_or_text)[:_HEAD])))
 
 
 def xacro_source(path_or_text: str | Path) -> str:
