@@ -113,3 +113,14 @@ def test_generated_urdf_and_its_limits(tmp_path) -> None:
     assert "<mesh" not in moved.to_urdf(tmp_path / "moved.urdf").read_text()
     with pytest.raises(ts.UrdfError, match="does not exist"):
         arm.to_urdf(tmp_path / "missing" / "a.urdf")
+
+
+def test_gravity_hint_follows_the_model(tmp_path) -> None:
+    path, _, dirs = example_urdf("ur5")
+    tilted = ts.Arm.from_urdf(path, "tool0", gravity=[0.0, -9.81, 0.0], package_dirs=dirs)
+    text = tilted.to_urdf(tmp_path / "tilted.urdf").read_text()
+    assert '<gravity xyz="0 -9.8100000000000005 0"/>' in text
+    back = ts.Arm.from_urdf(tmp_path / "tilted.urdf", "tool0", package_dirs=dirs)
+    np.testing.assert_array_equal(back.gravity_vector, [0.0, -9.81, 0.0])
+    plain = ts.Arm.from_example("ur5").to_urdf(tmp_path / "plain.urdf").read_text()
+    assert "<gravity" not in plain

@@ -169,10 +169,29 @@ def write_into_source(arm: Arm, path: Path) -> Path:
         if not np.array_equal(C.homogeneous, np.eye(4)):
             _compose_origin(joints[model.names[j]], C)
     _write_ee(arm, root, joints)
+    _write_gravity(root, arm.gravity_vector)
     _warn_unwritten(arm)
     text = etree.tostring(root, encoding="unicode")
     write_text(path, '<?xml version="1.0"?>\n' + text + "\n")
     return path
+
+
+def _write_gravity(root: etree._Element, gravity: np.ndarray) -> None:
+    """Keep the ``<gravity xyz>`` hint in step with the model's gravity [m/s²]."""
+    hint = root.find("gravity")
+    if hint is not None:
+        try:
+            current = np.array([float(v) for v in hint.get("xyz", "").split()])
+        except ValueError:
+            current = np.empty(0)
+        if current.shape == (3,) and np.array_equal(current, gravity):
+            return
+    elif np.array_equal(gravity, (0.0, 0.0, -9.81)):
+        return
+    if hint is None:
+        hint = etree.Element("gravity")
+        root.insert(0, hint)
+    hint.set("xyz", " ".join(format(float(g), ".17g") for g in gravity))
 
 
 def _origin(element: etree._Element) -> pin.SE3:
