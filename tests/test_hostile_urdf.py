@@ -206,6 +206,20 @@ def test_absurd_mass_is_refused(mass: str) -> None:
         _load(_edit(MASS1, f'<mass value="{mass}"/>'))
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "fragment"),
+    [
+        ('xyz="1.0 0 0"', 'xyz="1.0 0 1e300"', "|1e+300| m is beyond the 10000 m limit"),
+        ('xyz="0.5 0 0" rpy="0 0 0"', 'xyz="0.5 0 0" rpy="0 1e300 0"', "beyond the 1000 rad"),
+        ('xyz="0.5 0 0" rpy="0 0 0"', 'xyz="-2e4 0 0" rpy="0 0 0"', "|2e+04| m is beyond"),
+    ],
+)
+def test_absurd_origin_is_refused(old: str, new: str, fragment: str) -> None:
+    # an offset along the joint axis changes no torque: only the check catches it
+    with pytest.raises(UrdfError, match=re.escape(fragment)):
+        _load(_edit(old, new))
+
+
 def test_absurd_inertia_is_refused() -> None:
     with pytest.raises(UrdfError, match="exceeds 1e\\+06 kg·m²"):
         _load(_edit('ixx="0.0004"', 'ixx="1e300"'))

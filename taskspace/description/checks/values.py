@@ -62,8 +62,31 @@ def check_numbers(owner: ET.Element, where: str, spec: Spec, problems: Problems)
                         problems.errors.append(f"{where}: <{path}> has no {attr}= attribute")
                     continue
                 problem = _number_problem(raw, count, "inertial" in path)
+                problem = problem or _range_problem(path, attr, raw)
                 if problem:
                     problems.errors.append(f"{where}: <{path} {attr}={raw!r}>{problem}")
+
+
+MAX_LENGTH = 1e4
+"""Largest |coordinate| accepted in an ``<origin xyz=...>`` [m] (10 km)."""
+MAX_ANGLE = 1e3
+"""Largest |angle| accepted in an ``<origin rpy=...>`` [rad] (sin and cos of larger
+angles keep few correct digits; a URDF angle is within ±π)."""
+
+
+def _range_problem(path: str, attr: str, raw: str) -> str | None:
+    """Origins beyond MAX_LENGTH [m] or MAX_ANGLE [rad]: a unit or exponent typo."""
+    if not path.endswith("origin"):
+        return None
+    bound, unit = (MAX_LENGTH, "m") if attr == "xyz" else (MAX_ANGLE, "rad")
+    worst = max(abs(float(s)) for s in raw.split())
+    if worst <= bound:
+        return None
+    return (
+        f": |{worst:.3g}| {unit} is beyond the {bound:g} {unit} limit "
+        "(taskspace.description.checks.values.MAX_LENGTH, MAX_ANGLE); check the unit and "
+        "the exponent"
+    )
 
 
 def _number_problem(raw: str, count: int, inertial: bool) -> str | None:
