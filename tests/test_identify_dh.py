@@ -160,3 +160,25 @@ def test_bad_input(puma: ts.DH) -> None:
         ts.identify.dh(puma, q, 1000.0 * x)
     with pytest.raises(ts.ParameterError, match="parallel_tol"):
         ts.identify.dh(puma, q, x, parallel_tol=0.0)
+
+
+def test_prismatic_joint_table_is_fitted_exactly() -> None:
+    """A SCARA (R, R, P): the prismatic joint's variable adds to d; noise-free fit is exact."""
+    scara = ts.DH(
+        [0.4, 0.3, 0.0],
+        [0.0, np.pi, 0.0],
+        [0.2, 0.0, 0.0],
+        joint_types=["revolute", "revolute", "prismatic"],
+        tool=_offset([0.02, 0.0, 0.05]),
+    )
+    true = perturbed(scara, seed=10)
+    rng = np.random.default_rng(11)
+    q = np.column_stack([rng.uniform(-2, 2, (40, 2)), rng.uniform(-0.1, 0.1, 40)])
+    x = np.array([true.forward_kinematics(qk)[:3, 3] for qk in q])
+    fit = ts.identify.dh(scara, q, x)
+    assert fit.residual_rms < 1e-12
+    qh = np.column_stack([rng.uniform(-2, 2, (20, 2)), rng.uniform(-0.1, 0.1, 20)])
+    for qk in qh:
+        np.testing.assert_allclose(
+            fit.dh.forward_kinematics(qk)[:3, 3], true.forward_kinematics(qk)[:3, 3], atol=1e-10
+        )

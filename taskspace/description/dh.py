@@ -365,16 +365,7 @@ class DH:
                 f"(joint parents {list(model.parents)[1:]}); D-H tables describe serial chains"
             )
         data = model.createData()
-        q0 = pin.neutral(model)
-        pin.computeJointJacobians(model, data, q0)
-        pin.updateFramePlacements(model, data)
-        J = pin.getJointJacobian(model, data, n, pin.WORLD)
-        points, axes = [], []
-        for j in range(1, n + 1):
-            col = J[:, model.joints[j].idx_v]
-            axis = col[:3] if types[j - 1] == "prismatic" else col[3:]
-            axes.append(axis / np.linalg.norm(axis))
-            points.append(data.oMi[j].translation.copy())
+        points, axes = dh_frames.joint_axes(model, data, types)
         ee = data.oMf[arm.ee_id].homogeneous.copy()
         extract = dh_frames.standard if convention == "standard" else dh_frames.modified
         rows, frames = extract(

@@ -22,6 +22,7 @@ frame tilts z onto the next axis:
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 
 from ..errors import ParameterError
 
@@ -67,6 +68,26 @@ def perpendicular(z: np.ndarray, hint: np.ndarray) -> np.ndarray:
         if np.linalg.norm(x) > 1e-6:
             return x / np.linalg.norm(x)
     raise AssertionError("unreachable")
+
+
+def joint_axes(
+    model: pin.Model, data: pin.Data, types: list[str]
+) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Points and unit directions of the joint axes at q = neutral (world), from the Jacobian.
+
+    Leaves ``data`` at the neutral configuration with its frame placements updated.
+    """
+    n = model.njoints - 1
+    pin.computeJointJacobians(model, data, pin.neutral(model))
+    pin.updateFramePlacements(model, data)
+    J = pin.getJointJacobian(model, data, n, pin.WORLD)
+    points, axes = [], []
+    for j in range(1, n + 1):
+        col = J[:, model.joints[j].idx_v]
+        axis = col[:3] if types[j - 1] == "prismatic" else col[3:]
+        axes.append(axis / np.linalg.norm(axis))
+        points.append(data.oMi[j].translation.copy())
+    return points, axes
 
 
 def parallel_pairs(axes: list[np.ndarray], parallel_tol: float) -> list[bool]:

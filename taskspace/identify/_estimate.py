@@ -57,19 +57,8 @@ def estimate(
     _check_rows(label, info.rank, data, p)
     k = data.rows_per_sample
     run = _runner(label, evaluate, k, info.scale, options, advise)
-    loss, scale = options["loss"], options["loss_scale"]
-    sigma = float("nan")
-    if loss == "linear":
-        sol = run(np.zeros(p), Loss())
-    elif scale is not None:
-        sol = run(np.zeros(p), Loss(loss, scale))
-        sigma = _robust_sigma(sol.r, k)
-    else:
-        sol = run(np.zeros(p), Loss())
-        for _ in range(2):
-            sigma = _robust_sigma(sol.r, k)
-            sol = run(sol.theta, Loss(loss, chi_quantile(0.95, k) * sigma))
-        sigma = _robust_sigma(sol.r, k)
+    loss = options["loss"]
+    sol, sigma = _passes(run, p, k, loss, options["loss_scale"])
     if not sol.converged:
         warnings.warn(
             f"{label}: no convergence in {options['max_iterations']} iterations; returning the "
@@ -99,6 +88,22 @@ def estimate(
     fields["extra"]["inlier_rms"] = float(np.sqrt(np.mean(np.sum(ep[inlier] ** 2, axis=1))))
     fields.update(converged=sol.converged, outliers=outliers)
     return fields
+
+
+def _passes(
+    run: Callable[[np.ndarray, Loss], Solution], p: int, k: int, loss: str, scale: float | None
+) -> tuple[Solution, float]:
+    """Least squares, or the robust passes of the module docstring; (solution, σ̂ or NaN)."""
+    if loss == "linear":
+        return run(np.zeros(p), Loss()), float("nan")
+    if scale is not None:
+        sol = run(np.zeros(p), Loss(loss, scale))
+        return sol, _robust_sigma(sol.r, k)
+    sol = run(np.zeros(p), Loss())
+    for _ in range(2):
+        sigma = _robust_sigma(sol.r, k)
+        sol = run(sol.theta, Loss(loss, chi_quantile(0.95, k) * sigma))
+    return sol, _robust_sigma(sol.r, k)
 
 
 def _check_rows(label: str, rank: int, data: Samples, p: int) -> None:
