@@ -70,6 +70,7 @@ nav:
       - Gains: guide/gains.md
       - Simulation: guide/simulation.md
       - Use on a real robot: guide/real-robot.md
+      - Keeping results: guide/results.md
       - Identification: guide/identification.md
       - Denavit–Hartenberg tables: guide/dh.md
       - Meshcat viewer: guide/viewer.md

@@ -19,6 +19,7 @@ from .motor import DCMotor
 from .pid import PID
 from .plant import Plant, PlantState
 from .plants import PlantProtocol
+from .provenance import rerun
 from .recorder import Recorder, ReferenceStream
 from .result import Result
 from .sensors import Sensors
@@ -62,6 +63,7 @@ __all__ = [
     # functions
     "available_examples",
     "make_mapping",
+    "rerun",
     "simulate",
     "sweep",
     "sweep_grid",

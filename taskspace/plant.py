@@ -72,6 +72,7 @@ class Plant:
             raise ParameterError(f"true_arm must be a taskspace.Arm, got {type(true_arm).__name__}")
         if isinstance(motors, DCMotor):
             motors = [motors] * true_arm.nv
+        self._base_armature = np.array(true_arm.model.armature)  # for spec_args
         self.motors: list[DCMotor] | None = None if motors is None else list(motors)
         self.motor_arrays: MotorArrays | None = None
         if self.motors is None:
@@ -82,6 +83,15 @@ class Plant:
             self.arm = true_arm.with_armature(armature)
         self.nq, self.nv = self.arm.nq, self.arm.nv
         self.additive = is_additive(self.arm.model)
+
+    def spec_args(self) -> dict[str, Any]:
+        """Constructor arguments that rebuild this plant (:mod:`taskspace.provenance`).
+
+        ``true_arm`` is the plant's arm with the armature it was given (the motors'
+        ``N² Jm`` is added again by the constructor). Other arguments are read back
+        from the attributes of the same name.
+        """
+        return {"true_arm": self.arm.with_armature(self._base_armature), "motors": self.motors}
 
     @property
     def voltage_driven(self) -> bool:

@@ -178,6 +178,28 @@ class Result:
         """
         return result_files.to_pandas(self, _ARRAYS)
 
+    def rerun(self, *, check: bool = True, **overrides: Any) -> Result:
+        """Simulate this run again from ``meta["run"]`` (:func:`taskspace.rerun`).
+
+        With ``check`` (default) the new samples must equal the stored ones bit for bit;
+        a difference (other library versions, a controller swapped mid-run with
+        ``set_arm``) raises :class:`~taskspace.SimulationError` naming the first one.
+        """
+        from .errors import SimulationError
+        from .provenance import rerun
+
+        again: Result = rerun(self.meta, **overrides)
+        if check:
+            for name in _ARRAYS:
+                a, b = getattr(self, name), getattr(again, name)
+                if a.shape != b.shape or not np.array_equal(a, b, equal_nan=True):
+                    bad = _first_difference(a, b)
+                    raise SimulationError(
+                        f"the rerun differs from the stored run in {name!r}{bad}; stored with "
+                        f"{self.meta.get('run', {}).get('versions')}"
+                    )
+        return again
+
     def plot(self, path: str | Path | None = None) -> Figure:
         """Plot task tracking, error, joints and drive signals (matplotlib, imported lazily).
 
@@ -186,6 +208,15 @@ class Result:
         from .plotting import plot_result
 
         return plot_result(self, path)
+
+
+def _first_difference(a: np.ndarray, b: np.ndarray) -> str:
+    if a.shape != b.shape:
+        return f" (shape {a.shape} vs {b.shape})"
+    rows = np.flatnonzero(
+        ~np.all((a == b) | (np.isnan(a) & np.isnan(b)), axis=tuple(range(1, a.ndim)))
+    )
+    return f" first at sample {int(rows[0])}" if len(rows) else ""
 
 
 __all__ = ["Result"]

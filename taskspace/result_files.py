@@ -12,7 +12,7 @@ refused), and the total must stay under ``max_bytes``. Every failure is a
 
 Column labels (CSV header, pandas columns) come from ``meta``: ``q.<coordinate> [rad]``,
 ``v.<joint> [rad/s]``, ``x.<row> [m]``, ``torque.<joint> [N m]``, … (:func:`arm_labels`
-writes the names and units into ``meta`` when :func:`~taskspace.simulate` runs).
+writes the names and units into ``meta["labels"]`` when :func:`~taskspace.simulate` runs).
 """
 
 from __future__ import annotations
@@ -35,21 +35,21 @@ MAX_BYTES = 2**31
 """Default bound [bytes] on the arrays :func:`load_arrays` will allocate (2 GiB)."""
 
 _TASK_ROWS = (("x", "m"), ("y", "m"), ("z", "m"), ("rx", "rad"), ("ry", "rad"), ("rz", "rad"))
-_SERIES_UNITS = {  # series -> (label source, unit kind)
-    "q": ("coordinates", "q"),
-    "v": ("joints", "v"),
+_SERIES_UNITS = {  # series -> (names in meta["labels"], unit kind)
+    "q": ("q", "q"),
+    "v": ("v", "v"),
     "x": ("task", "x"),
     "x_des": ("task", "x"),
     "error": ("task", "x"),
     "x_measured": ("task", "x"),
-    "torque": ("joints", "tau"),
-    "voltage": ("joints", "V"),
-    "current": ("joints", "A"),
+    "torque": ("v", "tau"),
+    "voltage": ("v", "V"),
+    "current": ("v", "A"),
 }
 
 
 def arm_labels(arm: Any) -> dict[str, Any]:
-    """Names and units of the arm's coordinates, joints and task rows, for ``meta``.
+    """``{"labels": …}``: names and units of the coordinates, joints and task rows, for ``meta``.
 
     A revolute joint's coordinate is in rad (velocity rad/s, effort N m), a prismatic
     one's in m (m/s, N); a continuous or multi-coordinate joint (cos/sin, quaternions)
@@ -77,12 +77,14 @@ def arm_labels(arm: Any) -> dict[str, Any]:
             joint_units += ["rad"] * joint.nv
     rows = [int(r) for r in arm.task_rows]
     return {
-        "coordinates": coords,
-        "coordinate_units": coord_units,
-        "joints": joints,
-        "joint_units": joint_units,
-        "task_labels": [_TASK_ROWS[r][0] for r in rows],
-        "task_units": [_TASK_ROWS[r][1] for r in rows],
+        "labels": {
+            "q": coords,
+            "q_units": coord_units,
+            "v": joints,
+            "v_units": joint_units,
+            "task": [_TASK_ROWS[r][0] for r in rows],
+            "task_units": [_TASK_ROWS[r][1] for r in rows],
+        }
     }
 
 
@@ -98,16 +100,12 @@ def _unit(kind: str, base: str) -> str:
 
 def column_labels(result: Result) -> dict[str, list[str]]:
     """``series -> [column label, …]`` for every multi-column series of ``result``."""
-    meta = result.meta
+    labels = result.meta.get("labels")
+    labels = labels if isinstance(labels, dict) else {}
     out: dict[str, list[str]] = {}
     for series, (source, kind) in _SERIES_UNITS.items():
         width = getattr(result, series).shape[1]
-        if source == "coordinates":
-            names, bases = meta.get("coordinates"), meta.get("coordinate_units")
-        elif source == "joints":
-            names, bases = meta.get("joints"), meta.get("joint_units")
-        else:
-            names, bases = meta.get("task_labels"), meta.get("task_units")
+        names, bases = labels.get(source), labels.get(f"{source}_units")
         if not (isinstance(names, list) and isinstance(bases, list)) or len(names) != width:
             out[series] = [f"{series}{k}" for k in range(width)]  # unnamed (hand-made Result)
             continue
@@ -120,7 +118,7 @@ def column_labels(result: Result) -> dict[str, list[str]]:
 def columns(result: Result, arrays: tuple[str, ...]) -> dict[str, np.ndarray]:
     """Flat labelled columns in the order of ``arrays`` (``t [s]`` first)."""
     labels = column_labels(result)
-    cols: dict[str, np.ndarray] = {"t [s]" if result.meta.get("joints") else "t": result.t}
+    cols: dict[str, np.ndarray] = {"t [s]" if result.meta.get("labels") else "t": result.t}
     for name in arrays[1:]:
         arr = getattr(result, name)
         if arr.ndim == 1:

@@ -41,6 +41,7 @@ from .errors import (
 )
 from .plant import PlantState
 from .plants.base import PlantProtocol, StepperProtocol, missing_members
+from .provenance import describe_run
 from .result import Result
 from .result_files import arm_labels
 from .sensors import Sensors, as_sensors
@@ -184,6 +185,17 @@ def simulate(
         "voltage_driven": plant.voltage_driven,
         "controller": repr(controller),
         **arm_labels(arm),
+        "run": describe_run(
+            plant,
+            controller,
+            traj,
+            sens,
+            state0.q,
+            dt=dt,
+            duration=duration,
+            substeps=int(substeps),
+            integrator=integrator,
+        ),
     }
     result = log.result(last + 1, meta)
     warn_about_run(

@@ -129,7 +129,7 @@ def test_saved_file_gets_normal_permissions(tmp_path: Path, run: ts.Result) -> N
 def test_round_trip_and_meta_names(tmp_path: Path, run: ts.Result) -> None:
     back = ts.Result.load(run.save(tmp_path / "run.npz"))
     _same(back, run)
-    assert back.meta["joints"] == ["joint1", "joint2"]
+    assert back.meta["labels"]["v"] == ["joint1", "joint2"]
 
 
 def test_csv_is_rejected_with_a_clear_message(tmp_path: Path, run: ts.Result) -> None:
@@ -258,10 +258,10 @@ def test_csv_named_columns_with_units_read_back_exactly(tmp_path: Path, run: ts.
 
 def test_prismatic_and_pose_units() -> None:
     arm = ts.Arm.from_example("ur5", ee="tool0", task="pose")
-    labels = ts.result_files.arm_labels(arm)
-    assert labels["task_labels"] == ["x", "y", "z", "rx", "ry", "rz"]
+    labels = ts.result_files.arm_labels(arm)["labels"]
+    assert labels["task"] == ["x", "y", "z", "rx", "ry", "rz"]
     assert labels["task_units"] == ["m", "m", "m", "rad", "rad", "rad"]
-    assert labels["joints"][0] == "shoulder_pan_joint"
+    assert labels["v"][0] == "shoulder_pan_joint" and labels["q_units"][0] == "rad"
 
 
 def test_to_pandas(run: ts.Result) -> None:

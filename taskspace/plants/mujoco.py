@@ -199,6 +199,10 @@ class MuJoCoPlant:
             if _joint_kind(model, j)[2]
         ]
 
+    def spec_args(self) -> dict[str, Any]:
+        """Constructor arguments that rebuild this plant (:mod:`taskspace.provenance`)."""
+        return {"true_arm": self.arm, **self.effects}
+
     def __repr__(self) -> str:
         on = [k for k, v in self.effects.items() if v]
         return f"MuJoCoPlant({self.arm.name!r}, nv={self.nv}, effects={on})"
