@@ -31,6 +31,7 @@ from ._common import (
     fail,
     make_out,
 )
+from ._config import CONFIG_COMMANDS, config_defaults, given_on_command_line
 from ._isolation import isolate_matplotlib, string_problem
 
 EPILOG = """\
@@ -65,7 +66,44 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     for command in COMMANDS:
         command.add_parser(sub)
+    for name in CONFIG_COMMANDS:
+        sub.choices[name].add_argument(
+            "--config",
+            metavar="TOML",
+            help="read options from a TOML file (keys: the long option names; the command "
+            "line overrides them)",
+        )
     return parser
+
+
+def _config_path(argv: Sequence[str]) -> str | None:
+    """The value of ``--config`` in ``argv`` (``--config F`` or ``--config=F``), if any."""
+    for k, word in enumerate(argv):
+        if word == "--config" and k + 1 < len(argv):
+            return argv[k + 1]
+        if word.startswith("--config="):
+            return word.split("=", 1)[1]
+    return None
+
+
+def apply_config(parser: argparse.ArgumentParser, argv: Sequence[str]) -> None:
+    """Make the ``--config`` file's values the defaults of its command (the command line wins).
+
+    A required option (``--out``) that the file gives is no longer required.
+    """
+    path = _config_path(argv)
+    command = next((w for w in argv if not w.startswith("-")), None)
+    if path is None or command not in CONFIG_COMMANDS:
+        return
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    command_parser = sub.choices[command]
+    values = config_defaults(
+        command_parser, command, path, given_on_command_line(command_parser, argv)
+    )
+    for action in command_parser._actions:
+        if action.dest in values:
+            action.required = False
+    command_parser.set_defaults(**values)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -75,7 +113,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     of an error instead of its one-line message.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)  # exits 2 on a usage error
+    words = list(sys.argv[1:] if argv is None else argv)
+    try:
+        apply_config(parser, words)
+    except UsageError as err:
+        return fail(2, str(err))
+    args = parser.parse_args(words)  # exits 2 on a usage error
     if args.command is None:
         parser.print_help()
         return 2
