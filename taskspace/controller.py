@@ -66,10 +66,16 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from ._validation import as_measurement
+from ._validation import as_measurement, float_array
 from .arm import Arm
 from .controller_base import Controller, Measurement
-from .errors import ControlWarning, DimensionError, MappingError, ParameterError
+from .errors import (
+    ControlWarning,
+    DimensionError,
+    MappingError,
+    NonFiniteError,
+    ParameterError,
+)
 from .mappings import Inverse, Mapping, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
 from .pid import PID
@@ -90,15 +96,10 @@ def _underactuated_message(arm: Arm) -> str:
 
 
 def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.ndarray | float:
-    bad = ParameterError(
-        f"joint_damping must be a number or ({nv},) real numbers [N·m·s/rad], got {value!r:.80}"
-    )
     try:
-        if np.iscomplexobj(value):
-            raise TypeError("complex")
-        arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as err:
-        raise bad from err
+        arr = float_array("joint_damping", value, f"a number or shape ({nv},) [N·m·s/rad]")
+    except (DimensionError, NonFiniteError) as err:  # strings, bools, masked, complex, 10**400
+        raise ParameterError(str(err)) from err
     if arr.ndim == 0:
         d = float(arr)
         if not np.isfinite(d) or d < 0:

@@ -86,6 +86,11 @@ def vector_refused(x: np.ndarray) -> Iterator[tuple[str, Any, str]]:
     yield "complex", x + 1j, "shape"
     yield "ragged", [[0.0, 1.0], [2.0]], "shape"
     yield "None", None, "shape"
+    # issue 17: arrays that are not numbers, whatever numpy would make of them
+    yield "bools", np.ones(n, dtype=bool), "shape"
+    yield "numeric-strings", [repr(float(v)) for v in x], "shape"
+    yield "masked", np.ma.masked_array(x, mask=[True] + [False] * (n - 1)), "shape"
+    yield "huge-int", [10**400, *x.tolist()[1:]], "finite"
     for k, bad in enumerate((np.nan, np.inf, -np.inf)):
         y = x.copy()
         y[-1] = bad
@@ -111,6 +116,8 @@ def matrix_refused(x: np.ndarray, wrong_cols: bool = True) -> Iterator[tuple[str
         yield "extra-column", np.hstack([x, x[:, :1]]), "shape"
     yield "string", "abc", "shape"
     yield "complex", x + 1j, "shape"
+    yield "bools", np.ones(x.shape, dtype=bool), "shape"
+    yield "masked", np.ma.masked_array(x, mask=np.eye(*x.shape, dtype=bool)), "shape"
     for k, bad in enumerate((np.nan, np.inf)):
         y = x.copy()
         y[-1, -1] = bad
@@ -134,6 +141,8 @@ def scalar_refused(x: float, negative: bool = True) -> Iterator[tuple[str, Any, 
     yield "string", str(x), "value"
     yield "bool", True, "value"
     yield "complex", complex(x, 1.0), "value"
+    yield "masked", np.ma.masked, "value"
+    yield "huge-int", 10**400, "value"
     yield "vector", np.array([x, x]), "value"
 
 

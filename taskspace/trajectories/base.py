@@ -50,6 +50,8 @@ def _time(t: Any) -> float:
         raise TrajectoryError(f"time t must be a number [s], got {t!r:.80}")
     try:
         tf = float(t)
+    except OverflowError:
+        raise TrajectoryError(f"time t must be finite [s], got {t!r:.80}") from None
     except (TypeError, ValueError) as err:
         raise TrajectoryError(f"time t must be a number [s], got {t!r:.80}") from err
     if not math.isfinite(tf):
