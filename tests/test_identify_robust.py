@@ -153,3 +153,21 @@ def test_bad_options(talos: ts.Arm) -> None:
         ts.identify.kinematics(talos, q, x, loss="huber", loss_scale=-1.0)
     with pytest.raises(ts.ParameterError, match="max_iterations"):
         ts.identify.kinematics(talos, q, x, max_iterations=0)
+
+
+def test_poorly_spread_poses_are_named(talos: ts.Arm) -> None:
+    """Poses within ±0.01 rad of one configuration: the warning says to spread them."""
+    true = talos.with_link_errors(std=ERRORS, seed=13)
+    rng = np.random.default_rng(14)
+    centre = talos.random_configuration(rng)
+    q = centre + rng.uniform(-0.01, 0.01, (60, talos.nq))
+    x = np.array([true.frame_placement(qk).translation for qk in q])
+    with pytest.warns(ts.IdentificationWarning, match="select_poses"):
+        fit = ts.identify.kinematics(talos, q, x)
+    assert fit.condition_number > 1e5
+    spread, _ = measure(true, 60, seed=15)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ts.IdentificationWarning)
+        ts.identify.kinematics(
+            talos, spread, np.array([true.frame_placement(k).translation for k in spread])
+        )

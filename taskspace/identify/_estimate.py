@@ -28,6 +28,8 @@ from .fit import analyse, describe_direction
 
 LARGE_RESIDUAL = 5e-3
 """[m] residual RMS after the fit beyond which the data or the model are suspect."""
+ILL_CONDITIONED = 1e5
+"""Condition number of the column-scaled Jacobian beyond which the poses are called poor."""
 OUTLIER_TAIL = 1e-4
 """Tail probability of a clean sample's residual norm beyond the outlier threshold."""
 
@@ -68,6 +70,16 @@ def estimate(
             stacklevel=3,
         )
     fields = _statistics(label, sol, info.scale, names, data, w, rcond)
+    if fields["condition_number"] > ILL_CONDITIONED:
+        worst = np.nanargmax(fields["std_errors"] * info.scale)
+        warnings.warn(
+            f"{label}: the poses barely determine some parameter combinations (condition "
+            f"number {fields['condition_number']:.3g}; largest scaled standard error on "
+            f"{names[worst]!r}): spread the poses over the joint ranges (select_poses) or "
+            "add orientation data",
+            IdentificationWarning,
+            stacklevel=3,
+        )
     if fields["residual_rms"] > LARGE_RESIDUAL:
         warnings.warn(
             f"{label}: the fit leaves {fields['residual_rms']:.3g} m RMS, more than "
