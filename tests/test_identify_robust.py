@@ -7,7 +7,6 @@ import warnings
 import numpy as np
 import pinocchio as pin
 import pytest
-from lxml import etree
 
 import taskspace as ts
 from taskspace.description.examples import robots_dir
@@ -22,25 +21,12 @@ FILES = {
 }
 
 
-def erd_text(file: str) -> str:
-    """An example-robot-data URDF without comments and without <mimic> on fixed joints.
-
-    The Talos arm's fixed gripper joints carry <mimic> tags, which the URDF checks
-    refuse, and its comments hold commented-out ``<xacro:…>`` elements, which the
-    loader takes for xacro; Pinocchio ignores both, so the kinematics are the file's.
-    """
-    parser = etree.XMLParser(remove_comments=True)
-    root = etree.fromstring((robots_dir() / file).read_bytes(), parser)
-    for joint in root.findall("joint[@type='fixed']"):
-        for mimic in joint.findall("mimic"):
-            joint.remove(mimic)
-    return etree.tostring(root, encoding="unicode")
-
-
 def load(name: str) -> ts.Arm:
+    """An example-robot-data arm from its own file (Talos: <mimic> on fixed joints ignored)."""
     file, ee = FILES[name]
-    dirs = [str(robots_dir().parent.parent)]
-    return ts.Arm.from_urdf(erd_text(file), ee, package_dirs=dirs)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", "(?s).*is fixed: its <mimic>", ts.UrdfWarning)
+        return ts.Arm.from_urdf(robots_dir() / file, ee)
 
 
 def measure(true: ts.Arm, n: int, seed: int, sigma: float = 0.0):

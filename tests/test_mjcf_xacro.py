@@ -76,6 +76,19 @@ def test_xacro_is_named_with_the_fix(tmp_path: Path, monkeypatch: pytest.MonkeyP
         ts.Arm.from_urdf(XACRO)
 
 
+def test_commented_out_xacro_is_plain_urdf(tmp_path: Path) -> None:
+    """Real URDFs (example-robot-data's Talos) keep ``<xacro:…>`` inside comments."""
+    from taskspace.description.two_link import two_link_urdf
+
+    text = two_link_urdf().replace("<link", '<!-- <xacro:include filename="x"/> -->\n  <link', 1)
+    assert text.count("<xacro:") == 1
+    (tmp_path / "arm.urdf").write_text(text)
+    for source in (text, tmp_path / "arm.urdf"):
+        assert ts.Arm.from_urdf(source).nq == 2
+    with pytest.raises(ts.UrdfError, match="is a xacro file"):  # outside the comment it is xacro
+        ts.Arm.from_urdf(text.replace("<!-- <xacro", "<xacro").replace("/> -->", "/>"))
+
+
 def test_xacro_is_expanded_by_xacrodoc_when_installed(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
