@@ -124,3 +124,14 @@ def test_gravity_hint_follows_the_model(tmp_path) -> None:
     np.testing.assert_array_equal(back.gravity_vector, [0.0, -9.81, 0.0])
     plain = ts.Arm.from_example("ur5").to_urdf(tmp_path / "plain.urdf").read_text()
     assert "<gravity" not in plain
+
+
+def test_an_end_effector_on_a_moving_joint_cannot_take_an_offset(tmp_path) -> None:
+    """ee = the last link itself: its fitted offset has no fixed joint to go into."""
+    arm = ts.Arm.from_example("ur5", ee="wrist_3_link")
+    fit_arm = calibrated(arm, seed=7)
+    with pytest.raises(ts.UrdfError, match="not the child of a fixed joint"):
+        fit_arm.to_urdf(tmp_path / "x.urdf")
+    path = fit_arm.to_urdf(tmp_path / "generated.urdf", keep_source=False)
+    back = ts.Arm.from_urdf(path, "wrist_3_link")
+    assert fk_gap(back, fit_arm) < 1e-9

@@ -167,6 +167,11 @@ def write_into_source(arm: Arm, path: Path) -> Path:
     for j in range(1, model.njoints):
         C = src.jointPlacements[j].inverse() * model.jointPlacements[j]
         if not np.array_equal(C.homogeneous, np.eye(4)):
+            if model.names[j] not in joints:
+                raise UrdfError(
+                    f"to_urdf: joint {model.names[j]!r} of the model is not a joint of the "
+                    "source URDF; pass keep_source=False"
+                )
             _compose_origin(joints[model.names[j]], C)
     _write_ee(arm, root, joints)
     _write_gravity(root, arm.gravity_vector)
