@@ -408,6 +408,8 @@ class Arm:
         """
         q, v, a = self.check_q(q), self.check_v(v), self.check_v(a, "a")
         tau = pin.rnea(self.model, self.data, q, v, a)
+        if math.isfinite(tau.dot(tau)):  # the fast path: one dot product
+            return tau
         return finite_result("rnea", tau, {"q": q, "v": v, "a": a}, self.model)
 
     def mass_matrix(self, q: Any) -> np.ndarray:
@@ -430,6 +432,8 @@ class Arm:
         """
         q, v, tau = self.check_q(q), self.check_v(v), self.check_v(tau, "tau")
         a = pin.aba(self.model, self.data, q, v, tau)
+        if math.isfinite(a.dot(a)):
+            return a
         return finite_result("forward_dynamics", a, {"q": q, "v": v, "tau": tau}, self.model)
 
     # ------------------------------------------------------------ modification

@@ -15,6 +15,7 @@ import pinocchio as pin
 
 from .._validation import as_matrix, as_vector
 from ..errors import FrameNotFoundError, ParameterError
+from .load import suggest_names
 
 
 def _scales(
@@ -28,7 +29,8 @@ def _scales(
         for name, factor in length_scale.items():
             if name not in joint_names:
                 raise FrameNotFoundError(
-                    f"length_scale names joint {name!r}; joints: {', '.join(joint_names)}"
+                    f"length_scale names joint {str(name)[:60]!r}"
+                    + suggest_names(str(name), joint_names, "joints")
                 )
             scales[joint_names.index(name)] = float(factor)
     else:

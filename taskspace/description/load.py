@@ -241,13 +241,13 @@ def resolve_frame(model: pin.Model, name: str | None) -> int:
     if not matches:
         links = [model.frames[i].name for i in bodies]
         raise FrameNotFoundError(
-            f"no frame named {_excerpt(str(name), 60)}{_suggest(str(name), links, 'links')}"
+            f"no frame named {_excerpt(str(name), 60)}{suggest_names(str(name), links, 'links')}"
         )
     body_matches = [i for i in matches if model.frames[i].type == pin.BODY]
     return body_matches[0] if body_matches else matches[-1]
 
 
-def _suggest(name: str, known: list[str], what: str, shown: int = 3) -> str:
+def suggest_names(name: str, known: list[str], what: str, shown: int = 3) -> str:
     """``; did you mean 'a', 'b'? N links: 'x', 'y', ..., 'z'`` (a short message)."""
     close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
     hint = f"; did you mean {', '.join(map(repr, close))}?" if close else ""
@@ -289,7 +289,7 @@ def reduce_model(
         if not model.existJointName(name):
             raise FrameNotFoundError(
                 f"cannot lock joint {_excerpt(str(name), 60)}: no such joint"
-                + _suggest(str(name), list(model.names)[1:], "joints")
+                + suggest_names(str(name), list(model.names)[1:], "joints")
             )
         jid = model.getJointId(name)
         to_lock.add(jid)
