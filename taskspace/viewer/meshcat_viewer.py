@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import threading
 import time
 import warnings
 import weakref
@@ -30,6 +31,7 @@ import pinocchio as pin
 
 from .._validation import as_matrix, as_vector, positive
 from ..errors import ParameterError, ViewerError, ViewerWarning
+from .jupyter import InlineView, Playback, in_notebook, play_frames
 from .shapes import ArmShapes, camera_position, load_visual_model
 
 if TYPE_CHECKING:
@@ -116,6 +118,8 @@ class MeshcatViewer:
         self._dead: str | None = None
         self._proc: Any = None
         self._root = f"taskspace/{name or getattr(arm, 'name', 'arm')}"
+        self._lock = threading.RLock()  # meshcat requests from a background playback too
+        self._playback: Playback | None = None
         self._connect(zmq_url, host, port)
         self._finalizer = weakref.finalize(self, _kill, self._proc)
         try:
@@ -172,8 +176,13 @@ class MeshcatViewer:
         if self._proc is not None and self._proc.poll() is not None:
             self._dead = f"its server process exited (code {self._proc.returncode})"
             raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
+        quiet: Any = (  # meshcat prints; a background playback must not swap sys.stdout
+            contextlib.redirect_stdout(io.StringIO())
+            if threading.current_thread() is threading.main_thread()
+            else contextlib.nullcontext()
+        )
         try:
-            with contextlib.redirect_stdout(io.StringIO()):
+            with self._lock, quiet:
                 return fn(*args)
         except Exception as err:
             self._dead = f"{what} failed ({type(err).__name__}: {err})"
@@ -336,8 +345,10 @@ class MeshcatViewer:
         self._draw(q, x_des)
         return True
 
-    def play(self, result: Any, speed: float = 1.0, *, path: bool = True) -> None:
-        """Replay a simulation result at ``speed`` × real time (blocks until done).
+    def play(
+        self, result: Any, speed: float = 1.0, *, path: bool = True, block: bool | None = None
+    ) -> Playback:
+        """Replay a simulation result at ``speed`` × real time.
 
         Parameters
         ----------
@@ -349,6 +360,14 @@ class MeshcatViewer:
             Playback rate: 1 is real time, 2 twice as fast, 0.5 slow motion.
         path :
             Draw ``result.x_des`` as the desired path first.
+        block :
+            Wait until the end (default in a script) or play in a background thread and
+            return at once (default inside a Jupyter kernel; :mod:`taskspace.viewer.jupyter`).
+
+        Returns
+        -------
+        Playback
+            ``.done``, ``.wait()``, ``.stop()``; a new ``play`` stops the previous one.
         """
         speed = positive("speed", speed)
         t = as_vector("result.t", result.t)
@@ -356,24 +375,27 @@ class MeshcatViewer:
         x_des = getattr(result, "x_des", None)
         if x_des is not None:
             x_des = as_matrix("result.x_des", x_des, rows=len(t))
+        if self._playback is not None:
+            self._playback.stop()
         self.clear_trail()
         if path and x_des is not None and np.isfinite(x_des).all():
             self.display(q[0])
             self.set_path(x_des)
-        start = time.perf_counter()
-        shown = -1
-        while True:
-            sim_time = t[0] + (time.perf_counter() - start) * speed
-            index = min(len(t) - 1, int(np.searchsorted(t, sim_time, side="right")) - 1)
-            if index != shown:
-                self._draw(q[index], None if x_des is None else x_des[index])
-                shown = index
-            if shown >= len(t) - 1:
-                break
-            time.sleep(max(0.0, 1.0 / self.fps - (time.perf_counter() - self._last_draw)))
+        self._playback = Playback(play_frames(self, t, q, x_des, speed))
+        background = in_notebook() if block is None else not block
+        return self._playback.start() if background else self._playback.run_here()
+
+    def jupyter_cell(self, height: int = 400) -> InlineView:
+        """The scene inline in a Jupyter notebook (an ``<iframe>`` of :attr:`url`)."""
+        return InlineView(self.url, height)
+
+    def _repr_html_(self) -> str:
+        return self.jupyter_cell()._repr_html_()
 
     def close(self) -> None:
         """Close the connection and stop the private server (idempotent)."""
+        if self._playback is not None:
+            self._playback.stop()
         if self._dead is None:
             self._dead = "it was closed"
         with contextlib.suppress(Exception):
