@@ -16,6 +16,8 @@ from .description.examples import available_examples
 from .errors import *  # noqa: F403
 from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Transpose, make_mapping
 from .motor import DCMotor
+from .nullspace import Posture
+from .osc import OperationalSpace
 from .pid import PID
 from .plant import Plant, PlantState
 from .plants import PlantProtocol
@@ -48,6 +50,8 @@ __all__ = [
     "Plant",
     "PlantProtocol",
     "PlantState",
+    "Posture",
+    "OperationalSpace",
     "PseudoInverse",
     "Recorder",
     "Reference",

@@ -78,6 +78,8 @@ from .errors import (
 )
 from .mappings import Inverse, Mapping, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
+from .nullspace import Posture
+from .osc import OperationalSpace, TaskDynamics, osc_torque, task_dynamics
 from .pid import PID
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
@@ -135,6 +137,11 @@ class TaskSpaceController(Controller):
     motors :
         Nominal motor models for the torque → voltage conversion; ``None`` uses the
         plant's motors (exact) when the plant is voltage-driven.
+    nullspace :
+        A :class:`~taskspace.Posture`: joint-space PD toward a preferred configuration,
+        projected into the task's null space (:mod:`taskspace.nullspace`), for redundant
+        arms. With ``mapping="osc"`` (:mod:`taskspace.osc`) the PID output is a task
+        acceleration and ``τ = Jᵀ Λ (ẍ_d + PID(e) − J̇ q̇) + C q̇ + g``.
 
     Attributes
     ----------
@@ -155,6 +162,7 @@ class TaskSpaceController(Controller):
         gravity: bool = True,
         joint_damping: float | Sequence[float] | np.ndarray = 0.0,
         motors: Sequence[DCMotor] | None = None,
+        nullspace: Posture | None = None,
     ) -> None:
         if not isinstance(pid, PID):
             raise ParameterError(f"pid must be a taskspace.PID, got {type(pid).__name__}")
@@ -173,6 +181,12 @@ class TaskSpaceController(Controller):
         self.joint_damping = _joint_damping(joint_damping, arm.nv)
         self._damped = bool(np.any(np.asarray(self.joint_damping) > 0))
         self.motors = None if motors is None else list(motors)
+        self._osc = isinstance(self.mapping, OperationalSpace)
+        if nullspace is not None and not isinstance(nullspace, Posture):
+            raise ParameterError(f"nullspace must be a taskspace.Posture, got {nullspace!r:.80}")
+        self.nullspace = nullspace
+        self._null_kind = "" if nullspace is None else nullspace.bind(arm, self.mapping.inverts)
+        self._dyn: TaskDynamics | None = None
         self._nominal: MotorArrays | None = None if motors is None else stack_motors(motors, arm.nv)
         self._motor_arrays: MotorArrays | None = None
         self.output = "torque"
@@ -332,7 +346,14 @@ class TaskSpaceController(Controller):
         np.dot(J, v, out=Jv)
         np.subtract(ref.xd, Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
         f = pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
-        tau = self.mapping.task_to_joint(J, f)
+        if self._osc:  # f is a task acceleration: τ = Jᵀ Λ (ẍ_d + f − J̇q̇) + C q̇
+            tau, self._dyn = osc_torque(self.mapping, arm, q, v, J, f + ref.xdd)  # type: ignore[arg-type]
+        else:
+            tau = self.mapping.task_to_joint(J, f)
+        if self.nullspace is not None:
+            if self._null_kind == "dynamic" and not self._osc:
+                self._dyn = task_dynamics(arm, q, J)
+            tau += self.nullspace.torque(arm, q, v, J, self._dyn, self._null_kind)
         if self.gravity:
             tau += pin.computeGeneralizedGravity(model, data, q)
         if self._damped:
@@ -424,6 +445,8 @@ class TaskSpaceController(Controller):
         assert J is not None
         if self.mapping.inverts:
             return J @ d_tau
+        if self._osc and self._dyn is not None:  # τ = Jᵀ Λ a: Δa = J M⁻¹ Δτ
+            return d_tau @ self._dyn.MinvJt
         return np.linalg.lstsq(J.T, d_tau, rcond=1e-6)[0]
 
 

@@ -67,6 +67,7 @@ are skipped), so a new URDF gets gains that do not hinge on one pose.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -74,9 +75,10 @@ import numpy as np
 
 from ._validation import positive
 from .arm import Arm
-from .errors import MappingError, ParameterError, SingularJacobianError
+from .errors import ControlWarning, MappingError, ParameterError, SingularJacobianError
 from .mappings import Mapping, make_mapping
 from .motor import DCMotor, stack_motors
+from .osc import OperationalSpace
 from .pid import PID
 
 
@@ -132,6 +134,8 @@ def task_modes(
         if mapping.name == "inverse" and J.shape[0] != J.shape[1]:
             mapping.task_to_joint(J, np.zeros(J.shape[0]))  # raises the MappingError
         M = arm.mass_matrix(qc) + np.diag(armature)
+        if isinstance(mapping, OperationalSpace):  # Λ from the model arm, M with the motors
+            mapping.prepare(arm.mass_matrix(qc))
         try:
             A = J @ np.linalg.solve(M, mapping.matrix(J))
         except (SingularJacobianError, MappingError) as err:
@@ -214,16 +218,38 @@ def suggest(
     if motors is not None:
         lag = max(lag, float(max(m.inductance / m.resistance for m in motors)))
     kp, kd, ki = (np.zeros(arm.task_dim) for _ in range(3))
+    lowered = []
     for b, lo, peak in zip(modes.blocks, modes.low, modes.peak, strict=True):
         w = omega
         if lag > 0:  # ω T ≤ 0.3 and λ_peak k_d T ≤ 1 (module docstring)
             w = min(w, 0.3 / lag, lo / (2.0 * zeta * peak * lag))
+        if w < 0.999 * omega:
+            lowered.append(f"{w:.3g} rad/s on rows {b.tolist()}")
         kp[b] = w * w / lo
         kd[b] = 2.0 * zeta * w / lo
         ki[b] = rho * lo * kd[b] * kp[b]
+    if lowered:
+        _warn_lowered(arm, modes, omega, lag, lowered, motors is not None)
     if len(modes.blocks) == 1:
         return PID(float(kp[0]), float(ki[0]), float(kd[0]))
     return PID(kp, ki, kd)
+
+
+def _warn_lowered(
+    arm: Arm, modes: TaskModes, omega: float, lag: float, lowered: list[str], motors: bool
+) -> None:
+    """ControlWarning: the requested bandwidth was lowered (sampling / motor limits)."""
+    spread = float(np.max(modes.peak / modes.low))
+    warnings.warn(
+        f"gains.suggest: bandwidth {omega:g} rad/s lowered to {', '.join(lowered)} of "
+        f"{arm.name!r}: with a lag T = {lag:g} s (dt"
+        + (" or motor L/R" if motors else "")
+        + f") the loop needs ω T ≤ 0.3 and λ_peak k_d T ≤ 1, and the modes spread "
+        f"λ_peak/λ_lo = {spread:.3g}; a smaller dt allows more, and mapping='osc' (one "
+        "unit-mass mode per row, spread 1) gives every row the full bandwidth",
+        ControlWarning,
+        stacklevel=3,
+    )
 
 
 def joint_damping(

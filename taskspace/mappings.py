@@ -315,7 +315,7 @@ _NAMES: dict[str, type[Mapping]] = {
     "dls": DampedLeastSquares,
     "transpose": Transpose,
 }
-MAPPING_NAMES: tuple[str, ...] = tuple(_NAMES)
+MAPPING_NAMES: tuple[str, ...] = (*_NAMES, "osc")
 """The mapping names :func:`make_mapping` accepts (the one list: CLI choices, compare)."""
 
 _ALIASES = {
@@ -324,6 +324,7 @@ _ALIASES = {
     "pseudo_inverse": "pinv",
     "damped_least_squares": "dls",
     "jt": "transpose",
+    "operational_space": "osc",
 }
 
 
@@ -334,7 +335,8 @@ def make_mapping(spec: str | Mapping) -> Mapping:
     ----------
     spec :
         ``"inverse"`` (J⁻¹), ``"pinv"`` (J⁺), ``"dls"`` (damped least squares,
-        λ = 0.01 m), ``"transpose"`` (Jᵀ), or a :class:`Mapping` instance.
+        λ = 0.01 m), ``"transpose"`` (Jᵀ), ``"osc"`` (operational space,
+        :class:`~taskspace.osc.OperationalSpace`), or a :class:`Mapping` instance.
 
     Raises
     ------
@@ -348,8 +350,12 @@ def make_mapping(spec: str | Mapping) -> Mapping:
         key = _ALIASES.get(key, key)
         if key in _NAMES:
             return _NAMES[key]()
+        if key == "osc":  # taskspace.osc subclasses Mapping: imported on demand (no cycle)
+            from .osc import OperationalSpace
+
+            return OperationalSpace()
     raise MappingError(
-        f"unknown mapping {spec!r}; valid names are {sorted(_NAMES)} (aliases: "
+        f"unknown mapping {spec!r}; valid names are {sorted(MAPPING_NAMES)} (aliases: "
         f"{', '.join(f'{k}={v}' for k, v in _ALIASES.items())}; "
         "or pass a Mapping instance such as DampedLeastSquares(damping=0.05))"
     )
