@@ -137,7 +137,7 @@ def test_make_mapping_names_and_errors() -> None:
     dls = ts.DampedLeastSquares(damping=0.3)
     assert ts.make_mapping(dls) is dls
     with pytest.raises(
-        MappingError, match=r"valid names are \['dls', 'inverse', 'pinv', 'transpose'\]"
+        MappingError, match=r"valid names are \['dls', 'inverse', 'osc', 'pinv', 'transpose'\]"
     ):
         ts.make_mapping("jacobian")
 
@@ -173,7 +173,7 @@ def test_mapping_names_are_one_list_used_by_the_cli_and_compare() -> None:
 
     assert {"inverse", "pinv", "dls", "transpose"} <= set(MAPPING_NAMES)
     assert all(ts.make_mapping(n).name == n for n in MAPPING_NAMES)  # each name builds
-    assert MAPPINGS == MAPPING_NAMES
+    assert MAPPINGS == tuple(n for n in MAPPING_NAMES if n != "osc")  # the paper's
     sub = next(a for a in build_parser()._actions if a.dest == "command")
     for command, dest in (("simulate", "mapping"), ("compare", "mappings"), ("sweep", "mapping")):
         action = next(a for a in sub.choices[command]._actions if a.dest == dest)

@@ -57,7 +57,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         choices=MAPPING_CHOICES,
         default=None,
         metavar="MAPPING",
-        help=f"mappings to compare, among {' '.join(MAPPING_CHOICES)} (default all; "
+        help=f"mappings to compare, among {' '.join(MAPPING_CHOICES)} (default all but osc; "
         "inverse only when J is square, i.e. the task has as many rows as the arm has joints)",
     )
     p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (%(default)s)")
@@ -80,14 +80,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Compare the mappings; write NAME.md and NAME.csv. Exit code 1 if all were refused."""
-    from ..studies.compare import COLUMNS
+    from ..studies.compare import COLUMNS, MAPPINGS
 
     out = out_dir(args.out)
     stem = output_path(out, args.name)
     arm = load_arm(args, default_example="ur5")
     mappings = args.mappings
     if mappings is None:  # default: every mapping the task's Jacobian admits
-        mappings = [m for m in MAPPING_CHOICES if m != "inverse" or arm.task_dim == arm.nv]
+        mappings = [m for m in MAPPINGS if m != "inverse" or arm.task_dim == arm.nv]
         if "inverse" not in mappings:
             print(
                 f"inverse: not applicable, J is {arm.task_dim}x{arm.nv} (J⁻¹ needs a square "

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from typing import Any
 
 import numpy as np
 
+from ..errors import ControlWarning
 from ._arm import add_arm_options, load_arm
 from ._common import (
     MAPPING_CHOICES,
@@ -130,7 +132,9 @@ def run(args: argparse.Namespace) -> int:
         arm.with_link_errors(std=args.link_errors, seed=args.seed) if args.link_errors else arm
     )
     motors = [DCMotor.paper_default()] * arm.nv if args.motors else None
-    pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)
+    with warnings.catch_warnings():  # said below in CLI terms (--bandwidth, --dt)
+        warnings.filterwarnings("ignore", "gains.suggest: bandwidth", ControlWarning)
+        pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)
     if args.kp is None or args.ki is None or args.kd is None:
         _warn_lowered_bandwidth(arm, args.mapping, pid, motors, args.bandwidth, args.dt)
     if args.kp is not None or args.ki is not None or args.kd is not None:

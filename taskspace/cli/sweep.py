@@ -57,7 +57,9 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         nargs="+",
         default=["inverse", "transpose"],
         choices=MAPPING_NAMES,
-        help="task-to-joint mappings to run (default: inverse transpose)",
+        metavar="MAPPING",
+        help=f"task-to-joint mappings to run: {' | '.join(MAPPING_NAMES)} "
+        "(default: inverse transpose)",
     )
     p.add_argument(
         "--link-error",

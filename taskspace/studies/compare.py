@@ -47,8 +47,12 @@ from ..start import PRESETS, start_configuration
 from ..trajectories import Reference, Trajectory, min_jerk_profile
 from ._progress import progress_reporter
 
-MAPPINGS: tuple[str, ...] = MAPPING_NAMES
-"""The mappings compared by default (names of :func:`taskspace.make_mapping`)."""
+MAPPINGS: tuple[str, ...] = tuple(n for n in MAPPING_NAMES if n != "osc")
+"""The mappings compared by default: the paper's (names of :func:`taskspace.make_mapping`).
+
+``"osc"`` runs when asked for (``mappings=[..., "osc"]``) but is not a default: this
+scenario drives the arm near a singularity with no null-space task, where the
+operational-space law on a redundant arm (xarm7) lets the self-motion run away."""
 
 START_CONFIGURATIONS: dict[str, tuple[float, ...]] = PRESETS
 """Well-conditioned starts [rad] of some example arms: :data:`taskspace.start.PRESETS`."""
