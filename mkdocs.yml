@@ -68,6 +68,7 @@ nav:
       - The plant: guide/plant.md
       - Controllers and mappings: guide/controllers.md
       - Gains: guide/gains.md
+      - Pose tasks and redundancy: guide/pose-tasks.md
       - Simulation: guide/simulation.md
       - Use on a real robot: guide/real-robot.md
       - Keeping results: guide/results.md
