@@ -14,10 +14,17 @@ from .controller_base import Controller, Measurement
 from .description.dh import DH
 from .description.examples import available_examples
 from .errors import *  # noqa: F403
-from .mappings import DampedLeastSquares, Inverse, Mapping, PseudoInverse, Transpose, make_mapping
+from .mappings import (
+    DampedLeastSquares,
+    Inverse,
+    Mapping,
+    OperationalSpace,
+    PseudoInverse,
+    Transpose,
+    make_mapping,
+)
 from .motor import DCMotor
 from .nullspace import Posture
-from .osc import OperationalSpace
 from .pid import PID
 from .plant import Plant, PlantState
 from .plants import PlantProtocol

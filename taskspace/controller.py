@@ -76,10 +76,10 @@ from .errors import (
     NonFiniteError,
     ParameterError,
 )
-from .mappings import Inverse, Mapping, make_mapping
+from .mappings import Inverse, Mapping, OperationalSpace, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
 from .nullspace import Posture
-from .osc import OperationalSpace, TaskDynamics, osc_torque, task_dynamics
+from .osc import TaskDynamics, osc_torque, task_dynamics
 from .pid import PID
 
 _LWA = pin.LOCAL_WORLD_ALIGNED

@@ -76,9 +76,8 @@ import numpy as np
 from ._validation import positive
 from .arm import Arm
 from .errors import ControlWarning, MappingError, ParameterError, SingularJacobianError
-from .mappings import Mapping, make_mapping
+from .mappings import Mapping, OperationalSpace, make_mapping
 from .motor import DCMotor, stack_motors
-from .osc import OperationalSpace
 from .pid import PID
 
 

@@ -29,6 +29,7 @@ import scipy.linalg.lapack as lapack
 
 from ._validation import as_matrix, as_vector, positive
 from .errors import MappingError, ParameterError, SingularJacobianError
+from .osc import THRESHOLD, task_inertia
 
 Adaptive = Literal["manipulability", "sigma"]
 
@@ -309,6 +310,49 @@ class DampedLeastSquares(Mapping):
         return u
 
 
+class OperationalSpace(Mapping):
+    """Operational-space mapping ``τ = Jᵀ Λ(q) a``, name ``"osc"`` (:mod:`taskspace.osc`).
+
+    The controller hands it the model inertia ``M(q)`` every step (:meth:`prepare`) and
+    builds ``a = ẍ_d + PID(e) − J̇ q̇``; as a bare mapping, ``task_to_joint(J, a)`` is
+    ``Jᵀ Λ a`` with the last prepared ``M``.
+
+    Parameters
+    ----------
+    threshold :
+        ``ε`` of the damped inverse near singularities (:func:`taskspace.osc.task_inertia`).
+    coriolis :
+        Also compensate ``C(q, q̇) q̇`` in joint space (the exact linearisation; without it
+        ``J M⁻¹ C q̇`` remains as a task disturbance).
+    """
+
+    name = "osc"
+    inverts = False
+
+    def __init__(self, threshold: float = THRESHOLD, coriolis: bool = True) -> None:
+        if not (np.isfinite(threshold) and 0.0 < threshold < 1.0):
+            raise ParameterError(f"osc threshold must be in (0, 1), got {threshold!r}")
+        self.threshold = float(threshold)
+        self.coriolis = bool(coriolis)
+        self._M: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        return f"OperationalSpace(threshold={self.threshold:g}, coriolis={self.coriolis})"
+
+    def prepare(self, M: np.ndarray) -> None:
+        """Set the joint-space inertia ``M(q)`` [kg·m²] used by the next mapping calls."""
+        self._M = M
+
+    def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
+        M = self._M
+        if M is None or M.shape != (J.shape[1], J.shape[1]):
+            raise MappingError(
+                "the operational-space mapping needs the joint inertia M(q): use it through "
+                "TaskSpaceController(..., mapping='osc'), or call prepare(arm.mass_matrix(q))"
+            )
+        return np.dot(task_inertia(J, M, self.threshold) @ f, J)
+
+
 _NAMES: dict[str, type[Mapping]] = {
     "inverse": Inverse,
     "pinv": PseudoInverse,
@@ -350,9 +394,7 @@ def make_mapping(spec: str | Mapping) -> Mapping:
         key = _ALIASES.get(key, key)
         if key in _NAMES:
             return _NAMES[key]()
-        if key == "osc":  # taskspace.osc subclasses Mapping: imported on demand (no cycle)
-            from .osc import OperationalSpace
-
+        if key == "osc":
             return OperationalSpace()
     raise MappingError(
         f"unknown mapping {spec!r}; valid names are {sorted(MAPPING_NAMES)} (aliases: "
@@ -366,6 +408,7 @@ __all__ = [
     "DampedLeastSquares",
     "Inverse",
     "Mapping",
+    "OperationalSpace",
     "PseudoInverse",
     "Transpose",
     "make_mapping",

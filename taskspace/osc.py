@@ -1,4 +1,7 @@
-"""Operational-space control (Khatib 1987) as the mapping ``"osc"``.
+"""Operational-space control (Khatib 1987): the mapping ``"osc"``, its Λ and J̇q̇.
+
+The mapping object is :class:`taskspace.mappings.OperationalSpace` (``ts.OperationalSpace``);
+this module holds the dynamics it needs, computed from the model arm.
 
 The task PID output ``a`` is a task **acceleration** [m/s², rad/s²]; the mapping turns it
 into a joint torque through the task-space inertia ``Λ(q)``:
@@ -32,9 +35,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
-
-from .errors import MappingError, ParameterError
-from .mappings import Mapping
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 THRESHOLD = 1e-5
@@ -94,51 +94,8 @@ def bias_acceleration(
     return np.asarray(pin.getFrameClassicalAcceleration(model, data, frame, _LWA).vector)
 
 
-class OperationalSpace(Mapping):
-    """Operational-space mapping ``τ = Jᵀ Λ(q) a`` (module docstring), name ``"osc"``.
-
-    The controller hands it the model inertia ``M(q)`` every step (:meth:`prepare`) and
-    builds ``a = ẍ_d + PID(e) − J̇ q̇``; as a bare mapping, ``task_to_joint(J, a)`` is
-    ``Jᵀ Λ a`` with the last prepared ``M``.
-
-    Parameters
-    ----------
-    threshold :
-        ``ε`` of the damped inverse near singularities (:func:`task_inertia`).
-    coriolis :
-        Also compensate ``C(q, q̇) q̇`` in joint space (the exact linearisation; without it
-        ``J M⁻¹ C q̇`` remains as a task disturbance).
-    """
-
-    name = "osc"
-    inverts = False
-
-    def __init__(self, threshold: float = THRESHOLD, coriolis: bool = True) -> None:
-        if not (np.isfinite(threshold) and 0.0 < threshold < 1.0):
-            raise ParameterError(f"osc threshold must be in (0, 1), got {threshold!r}")
-        self.threshold = float(threshold)
-        self.coriolis = bool(coriolis)
-        self._M: np.ndarray | None = None
-
-    def __repr__(self) -> str:
-        return f"OperationalSpace(threshold={self.threshold:g}, coriolis={self.coriolis})"
-
-    def prepare(self, M: np.ndarray) -> None:
-        """Set the joint-space inertia ``M(q)`` [kg·m²] used by the next mapping calls."""
-        self._M = M
-
-    def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
-        M = self._M
-        if M is None or M.shape != (J.shape[1], J.shape[1]):
-            raise MappingError(
-                "the operational-space mapping needs the joint inertia M(q): use it through "
-                "TaskSpaceController(..., mapping='osc'), or call prepare(arm.mass_matrix(q))"
-            )
-        return np.dot(task_inertia(J, M, self.threshold) @ f, J)
-
-
 def osc_torque(
-    mapping: OperationalSpace, arm: Any, q: np.ndarray, v: np.ndarray, J: np.ndarray, a: Any
+    mapping: Any, arm: Any, q: np.ndarray, v: np.ndarray, J: np.ndarray, a: Any
 ) -> tuple[np.ndarray, TaskDynamics]:
     """``τ = Jᵀ Λ (a − J̇ q̇) [+ C q̇]`` for the task rows of ``arm`` (no gravity), and Λ, M."""
     model, data = arm.model, arm.data
@@ -153,7 +110,6 @@ def osc_torque(
 
 
 __all__ = [
-    "OperationalSpace",
     "TaskDynamics",
     "bias_acceleration",
     "damped_inverse",

@@ -11,7 +11,8 @@ from scipy.integrate import solve_ivp
 
 import taskspace as ts
 from taskspace.errors import ControlWarning, MappingError
-from taskspace.osc import OperationalSpace, bias_acceleration, task_inertia
+from taskspace.mappings import OperationalSpace
+from taskspace.osc import bias_acceleration, task_inertia
 
 ZOO = "/work/shared/urdf-zoo"
 
