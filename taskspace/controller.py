@@ -347,7 +347,7 @@ class TaskSpaceController(Controller):
         np.subtract(ref.xd, Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
         f = pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
         if self._osc:  # f is a task acceleration: τ = Jᵀ Λ (ẍ_d + f − J̇q̇) + C q̇
-            tau, self._dyn = osc_torque(self.mapping, arm, q, v, J, f + ref.xdd)  # type: ignore[arg-type]
+            tau, self._dyn = osc_torque(self.mapping, arm, q, v, J, f + ref.xdd)
         else:
             tau = self.mapping.task_to_joint(J, f)
         if self.nullspace is not None:
