@@ -88,7 +88,7 @@ def test_urdf_round_trip_keeps_kinematics_and_dynamics(
     """URDF → D-H → URDF file → Arm: FK to 1e-9; inertias carried over, so M(q), g(q) too."""
     dh = ts.DH.from_arm(arm, convention)
     path = dh.to_urdf(tmp_path / f"{arm.name}_{convention}.urdf")
-    back = ts.Arm.from_urdf(path, ee=arm.ee)
+    back = ts.Arm.from_urdf(path, ee=arm.ee, package_dirs=arm.package_dirs)
     for q in configurations(arm, 10, seed=1):
         np.testing.assert_allclose(
             back.frame_placement(q).homogeneous, arm.frame_placement(q).homogeneous, atol=1e-9

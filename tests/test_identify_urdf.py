@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import warnings
 
 import numpy as np
 import pytest
@@ -81,7 +82,9 @@ def test_reduced_and_continuous_arms_round_trip(name: str, tmp_path) -> None:
     dirs = arm.package_dirs
     fit_arm = calibrated(arm, seed=3)
     path = fit_arm.to_urdf(tmp_path / "calibrated.urdf")
-    back = ts.Arm.from_urdf(path, arm.ee, package_dirs=dirs)
+    with warnings.catch_warnings():  # the Talos file's <mimic> tags on fixed joints are kept
+        warnings.filterwarnings("ignore", "(?s).*is fixed: its <mimic>", ts.UrdfWarning)
+        back = ts.Arm.from_urdf(path, arm.ee, package_dirs=dirs)
     assert fk_gap(back, fit_arm) < 1e-12
     assert path.read_text().count("<mesh") == arm.source_urdf.count("<mesh")
     q = arm.random_configuration(np.random.default_rng(1))
