@@ -330,3 +330,20 @@ def test_two_cli_runs_into_the_same_out(tmp_path: Path, capsys: pytest.CaptureFi
         proc.wait(timeout=30)
     assert main(argv) == 0  # the lock died with its holder
     assert ts.Result.load(out / "simulate.npz").meta["arm"] == "two_link"
+
+
+def test_cli_rerun_into_a_full_disk_keeps_the_previous_result(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 17: rerunning into an existing --out on a full disk destroyed the old .npz."""
+    from taskspace.cli import main
+
+    out = tmp_path / "results"
+    argv = ["simulate", "--two-link", "--duration", "0.01", "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    monkeypatch.setattr(_files.os, "fsync", _enospc)
+    assert main([*argv[:3], "0.02", *argv[4:]]) == 1  # a different run, on a full disk
+    assert "no space left on the device" in capsys.readouterr().err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # every file intact
+    assert len(ts.Result.load(out / "simulate.npz")) == 11
