@@ -109,7 +109,7 @@ def positive(
     ok = x >= 0.0 if allow_zero else x > 0.0
     if not np.isfinite(x) or not ok:
         bound = ">= 0" if allow_zero else "> 0"
-        raise error(f"{name} must be finite and {bound}, got {value!r}")
+        raise error(f"{name} must be finite and {bound}, got {_show(value)}")
     return x
 
 
@@ -185,12 +185,22 @@ def _holds_in_list(value: list[Any] | tuple[Any, ...], types: tuple[type, ...]) 
 
 
 def _show(value: Any, size: int = 80) -> str:
-    """A short repr for messages (never the whole of a long value)."""
+    """A short repr for messages (never the whole of a long value; numpy scalars plain)."""
     try:
-        text = repr(value)
+        text = repr(plain(value))
     except Exception:
         text = f"<{type(value).__name__}>"
     return text if len(text) <= size else text[: size - 3] + "..."
+
+
+def plain(value: Any) -> Any:
+    """``value`` for an error message: numpy scalars as plain numbers (``0``, not
+    ``np.int64(0)``), numpy arrays as lists; anything else as it is."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray) and value.size <= 20:
+        return value.tolist()
+    return value
 
 
 def _complex(value: Any) -> bool:

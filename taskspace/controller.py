@@ -230,8 +230,8 @@ class TaskSpaceController(Controller):
         if (arm.nq, arm.nv) != (old.nq, old.nv) or arm.rows != old.rows:
             raise DimensionError(
                 f"set_arm needs an arm with the same joints and task as {old.name!r} "
-                f"(nq = {old.nq}, nv = {old.nv}, task rows {list(old.task_rows)}), got "
-                f"{arm.name!r} (nq = {arm.nq}, nv = {arm.nv}, task rows {list(arm.task_rows)}); "
+                f"(nq = {old.nq}, nv = {old.nv}, task rows {old.task_rows.tolist()}), got "
+                f"{arm.name!r} (nq = {arm.nq}, nv = {arm.nv}, task rows {arm.task_rows.tolist()}); "
                 f"build a new TaskSpaceController for a different arm or task"
             )
         self.arm = arm

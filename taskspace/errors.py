@@ -137,6 +137,22 @@ class IdentificationWarning(TaskspaceWarning):
     """An identification returned a result that needs care (e.g. not converged)."""
 
 
+class TaskspaceDeprecationWarning(DeprecationWarning):
+    """An old spelling was used; it still works for one more release (the message names
+    the new one). The ``taskspace`` command shows these as one-line warnings."""
+
+
+def warn_renamed(old: str, new: str, stacklevel: int = 3) -> None:
+    """Warn that ``old`` is a deprecated spelling of ``new`` (kept for one release)."""
+    import warnings
+
+    warnings.warn(
+        f"{old} is deprecated and will be removed in the next release; use {new}",
+        TaskspaceDeprecationWarning,
+        stacklevel=stacklevel,
+    )
+
+
 __all__ = [
     "ControlWarning",
     "DimensionError",
@@ -154,6 +170,7 @@ __all__ = [
     "SimulationError",
     "SimulationWarning",
     "SingularJacobianError",
+    "TaskspaceDeprecationWarning",
     "TaskspaceError",
     "TaskspaceWarning",
     "TrajectoryError",

@@ -63,7 +63,7 @@ class Recorder:
             motors = [motors] * arm.nv
         self.motor_arrays = None if motors is None else stack_motors(motors, arm.nv)
         nq, nv, m = arm.nq, arm.nv, arm.task_dim
-        self._widths = {"q": nq, "v": nv, "x_meas": m, "x_des": m, "u": nv, "i": nv}
+        self._widths = {"q": nq, "v": nv, "x_measured": m, "x_des": m, "u": nv, "i": nv}
         self._cap = 0
         self._n = 0
         self._t = np.zeros(0)
@@ -103,7 +103,7 @@ class Recorder:
         self._put(b["x_des"], k, ref.x, "ref.x")
         self._put(b["u"], k, u, "u")
         if meas.x is not None:
-            self._put(b["x_meas"], k, meas.x, "meas.x")
+            self._put(b["x_measured"], k, meas.x, "meas.x")
         if current is not None:
             self._put(b["i"], k, current, "current")
         self._n = k + 1
@@ -125,9 +125,9 @@ class Recorder:
             kin.measure(b["q"][k], k)
         kin.finish(n)
         x = kin.x[:n].copy()
-        x_meas = b["x_meas"].copy()
-        no_camera = np.isnan(x_meas).all(axis=1)
-        x_meas[no_camera] = x[no_camera]
+        x_measured = b["x_measured"].copy()
+        no_camera = np.isnan(x_measured).all(axis=1)
+        x_measured[no_camera] = x[no_camera]
         ma = self.motor_arrays
         if ma is None:
             torque, voltage = b["u"].copy(), np.full((n, arm.nv), np.nan)
@@ -158,7 +158,7 @@ class Recorder:
             current=current,
             det_j=kin.det_j[:n].copy(),
             manipulability=kin.manipulability[:n].copy(),
-            x_measured=x_meas,
+            x_measured=x_measured,
             meta=info,
         )
 

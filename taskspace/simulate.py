@@ -235,7 +235,7 @@ class _Log:
         self.kinematics = _TaskKinematics(arm, n)
         self.x = self.kinematics.x
         self.x_des = np.zeros((n, m))
-        self.x_meas = np.zeros((n, m))
+        self.x_measured = np.zeros((n, m))
         self.u = np.full((n, nv), np.nan)
 
     def result(self, n: int, meta: dict[str, Any]) -> Result:
@@ -267,7 +267,7 @@ class _Log:
             current=current,
             det_j=det_j,
             manipulability=manip,
-            x_measured=self.x_meas[:n].copy() if self.sensors else x.copy(),
+            x_measured=self.x_measured[:n].copy() if self.sensors else x.copy(),
             meta=meta,
         )
 
@@ -421,7 +421,7 @@ class _Run:
         ctrl_step, dt, viewer = self.controller.step, self.dt, self.viewer
         view_every = self.view_every
         task_position = log.kinematics.measure
-        S, Q, V, XM, U = log.state, log.q, log.v, log.x_meas, log.u
+        S, Q, V, XM, U = log.state, log.q, log.v, log.x_measured, log.u
         refs = _References(self.traj, dt, n_steps + 1, log.x_des)
         block, first, end = refs.block, 0, 0
         advance, s = stepper.advance, stepper.physical_state()

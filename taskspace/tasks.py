@@ -44,7 +44,7 @@ def task_rows(task: str | Sequence[int]) -> np.ndarray:
         or rows.max() > 5
         or len(set(rows)) != rows.size
     ):
-        raise ParameterError(f"task rows must be distinct indices in 0..5, got {list(rows)}")
+        raise ParameterError(f"task rows must be distinct indices in 0..5, got {rows.tolist()}")
     return rows
 
 

@@ -103,7 +103,7 @@ def test_simulate_example_with_motors_and_link_errors(tmp_path, elsewhere):
             "--mapping",
             "dls",
             "--motors",
-            "--link-errors",
+            "--placement-std",
             "0.003",
             "--duration",
             "0.3",
@@ -151,7 +151,7 @@ def test_compare(tmp_path, elsewhere, capsys):
             "panda",
             "--duration",
             "0.3",
-            "--mappings",
+            "--mapping",
             "inverse",
             "transpose",
             "--out",
@@ -287,8 +287,8 @@ def _one_line_error(capsys) -> str:
         (["simulate", "--example", "nosuch"], "taskspace examples"),  # bad example name
         (["simulate", "--example", "ur5", "--ee", "nosuch"], "--ee"),  # unknown frame
         (["compare", "--example", "ur5", "--ee", "nosuch"], "--ee"),
-        (["sweep", "--arm", "nosuch", "--seeds", "1"], "available"),
-        (["sweep", "--arm", "nope.urdf", "--seeds", "1"], "does not exist"),
+        (["sweep", "--example", "nosuch", "--seeds", "1"], "available"),
+        (["sweep", "--urdf", "nope.urdf", "--seeds", "1"], "does not exist"),
         (["simulate", "--example", "panda", "--mapping", "inverse"], "square"),  # 3x7 J
         (["simulate", "--two-link", "--duration", "0.0005"], "whole number"),
     ],
@@ -380,7 +380,7 @@ def test_examples_command(capsys):
 
 def test_sweep(tmp_path, elsewhere, capsys):
     out = tmp_path / "sw"
-    argv = ["sweep", "--link-error", "0", "0.02", "--seeds", "2", "--duration", "0.2"]
+    argv = ["sweep", "--length-error", "0", "0.02", "--seeds", "2", "--duration", "0.2"]
     assert run(*argv, "--scheduler", "serial", "--out", str(out)) == 0
     rows = [json.loads(line) for line in (out / "sweep.jsonl").read_text().splitlines()]
     assert len(rows) == 2 * 2 * 2  # mappings (inverse, transpose) x link errors x seeds
@@ -401,8 +401,8 @@ def test_sweep(tmp_path, elsewhere, capsys):
 
 def test_sweep_warns_once_about_a_task_taller_than_the_arm(tmp_path, elsewhere, capsys):
     """A 6-row task on 2 joints: one ControlWarning up front, not one per run."""
-    argv = ["sweep", "--arm", "two_link", "--task", "pose", "--trajectory", "circle"]
-    argv += ["--mapping", "transpose", "--link-error", "0", "--seeds", "2", "--duration", "0.1"]
+    argv = ["sweep", "--two-link", "--task", "pose", "--trajectory", "circle"]
+    argv += ["--mapping", "transpose", "--length-error", "0", "--seeds", "2", "--duration", "0.1"]
     assert run(*argv, "--scheduler", "serial", "--out", str(tmp_path / "sw")) == 0
     err = capsys.readouterr().err
     assert err.count("at most 2 task directions can be controlled") == 1
@@ -478,7 +478,7 @@ def test_compare_default_skips_inverse_on_rectangular_j(tmp_path, capsys):
 
 
 def test_compare_two_link_starts_near_not_at_the_singularity(tmp_path):
-    argv = ["compare", "--two-link", "--mappings", "inverse", "--duration", "0.5", "--quiet"]
+    argv = ["compare", "--two-link", "--mapping", "inverse", "--duration", "0.5", "--quiet"]
     assert run(*argv, "--out", str(tmp_path)) == 0
     row = next(csv.DictReader((tmp_path / "compare.csv").open()))
     assert row["status"] == "ok"  # J⁻¹ used to stop at t = 0 (neutral q2 = 0)
@@ -647,9 +647,9 @@ def test_sweep_help_shows_defaults_and_every_option(capsys):
     ("extra", "expected"),
     [
         (["--duration", "0"], "--duration must be a positive"),
-        (["--link-error", "-1"], "--link-error must be"),
-        (["--arm", "ur5", "--mapping", "inverse"], "--mapping inverse needs a square"),
-        (["--arm", "ur5", "--trajectory", "paper"], "--trajectory"),
+        (["--length-error", "-1"], "--length-error must be"),
+        (["--example", "ur5", "--mapping", "inverse"], "--mapping inverse needs a square"),
+        (["--example", "ur5", "--trajectory", "paper"], "--trajectory"),
     ],
 )
 def test_sweep_errors_in_cli_terms_before_any_run(extra, expected, tmp_path, capsys):
@@ -673,7 +673,7 @@ def test_all_failed_sweep_exits_1_with_first_message(tmp_path, monkeypatch, caps
         return SweepResult([{**s.to_dict(), "status": "failed", "message": "boom"} for s in specs])
 
     monkeypatch.setattr(sweep_cli, "sweep", all_failed)
-    argv = ["sweep", "--seeds", "1", "--link-error", "0", "--out", str(tmp_path)]
+    argv = ["sweep", "--seeds", "1", "--length-error", "0", "--out", str(tmp_path)]
     assert run(*argv) == 1
     captured = capsys.readouterr()
     assert "all 2 runs failed; the first: boom" in captured.err
@@ -696,7 +696,7 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]  # closed again: nothing listens there
-    argv = ["sweep", "--seeds", "1", "--link-error", "0", "--duration", "0.1"]
+    argv = ["sweep", "--seeds", "1", "--length-error", "0", "--duration", "0.1"]
     assert run(*argv, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path)) == 2
     assert "cannot reach a Dask scheduler" in _one_line_error(capsys)
 
@@ -765,7 +765,7 @@ def test_meshcat_viewer_kept_open_until_ctrl_c(capsys):
 def test_progress_lines_stay_out_of_redirected_stdout(tmp_path, monkeypatch, capsys):
     """Finding 11: with a terminal on stderr, the per-run lines go there, not into stdout."""
     monkeypatch.setattr("taskspace.cli._common.stderr_is_terminal", lambda: True)
-    argv = ["compare", "--two-link", "--mappings", "transpose", "--duration", "0.2"]
+    argv = ["compare", "--two-link", "--mapping", "transpose", "--duration", "0.2"]
     assert run(*argv, "--out", str(tmp_path)) == 0
     captured = capsys.readouterr()
     assert "transpose: peak error" in captured.err
@@ -785,9 +785,9 @@ def test_progress_lines_stay_out_of_redirected_stdout(tmp_path, monkeypatch, cap
         (["simulate", "--two-link", "--seed", "-1"], "--seed"),
         (["simulate", "--two-link", "--bandwidth", "0"], "--bandwidth"),
         (["simulate", "--two-link", "--joint-damping", "nan"], "--joint-damping"),
-        (["simulate", "--two-link", "--link-errors", "-0.01"], "--link-errors"),
+        (["simulate", "--two-link", "--placement-std", "-0.01"], "--placement-std"),
         (["simulate", "--two-link", "--l1", "inf"], "--l1"),
-        (["compare", "--link-errors", "nan"], "--link-errors"),
+        (["compare", "--placement-std", "nan"], "--placement-std"),
         (["sweep", "--noise", "-1"], "--noise"),
         (["sweep", "--first-seed", "-1"], "--first-seed"),
         (["sweep", "--workers", "0"], "--workers"),
@@ -804,16 +804,16 @@ def test_meaningless_numbers_are_refused_before_anything_runs(argv, option, tmp_
 def test_zero_hold_and_zero_link_errors_are_accepted():
     from taskspace.cli._main import _number_problem, build_parser
 
-    for argv in (["paper", "--hold", "0"], ["compare", "--link-errors", "0", "--kp", "0"]):
+    for argv in (["paper", "--hold", "0"], ["compare", "--placement-std", "0", "--kp", "0"]):
         args = build_parser().parse_known_args([*argv, "--out", "o"])[0]
         assert _number_problem(args) is None
 
 
 def test_link_errors_larger_than_the_links_warn(tmp_path, capsys):
-    argv = ["compare", "--example", "ur5", "--mappings", "dls", "--link-errors", "0.5"]
+    argv = ["compare", "--example", "ur5", "--mapping", "dls", "--placement-std", "0.5"]
     assert run(*argv, "--duration", "0.2", "--quiet", "--out", str(tmp_path)) == 0
     err = capsys.readouterr().err
-    assert "--link-errors 0.5 is an absolute σ [m]" in err and "typical link length" in err
+    assert "--placement-std 0.5 is an absolute σ [m]" in err and "typical link length" in err
 
 
 @pytest.mark.parametrize(
@@ -840,10 +840,10 @@ def test_compare_marks_rows_whose_error_cannot_converge(tmp_path, capsys):
 
 
 def test_compare_with_every_mapping_refused_exits_1(tmp_path, capsys):
-    argv = ["compare", "--example", "ur5", "--mappings", "inverse", "--duration", "0.2"]
+    argv = ["compare", "--example", "ur5", "--mapping", "inverse", "--duration", "0.2"]
     assert run(*argv, "--quiet", "--out", str(tmp_path)) == 1
     err = _one_line_error(capsys)
-    assert "no mapping ran" in err and "square" in err and "--mappings pinv" in err
+    assert "no mapping ran" in err and "square" in err and "--mapping pinv" in err
 
 
 @pytest.mark.parametrize(

@@ -89,7 +89,7 @@ def test_angles_helpers_on_a_revolute_arm_are_the_identity(ur5) -> None:
 
 
 def test_every_entry_point_starts_at_the_same_configuration(iiwa: ts.Arm) -> None:
-    spec = RunSpec(arm=str(IIWA), mapping="dls", duration=0.01, trajectory="hold")
+    spec = RunSpec(arm=str(IIWA), mapping="dls", duration=0.01, trajectory="fixed")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ts.errors.UrdfWarning)
         model = nominal_arm(spec)

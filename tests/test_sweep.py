@@ -141,7 +141,7 @@ def test_error_grows_with_the_model_error() -> None:
 
 
 def test_failed_and_diverged_runs_are_rows() -> None:
-    failed = run_spec(RunSpec(mapping="inverse", task="position", trajectory="hold", duration=0.1))
+    failed = run_spec(RunSpec(mapping="inverse", task="position", trajectory="fixed", duration=0.1))
     assert failed["status"] == "failed" and failed["diverged"] is None
     assert "MappingError" in failed["message"] and failed["max_error"] is None
     wild = run_spec(RunSpec(motors=False, gains=(1e9, 0.0, 0.0), duration=0.2))
@@ -152,8 +152,8 @@ def test_a_singular_start_fails_and_names_the_error() -> None:
     """J⁻¹ of the stretched (singular) arm: nothing runs, the row says why.
 
     The default start is well conditioned (taskspace.start); q0 forces the stretched arm."""
-    assert run_spec(RunSpec(mapping="inverse", trajectory="hold", duration=0.1))["samples"] > 0
-    row = run_spec(RunSpec(mapping="inverse", trajectory="hold", duration=0.1, q0=(0.0, 0.0)))
+    assert run_spec(RunSpec(mapping="inverse", trajectory="fixed", duration=0.1))["samples"] > 0
+    row = run_spec(RunSpec(mapping="inverse", trajectory="fixed", duration=0.1, q0=(0.0, 0.0)))
     assert row["status"] == "failed" and row["samples"] == 0
     assert row["message"].startswith("SingularJacobianError")
 
@@ -228,7 +228,7 @@ def _sweep_cli(out: Path, *extra: str) -> argparse.Namespace:
             "--mapping",
             "inverse",
             "transpose",
-            "--link-error",
+            "--length-error",
             "0",
             "0.05",
             "--seeds",
@@ -395,7 +395,7 @@ def test_table_plot_and_cli(tmp_path: Path) -> None:
     args = parser.parse_args(
         [
             "sweep",
-            "--link-error",
+            "--length-error",
             "0",
             "0.05",
             "--seeds",

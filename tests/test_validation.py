@@ -32,3 +32,17 @@ def test_each_layer_raises_its_own_error_class_through_the_same_check() -> None:
         ts.mappings.DampedLeastSquares(damping=np.nan)
     with pytest.raises(ParameterError, match="tracking_time"):
         ts.PID(1.0, 1.0, 1.0, tracking_time=-1.0)
+
+
+def test_messages_show_plain_numbers_not_numpy_reprs() -> None:
+    for value in (np.float64(-1.5), np.int64(0), np.array(-2.0)):
+        with pytest.raises(ParameterError) as info:
+            positive("x", value)
+        assert "np." not in str(info.value) and "array(" not in str(info.value)
+    with pytest.raises(ParameterError, match=r"got \[0, 0\]") as info:
+        ts.Arm.two_link(task=[0, 0])
+    arm, other = ts.Arm.two_link(), ts.Arm.two_link(task=[0])
+    ctrl = ts.TaskSpaceController(arm, ts.PID(1.0))
+    with pytest.raises(ts.TaskspaceError) as info:
+        ctrl.set_arm(other)
+    assert "np.int64" not in str(info.value) and "[0, 1]" in str(info.value)

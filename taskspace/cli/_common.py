@@ -12,7 +12,7 @@ import re
 import sys
 import textwrap
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +24,7 @@ from ..errors import (
     SimulationError,
     SingularJacobianError,
     ViewerError,
+    warn_renamed,
 )
 from ..mappings import MAPPING_NAMES
 
@@ -157,13 +158,39 @@ def cli_syntax(message: str) -> str:
     return re.sub(rf"'({'|'.join(MAPPING_NAMES)})'", r"\1", message)
 
 
+class Renamed(argparse.Action):
+    """Store an option's value; warn when it was given by a deprecated spelling.
+
+    ``p.add_argument("--new", "--old", action=Renamed, old=("--old",))``: ``--old`` keeps
+    working for one release with a ``taskspace: warning: --old is deprecated ...`` line.
+    ``const`` with ``nargs="?"`` is honoured (a bare option stores ``const``).
+    """
+
+    def __init__(self, option_strings: Sequence[str], dest: str, **kwargs: Any) -> None:
+        self.old: tuple[str, ...] = tuple(kwargs.pop("old", ()))
+        self.instead: str | None = kwargs.pop("instead", None)
+        super().__init__(option_strings, dest, **kwargs)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: Any,
+        option_string: str | None = None,
+    ) -> None:
+        if option_string in self.old:
+            new = self.instead or next(o for o in self.option_strings if o not in self.old)
+            warn_renamed(option_string, new, stacklevel=2)
+        setattr(namespace, self.dest, values)
+
+
 def warn_large_link_errors(arm: Any, std: float) -> None:
-    """Warn when the --link-errors σ [m] exceeds the arm's median link length."""
+    """Warn when the --placement-std σ [m] exceeds the arm's median link length."""
     lengths = [float(np.linalg.norm(p.translation)) for p in arm.link_placements()]
     typical = float(np.median([v for v in lengths if v > 1e-9] or [np.inf]))
     if std > typical:
         warnings.warn(
-            f"--link-errors {std:g} is an absolute σ [m] (and [rad]) larger than the typical "
+            f"--placement-std {std:g} is an absolute σ [m] (and [rad]) larger than the typical "
             f"link length of {arm.name} ({typical:.3g} m, the median): the true arm is another "
             "robot, not a slightly wrong one; typical values are 0.001-0.01",
             UserWarning,
@@ -181,6 +208,36 @@ JOINT_DAMPING_HELP = (
 def add_joint_damping_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--joint-damping", type=float, default=None, metavar="D", help=JOINT_DAMPING_HELP
+    )
+
+
+def add_motors_option(p: argparse.ArgumentParser, default: str = "off") -> None:
+    """``--motors on|off`` (``auto`` too for sweep); a bare ``--motors`` means on."""
+    choices = ("auto", "on", "off") if default == "auto" else ("on", "off")
+    p.add_argument(
+        "--motors",
+        nargs="?",
+        const="on",
+        default=default,
+        choices=choices,
+        help="drive every joint through a PMDC motor (DCMotor.paper_default) instead of ideal "
+        f"torques: {' | '.join(choices)} (default {default}; a bare --motors means on)",
+    )
+
+
+def add_placement_std_option(p: argparse.ArgumentParser, default: float) -> None:
+    """``--placement-std STD``: σ [m] and [rad] of the true arm's placement errors."""
+    p.add_argument(
+        "--placement-std",
+        "--link-errors",
+        action=Renamed,
+        old=("--link-errors",),
+        type=float,
+        default=default,
+        metavar="STD",
+        help=f"σ [m] (and [rad]) of random placement errors of the true arm (default {default:g}); "
+        "the controller keeps the nominal arm. An absolute σ, unlike sweep's relative "
+        "--length-error. (--link-errors: deprecated spelling)",
     )
 
 

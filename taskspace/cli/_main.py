@@ -18,6 +18,7 @@ from ..errors import (
     IdentificationError,
     SimulationError,
     SingularJacobianError,
+    TaskspaceDeprecationWarning,
     TaskspaceError,
 )
 from . import compare, examples, identify, paper, simulate, sweep
@@ -41,7 +42,7 @@ examples:
   taskspace simulate --urdf my_arm.urdf --ee tool0 --task position --out results/mine
   taskspace compare --example panda --out results/compare
   taskspace identify --two-link --csv samples.csv --out results/identified
-  taskspace sweep --mapping inverse transpose --link-error 0 0.02 0.05 --seeds 10 --out results
+  taskspace sweep --mapping inverse transpose --length-error 0 0.02 0.05 --seeds 10 --out results
 
 Run `taskspace COMMAND --help` for the options of one command.
 """
@@ -118,7 +119,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         apply_config(parser, words)
     except UsageError as err:
         return fail(2, str(err))
-    args = parser.parse_args(words)  # exits 2 on a usage error
+    with warnings.catch_warnings():  # deprecated spellings: one warning line each
+        warnings.showwarning = _show_warning
+        warnings.simplefilter("always", TaskspaceDeprecationWarning)
+        args = parser.parse_args(words)  # exits 2 on a usage error
     if args.command is None:
         parser.print_help()
         return 2
@@ -130,6 +134,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     isolate_matplotlib()
     with warnings.catch_warnings():
         warnings.showwarning = _show_warning
+        warnings.simplefilter("always", TaskspaceDeprecationWarning)
         return _run(args)
 
 
@@ -204,8 +209,8 @@ NUMBER_OPTIONS: tuple[tuple[str, bool, str], ...] = (
     ("--size", False, "a length [m]"),
     ("--amplitude", False, "a length [m]"),
     ("--bandwidth", False, "an angular frequency [rad/s]"),
-    ("--link-errors", True, "a σ [m] (0 for an exact true arm)"),
-    ("--link-error", True, "a relative std (0.02 = 2 %)"),
+    ("--placement-std", True, "a σ [m] (0 for an exact true arm)"),
+    ("--length-error", True, "a relative std (0.02 = 2 %)"),
     ("--noise", True, "a camera noise std [m]"),
     ("--kp", True, "a gain"),
     ("--ki", True, "a gain"),

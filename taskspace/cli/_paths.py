@@ -34,7 +34,7 @@ def _directions(
     if len(linear) < (2 if kind == "circle" else 1):
         raise ParameterError(
             f"--trajectory {kind} needs {2 if kind == 'circle' else 1} linear task rows; the "
-            f"task has rows {list(arm.task_rows)}"
+            f"task has rows {arm.task_rows.tolist()}"
         )
     p = -x0[linear]
     p = p / np.linalg.norm(p) if np.linalg.norm(p) > 1e-9 else np.eye(len(linear))[0]

@@ -16,8 +16,11 @@ from ._arm import add_arm_options, load_arm
 from ._common import (
     MAPPING_CHOICES,
     HelpFormatter,
+    Renamed,
     add_joint_damping_option,
+    add_motors_option,
     add_output_options,
+    add_placement_std_option,
     cli_syntax,
     fail,
     out_dir,
@@ -30,7 +33,7 @@ from ._paths import start_configuration
 COMPARE_EPILOG = """\
 examples:
   taskspace compare --example panda --out results/compare
-  taskspace compare --two-link --mappings inverse transpose --out results/compare
+  taskspace compare --two-link --mapping inverse transpose --out results/compare
 
 writes into --out:
   NAME.md, NAME.csv   one row per mapping (a refused mapping is reported, not fatal)
@@ -52,26 +55,23 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     add_arm_options(p)
     p.add_argument(
+        "--mapping",
         "--mappings",
+        action=Renamed,
+        old=("--mappings",),
         nargs="+",
         choices=MAPPING_CHOICES,
         default=None,
         metavar="MAPPING",
         help=f"mappings to compare, among {' '.join(MAPPING_CHOICES)} (default all but osc; "
-        "inverse only when J is square, i.e. the task has as many rows as the arm has joints)",
+        "inverse only when J is square, i.e. the task has as many rows as the arm has joints; "
+        "--mappings: deprecated spelling)",
     )
     p.add_argument("--duration", type=float, default=4.0, help="simulated time [s] (%(default)s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
-    p.add_argument(
-        "--link-errors",
-        type=float,
-        default=0.005,
-        metavar="STD",
-        help="σ [m] (and [rad]) of the true arm's placement errors (%(default)s; an absolute "
-        "σ, sweep's --link-error is relative)",
-    )
+    add_placement_std_option(p, 0.005)
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
-    p.add_argument("--motors", action="store_true", help="drive the joints through PMDC motors")
+    add_motors_option(p)
     add_joint_damping_option(p)
     add_output_options(p, "compare")
     p.set_defaults(func=run)
@@ -85,15 +85,15 @@ def run(args: argparse.Namespace) -> int:
     out = out_dir(args.out)
     stem = output_path(out, args.name)
     arm = load_arm(args, default_example="ur5")
-    mappings = args.mappings
+    mappings = args.mapping
     if mappings is None:  # default: every mapping the task's Jacobian admits
         mappings = [m for m in MAPPINGS if m != "inverse" or arm.task_dim == arm.nv]
         if "inverse" not in mappings:
             print(
                 f"inverse: not applicable, J is {arm.task_dim}x{arm.nv} (J⁻¹ needs a square "
-                "J; not run; pass --mappings inverse ... to see the refusal)"
+                "J; not run; pass --mapping inverse ... to see the refusal)"
             )
-    warn_large_link_errors(arm, args.link_errors)
+    warn_large_link_errors(arm, args.placement_std)
     with warnings.catch_warnings():  # one controller per mapping: say it once
         warnings.filterwarnings("once", category=ControlWarning)
         comp = _compare(args, arm, mappings)
@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {md}\nwrote {path}")
     if all(row.status.startswith("refused") for row in comp.rows):
         reasons = "; ".join(f"{row.mapping} {row.status}" for row in comp.rows)
-        reasons = cli_syntax(reasons).replace("--mapping ", "--mappings ")
+        reasons = cli_syntax(reasons)
         return fail(1, f"no mapping ran: {reasons}")
     return 0
 
@@ -123,9 +123,9 @@ def _compare(args: argparse.Namespace, arm: Any, mappings: Sequence[str]) -> Any
         q0=start_configuration(arm),
         duration=args.duration,
         dt=args.dt,
-        link_error_std=args.link_errors,
+        link_error_std=args.placement_std,
         seed=args.seed,
-        motors=args.motors,
+        motors=args.motors == "on",
         joint_damping=args.joint_damping,
         progress=show_progress(args),
     )

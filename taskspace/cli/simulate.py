@@ -17,7 +17,9 @@ from ._common import (
     TRAJECTORY_CHOICES,
     HelpFormatter,
     add_joint_damping_option,
+    add_motors_option,
     add_output_options,
+    add_placement_std_option,
     out_dir,
     output_path,
     show_progress,
@@ -29,7 +31,7 @@ SIMULATE_EPILOG = """\
 examples:
   taskspace simulate --two-link --out results/two_link
   taskspace simulate --example ur5 --mapping transpose --trajectory circle --out results/ur5
-  taskspace simulate --urdf my_arm.urdf --ee tool0 --task position --motors --out results/mine
+  taskspace simulate --urdf my_arm.urdf --ee tool0 --task position --motors on --out results/mine
 
 writes into --out:
   NAME.npz   every time series (load with taskspace.Result.load)
@@ -74,20 +76,8 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (%(default)s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
-    p.add_argument(
-        "--motors",
-        action="store_true",
-        help="drive every joint through a PMDC motor (DCMotor.paper_default) instead of "
-        "ideal torques",
-    )
-    p.add_argument(
-        "--link-errors",
-        type=float,
-        default=0.0,
-        metavar="STD",
-        help="σ [m] (and [rad]) of random placement errors of the true arm; the controller "
-        "keeps the nominal one (an absolute σ; sweep's --link-error is relative)",
-    )
+    add_motors_option(p)
+    add_placement_std_option(p, 0.0)
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
     p.add_argument(
         "--bandwidth", type=float, default=10.0, help="ω [rad/s] for gains.suggest (%(default)s)"
@@ -127,11 +117,11 @@ def run(args: argparse.Namespace) -> int:
     out = out_dir(args.out)
     stem = output_path(out, args.name)
     arm = load_arm(args)
-    warn_large_link_errors(arm, args.link_errors)
+    warn_large_link_errors(arm, args.placement_std)
     true_arm = (
-        arm.with_link_errors(std=args.link_errors, seed=args.seed) if args.link_errors else arm
+        arm.with_link_errors(std=args.placement_std, seed=args.seed) if args.placement_std else arm
     )
-    motors = [DCMotor.paper_default()] * arm.nv if args.motors else None
+    motors = [DCMotor.paper_default()] * arm.nv if args.motors == "on" else None
     with warnings.catch_warnings():  # said below in CLI terms (--bandwidth, --dt)
         warnings.filterwarnings("ignore", "gains.suggest: bandwidth", ControlWarning)
         pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)

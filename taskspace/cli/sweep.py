@@ -2,7 +2,7 @@
 
 ::
 
-    taskspace sweep --mapping inverse transpose --link-error 0 0.01 0.02 0.05 0.1 \\
+    taskspace sweep --mapping inverse transpose --length-error 0 0.01 0.02 0.05 0.1 \\
                     --seeds 20 --duration 5 --out out      # out/sweep.jsonl, out/sweep.png
     taskspace sweep ... --scheduler tcp://HOST:8786        # the same on a Dask cluster
     taskspace sweep --kp 1000 2000 --ki 4000 10000 --kd 100   # a gain grid (J⁻¹ or Jᵀ units)
@@ -21,11 +21,11 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from ..errors import ControlWarning, ParameterError, SimulationError, TaskspaceError
+from ..errors import ControlWarning, ParameterError, SimulationError, TaskspaceError, warn_renamed
 from ..mappings import MAPPING_NAMES
 from ..studies.sweep import DEFAULT_OUT, sweep, sweep_grid
 from ..studies.sweep_run import TRAJECTORIES
-from ._common import HelpFormatter, UsageError, make_out, show_progress
+from ._common import HelpFormatter, Renamed, UsageError, add_motors_option, make_out, show_progress
 
 
 def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -35,16 +35,25 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="gain grids and Monte Carlo over link-length errors and camera noise",
         description="Run a grid of closed-loop simulations (every combination of the listed "
         "values) and summarise tracking error against model error per mapping. Rows are "
-        "written to --out as runs finish; rerunning resumes. Model error here is --link-error, "
-        "a *relative* std of the link lengths (0.02 = 2 %), unlike the --link-errors σ [m] "
+        "written to --out as runs finish; rerunning resumes. Model error here is --length-error, "
+        "a *relative* std of the link lengths (0.02 = 2 %), unlike the --placement-std σ [m] "
         "of simulate and compare.",
     )
-    p.add_argument(
+    src = p.add_argument_group(
+        "the arm (choose one; default --two-link)"
+    ).add_mutually_exclusive_group()
+    src.add_argument("--urdf", metavar="PATH", help="URDF file of the arm")
+    src.add_argument(
+        "--example", metavar="NAME", help="a robot of example-robot-data (`taskspace examples`)"
+    )
+    src.add_argument("--two-link", action="store_true", help="the paper's two-link arm (default)")
+    src.add_argument(
         "--arm",
-        default="two_link",
-        help="two_link (the paper's arm), an example-robot-data name (`taskspace examples`) "
-        "or a URDF path; the other commands spell these --two-link, --example, --urdf "
-        "(default %(default)s)",
+        action=Renamed,
+        old=("--arm",),
+        instead="--two-link, --example NAME or --urdf PATH",
+        default=None,
+        help="deprecated: two_link, an example name or a URDF path",
     )
     p.add_argument("--ee", default=None, help="end-effector frame (default: the arm's)")
     p.add_argument(
@@ -62,13 +71,17 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         "(default: inverse transpose)",
     )
     p.add_argument(
+        "--length-error",
         "--link-error",
+        action=Renamed,
+        old=("--link-error",),
         nargs="+",
         type=float,
         default=[0.0, 0.01, 0.02, 0.05, 0.1],
         metavar="EPS",
         help="relative std of the true link lengths: L_true = L (1 + ε N(0, 1)), 0.02 = 2 %% "
-        "(not the σ [m] of simulate/compare --link-errors) (default: 0 0.01 0.02 0.05 0.1)",
+        "(not the σ [m] of simulate/compare --placement-std) (default: 0 0.01 0.02 0.05 0.1; "
+        "--link-error: deprecated spelling)",
     )
     p.add_argument(
         "--seeds",
@@ -113,19 +126,15 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--duration", type=float, default=2.0, help="simulated time per run [s] (%(default)s)"
     )
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
-    p.add_argument(
-        "--motors",
-        choices=["auto", "on", "off"],
-        default="auto",
-        help="PMDC motors (default auto: on for two_link, off otherwise)",
-    )
+    add_motors_option(p, "auto")  # auto: on for two_link, off otherwise
     p.add_argument(
         "--trajectory",
         choices=TRAJECTORIES,
+        type=_trajectory,
         default="auto",
-        help="desired motion: paper (two-link only), circle of radius --amplitude, hold "
+        help="desired motion: paper (two-link only), circle of radius --amplitude, fixed "
         "(a step of --amplitude on the first task row), or auto (default: paper for "
-        "two_link, else circle)",
+        "two_link, else circle; hold: deprecated spelling of fixed)",
     )
     p.add_argument(
         "--amplitude", type=float, default=0.05, help="circle radius / step [m] (%(default)s)"
@@ -168,6 +177,26 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
+def _option(match: re.Match[str]) -> str:
+    """``RunSpec.link_error`` -> ``--length-error`` (the command-line spelling of a field)."""
+    return {"link_error": "--length-error"}.get(match[1], "--" + match[1].replace("_", "-"))
+
+
+def _arm(args: argparse.Namespace) -> str:
+    """The RunSpec arm: ``two_link``, an example name or a URDF path."""
+    if getattr(args, "two_link", False):
+        return "two_link"
+    return getattr(args, "example", None) or getattr(args, "urdf", None) or args.arm or "two_link"
+
+
+def _trajectory(value: str) -> str:
+    """``--trajectory``: ``hold`` is the deprecated spelling of ``fixed``."""
+    if value == "hold":
+        warn_renamed("--trajectory hold", "--trajectory fixed", stacklevel=2)
+        return "fixed"
+    return value
+
+
 def _gains(args: argparse.Namespace) -> list[tuple[float, float, float]] | None:
     given = [g is not None for g in (args.kp, args.ki, args.kd)]
     if not any(given):
@@ -184,7 +213,7 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
     gains = _gains(args)
     damping = getattr(args, "joint_damping", None)
     specs = sweep_grid(
-        arm=args.arm,
+        arm=_arm(args),
         ee=args.ee,
         task=args.task,
         duration=args.duration,
@@ -196,7 +225,7 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
         mapping=list(args.mapping),
         gains=[None] if gains is None else gains,
         noise=list(args.noise),
-        link_error=list(args.link_error),
+        link_error=list(args.length_error),
         seed=range(args.first_seed, args.first_seed + args.seeds),
     )
     if damping is None and specs:  # auto, as simulate and compare: gains.joint_damping
@@ -267,10 +296,10 @@ def run_sweep_command(args: argparse.Namespace) -> int:
 
 SWEEP_EPILOG = """\
 examples:
-  taskspace sweep --link-error 0 0.02 0.05 --seeds 5 --duration 1 --out results/sweep
+  taskspace sweep --length-error 0 0.02 0.05 --seeds 5 --duration 1 --out results/sweep
   taskspace sweep --mapping inverse transpose --kp 1000 2000 --ki 4000 10000 --kd 100 \\
                   --out results/gains
-  taskspace sweep --arm ur5 --mapping dls transpose --noise 0 1e-4 --out results/ur5
+  taskspace sweep --example ur5 --mapping dls transpose --noise 0 1e-4 --out results/ur5
 
 writes into --out:
   NAME.jsonl   one row per finished run (rerun the same command to resume)
@@ -298,11 +327,11 @@ def run(args: argparse.Namespace) -> int:
         spec = specs[0].resolved()
         arm = nominal_arm(spec)  # raises for an unknown --arm, --ee or --task, before any run
         start_and_path(spec, arm)  # --trajectory paper on another arm
-    except TaskspaceError as err:  # in command-line terms: RunSpec.link_error -> --link-error
+    except TaskspaceError as err:  # in command-line terms: RunSpec.link_error -> --length-error
         raise UsageError(
-            re.sub(r"RunSpec\.(\w+)", lambda m: "--" + m[1].replace("_", "-"), str(err))
+            re.sub(r"RunSpec\.(\w+)", _option, str(err))
             .replace("trajectory='", "--trajectory '")
-            .replace("'circle' or 'hold'", "circle or hold")
+            .replace("'circle' or 'fixed'", "circle or fixed")
         ) from err
     if "inverse" in args.mapping and arm.task_dim != arm.nv:
         raise UsageError(

@@ -32,7 +32,7 @@ import numpy as np
 from .._validation import positive
 from ..arm import Arm
 from ..controller import TaskSpaceController
-from ..errors import ParameterError, TaskspaceError
+from ..errors import ParameterError, TaskspaceError, warn_renamed
 from ..gains import suggest
 from ..motor import DCMotor
 from ..pid import PID
@@ -45,7 +45,7 @@ from ..trajectories import Circle, Fixed, Trajectory, paper_two_link
 SCHEMA = 2
 """Version of the row format and of the spec → run recipe (part of every run id)."""
 
-TRAJECTORIES = ("auto", "paper", "circle", "hold")
+TRAJECTORIES = ("auto", "paper", "circle", "fixed")
 """Names accepted by ``RunSpec.trajectory``."""
 
 
@@ -79,10 +79,11 @@ class RunSpec:
     trajectory :
         ``"paper"`` (:func:`taskspace.trajectories.paper_two_link`, two-link only),
         ``"circle"`` (radius ``amplitude`` in the first two task rows, starting at x(q0) at
-        rest), ``"hold"`` (regulate to x(q0) + ``amplitude`` on the first task row) or
+        rest), ``"fixed"`` (regulate to x(q0) + ``amplitude`` on the first task row) or
         ``"auto"`` (``"paper"`` for the two-link arm, ``"circle"`` otherwise).
     amplitude :
-        Circle radius / step size [m] of ``"circle"`` / ``"hold"``.
+        Circle radius / step size [m] of ``"circle"`` / ``"fixed"``. (``"hold"``, the old
+        spelling of ``"fixed"``, is accepted with a deprecation warning for one release.)
     ee, task :
         End-effector frame and task (``None``: the arm's default; ``"xy"`` for the
         two-link arm, ``"position"`` otherwise).
@@ -137,6 +138,9 @@ class RunSpec:
             value = positive(f"RunSpec.{name}", getattr(self, name), allow_zero=True)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "seed", int(self.seed))
+        if self.trajectory == "hold":  # the old word for a regulation target
+            warn_renamed("RunSpec(trajectory='hold')", "trajectory='fixed'", stacklevel=4)
+            object.__setattr__(self, "trajectory", "fixed")
         if self.trajectory not in TRAJECTORIES:
             raise ParameterError(
                 f"RunSpec.trajectory must be one of {TRAJECTORIES}, got {self.trajectory!r}"
@@ -219,14 +223,14 @@ def start_and_path(spec: RunSpec, model: Arm) -> tuple[np.ndarray, Trajectory]:
         if spec.arm != "two_link":
             raise ParameterError(
                 f"trajectory='paper' is the two-link path of section 6; arm {spec.arm!r} "
-                f"needs trajectory='circle' or 'hold'"
+                f"needs trajectory='circle' or 'fixed'"
             )
         l1, l2 = (float(np.linalg.norm(M.translation)) for M in model.link_placements()[1:])
         path = paper_two_link(l1, l2)
         return path.start_q(), path
     q0 = start_configuration(model, spec.q0)
     x0 = model.task_position(q0)
-    if spec.trajectory == "hold":
+    if spec.trajectory == "fixed":
         target = x0.copy()
         target[0] += spec.amplitude
         return q0, Fixed(target)
