@@ -45,7 +45,7 @@ class NotReproducibleError(Exception):
 
 def versions() -> dict[str, str]:
     """Versions of the libraries a run's numbers depend on."""
-    from . import __version__
+    from ._version import __version__
 
     out = {
         "taskspace": __version__,
