@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/control.py``. Everything is measured in the same run; the
 figures are the best of several repeats (least disturbed by other processes).
-Goals (issue 4): Panda Jᵀ step ≤ 6 µs; Jᵀ ≥ 20× cheaper than the pinv mapping.
+Goals: Panda Jᵀ step ≤ 6 µs; Jᵀ ≥ 20× cheaper than the pinv mapping.
 """
 
 from __future__ import annotations

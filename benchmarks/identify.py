@@ -4,7 +4,7 @@ Ratios are against raw numpy / Pinocchio doing the unavoidable part in the same 
 ``numpy.linalg.lstsq`` on the stacked eq. (9) regressor, and one Pinocchio forward-kinematics
 pass over the 300 poses (a Levenberg–Marquardt iteration needs at least one).
 The 7-DOF fit is also timed with the code of ``BASELINE`` (main before the noise-floor stopping
-rule and the single-threaded BLAS of issue 13), in a subprocess on the same samples, in the same
+rule and the single-threaded BLAS), in a subprocess on the same samples, in the same
 run: once with the default BLAS threads (what a user got) and once with one BLAS thread.
 ``run.py`` and ``scaling.py`` time the cases built here. Run: ``python benchmarks/identify.py``.
 """

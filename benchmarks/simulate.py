@@ -5,7 +5,7 @@ same process (same control law, same physics scheme, same logged series):
 
 * the paper's two-link arm on PMDC motors: 1 kHz control, 10 kHz physics;
 * the same arm on an ideal torque drive: 1 kHz control and physics (TaskSpaceController
-  line: issue 7's closed loop);
+  line: the reference closed loop);
 * Panda (example-robot-data), ideal torque drive: 1 kHz control and physics.
 
 The control law is the paper's eq. (22) with gravity compensation, PD only:

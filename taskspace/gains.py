@@ -1,4 +1,4 @@
-"""PID gains that mean something on any arm and any mapping (issue 4, paper section 4).
+"""PID gains that mean something on any arm and any mapping (paper section 4).
 
 J⁻¹ and Jᵀ outputs have different units (section 4): with Jᵀ the PID output is a task
 force, ``kp`` in N/m; with J⁻¹ it becomes a joint torque through J⁻¹, ``kp`` in

@@ -1,4 +1,4 @@
-"""The URDF's joint limits in the controller: effort, speed and position (issue 12).
+"""The URDF's joint limits in the controller: effort, speed and position.
 
 :class:`JointLimits` reads the limits of an arm per degree of freedom (in joint angles,
 :mod:`taskspace.joints`). :class:`LimitShaper` turns the controller's joint torque

@@ -86,7 +86,7 @@ def vector_refused(x: np.ndarray) -> Iterator[tuple[str, Any, str]]:
     yield "complex", x + 1j, "shape"
     yield "ragged", [[0.0, 1.0], [2.0]], "shape"
     yield "None", None, "shape"
-    # issue 17: arrays that are not numbers, whatever numpy would make of them
+    # arrays that are not numbers, whatever numpy would make of them
     yield "bools", np.ones(n, dtype=bool), "shape"
     yield "numeric-strings", [repr(float(v)) for v in x], "shape"
     yield "masked", np.ma.masked_array(x, mask=[True] + [False] * (n - 1)), "shape"

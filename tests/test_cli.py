@@ -435,7 +435,7 @@ EXAMPLE_ROBOTS = sorted(
 @pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
 @pytest.mark.parametrize("robot", EXAMPLE_ROBOTS)
 def test_simulate_defaults_work_on_every_example_robot(robot, tmp_path, elsewhere):
-    """Finding 2: defaults (auto joint damping) stay finite and track the 5 cm circle."""
+    """Defaults (auto joint damping) stay finite and track the 5 cm circle."""
     out = tmp_path / robot
     assert (
         run("simulate", "--example", robot, "--duration", "0.5", "--quiet", "--out", str(out)) == 0
@@ -497,7 +497,7 @@ def _ur5_csv(path, n=40, noise=1e-5):
 
 
 def test_identify_report_shows_errors_of_determined_parameters(tmp_path, capsys):
-    """Finding 4: rank 27 of 42 on the UR5 → 27+ parameters with ±, few 'fixed'."""
+    """Rank 27 of 42 on the UR5 → 27+ parameters with ±, few 'fixed'."""
     data = _ur5_csv(tmp_path / "s.csv")
     assert run("identify", "--example", "ur5", "--csv", str(data), "--out", str(tmp_path)) == 0
     report = (tmp_path / "identified_report.txt").read_text()
@@ -704,7 +704,7 @@ def test_unreachable_scheduler_is_a_one_line_error(tmp_path, capsys):
 @pytest.mark.filterwarnings("ignore::taskspace.UrdfWarning")
 @pytest.mark.parametrize("robot", ["so101", "xarm7"])
 def test_compare_defaults_do_not_diverge_on_light_arms(robot, tmp_path):
-    """Finding 2: compare diverged in every row with D = 1 on these arms."""
+    """Compare used to diverge in every row with D = 1 on these arms."""
     assert (
         run("compare", "--example", robot, "--duration", "0.5", "--quiet", "--out", str(tmp_path))
         == 0
@@ -763,7 +763,7 @@ def test_meshcat_viewer_kept_open_until_ctrl_c(capsys):
 
 
 def test_progress_lines_stay_out_of_redirected_stdout(tmp_path, monkeypatch, capsys):
-    """Finding 11: with a terminal on stderr, the per-run lines go there, not into stdout."""
+    """With a terminal on stderr, the per-run lines go there, not into stdout."""
     monkeypatch.setattr("taskspace.cli._common.stderr_is_terminal", lambda: True)
     argv = ["compare", "--two-link", "--mapping", "transpose", "--duration", "0.2"]
     assert run(*argv, "--out", str(tmp_path)) == 0

@@ -1,4 +1,4 @@
-"""TaskSpaceController: the control law, its outputs, and closed-loop convergence (issue 4)."""
+"""TaskSpaceController: the control law, its outputs, and closed-loop convergence."""
 
 from __future__ import annotations
 

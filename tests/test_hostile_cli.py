@@ -1,4 +1,4 @@
-"""Hostile command lines, round 2 (issue 17): writes stay under ``--out``; text options
+"""Hostile command lines, round 2: writes stay under ``--out``; text options
 that cannot name a file are usage errors; the viewer's port-in-use error is one line."""
 
 from __future__ import annotations

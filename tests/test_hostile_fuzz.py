@@ -1,4 +1,4 @@
-"""Generated hostile URDFs (issue 17): any value in any number urdfdom reads is either
+"""Generated hostile URDFs: any value in any number urdfdom reads is either
 refused with a UrdfError or loads into an arm whose dynamics are finite or refused with a
 NumericalError, never NaN and never a foreign exception."""
 

@@ -1,4 +1,4 @@
-"""Hostile inputs, round 2 (issue 17): arrays that are not configurations, overflowing
+"""Hostile inputs, round 2: arrays that are not configurations, overflowing
 numbers, unbounded runs and foreign exceptions at the library boundary.
 
 Every case ends in a specific taskspace error naming the argument; none returns NaN. The

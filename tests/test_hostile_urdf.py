@@ -1,4 +1,4 @@
-"""Hostile URDF inputs, round 2 (issue 17): one hardened parse, then the tree is validated.
+"""Hostile URDF inputs, round 2: one hardened parse, then the tree is validated.
 
 Every case is generated from the paper's two-link URDF by a one-line edit, so each test
 names exactly one fault; every case ends in a specific :class:`UrdfError` or one

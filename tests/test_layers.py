@@ -39,3 +39,19 @@ def test_the_version_is_written_once() -> None:
     text = (ROOT / "pyproject.toml").read_text(encoding="utf-8")
     assert 'dynamic = ["version"]' in text and "\nversion = " not in text.split("[tool.")[0]
     assert ts.__version__ == ts._version.__version__
+
+
+def test_no_internal_ticket_numbers_in_code_tests_or_docs() -> None:
+    """Docstrings and comments say what the code does, not which ticket asked for it."""
+    import re
+
+    pattern = re.compile(r"\b[Ii]ssue (?:#?\d+)|\b[Ff]inding \d+\b")
+    found = []
+    for folder in ("taskspace", "tests", "benchmarks", "examples", "docs"):
+        for path in sorted((ROOT / folder).rglob("*")):
+            if path.suffix not in (".py", ".md") or path == Path(__file__):
+                continue
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+                if pattern.search(line):
+                    found.append(f"{path.relative_to(ROOT)}:{n}: {line.strip()}")
+    assert not found, "\n".join(found)

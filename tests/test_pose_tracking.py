@@ -1,4 +1,4 @@
-"""Closed-loop pose tracking on the UR5 with geodesic references (issue 14 acceptance)."""
+"""Closed-loop pose tracking on the UR5 with geodesic references."""
 
 from __future__ import annotations
 

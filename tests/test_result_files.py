@@ -335,7 +335,7 @@ def test_two_cli_runs_into_the_same_out(tmp_path: Path, capsys: pytest.CaptureFi
 def test_cli_rerun_into_a_full_disk_keeps_the_previous_result(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Issue 17: rerunning into an existing --out on a full disk destroyed the old .npz."""
+    """Rerunning into an existing --out on a full disk destroyed the old .npz."""
     from taskspace.cli import main
 
     out = tmp_path / "results"

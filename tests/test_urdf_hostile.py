@@ -1,4 +1,4 @@
-"""Hostile URDF inputs (issue 8 item 1, issue 2 item 4) and parser security (issue 8 item 6).
+"""Hostile URDF inputs and parser security.
 
 Every file under ``tests/data/urdf_hostile/`` goes through ``ts.Arm.from_urdf`` and is met
 either by a specific error with a message that names the file and the fault, or by a load

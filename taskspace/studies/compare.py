@@ -1,4 +1,4 @@
-"""The four task-to-joint mappings side by side on one arm (issue 4, item 6).
+"""The four task-to-joint mappings side by side on one arm.
 
 :func:`compare_mappings` runs J⁻¹, J⁺, DLS and Jᵀ (:mod:`taskspace.mappings`) on the same
 scenario and tabulates, per mapping: peak and RMS task error, the final error, the peak
