@@ -66,6 +66,7 @@ nav:
       - The arm: guide/arm.md
       - Motors: guide/motors.md
       - The plant: guide/plant.md
+      - What the plant models: guide/plant-model.md
       - Controllers and mappings: guide/controllers.md
       - Gains: guide/gains.md
       - Pose tasks and redundancy: guide/pose-tasks.md

@@ -42,6 +42,7 @@ import pinocchio as pin
 from ._validation import as_vector, positive
 from .arm import Arm
 from .errors import ParameterError
+from .joint_physics import joint_physics
 from .motor import DCMotor, MotorArrays, stack_motors
 from .stepper import INTEGRATORS, PlantState, Stepper, is_additive
 
@@ -57,6 +58,18 @@ class Plant:
         One :class:`~taskspace.DCMotor` per joint (voltage-driven plant; a single motor is
         used for every joint), or ``None`` for an ideal torque drive.
 
+    damping :
+        Apply the URDF's joint viscous damping ``-D q̇`` (``<dynamics damping>``,
+        ``model.damping`` [N·m·s/rad]). Default on; ``False`` switches it off.
+    friction :
+        Apply the URDF's joint Coulomb friction (``<dynamics friction>``,
+        ``model.friction`` [N·m]) as stick–slip friction: a joint stays exactly at rest
+        while the torque on it is below ``F`` and slides against ``-F sign(q̇)`` above
+        (see :mod:`taskspace.joint_physics`). Default on.
+    stops :
+        Treat the URDF's position limits of revolute and prismatic joints as inelastic
+        physical stops (continuous joints have none). Default on.
+
     Attributes
     ----------
     arm :
@@ -65,9 +78,21 @@ class Plant:
         The motors (list) or ``None``.
     motor_arrays :
         :class:`~taskspace.motor.MotorArrays` (joint side), or ``None``.
+    physics :
+        :class:`~taskspace.joint_physics.JointPhysics`: the damping, friction and stops
+        applied (zeros / empty when switched off). The motors' own viscous friction
+        ``N² Bm`` is separate and always applied.
     """
 
-    def __init__(self, true_arm: Arm, motors: Sequence[DCMotor] | DCMotor | None = None) -> None:
+    def __init__(
+        self,
+        true_arm: Arm,
+        motors: Sequence[DCMotor] | DCMotor | None = None,
+        *,
+        damping: bool = True,
+        friction: bool = True,
+        stops: bool = True,
+    ) -> None:
         if not isinstance(true_arm, Arm):
             raise ParameterError(f"true_arm must be a taskspace.Arm, got {type(true_arm).__name__}")
         if isinstance(motors, DCMotor):
@@ -83,6 +108,10 @@ class Plant:
             self.arm = true_arm.with_armature(armature)
         self.nq, self.nv = self.arm.nq, self.arm.nv
         self.additive = is_additive(self.arm.model)
+        for name, flag in (("damping", damping), ("friction", friction), ("stops", stops)):
+            if not isinstance(flag, (bool, np.bool_)):
+                raise ParameterError(f"{name} must be True or False, got {flag!r}")
+        self.physics = joint_physics(self.arm.model, bool(damping), bool(friction), bool(stops))
 
     def spec_args(self) -> dict[str, Any]:
         """Constructor arguments that rebuild this plant (:mod:`taskspace.provenance`).
@@ -105,15 +134,39 @@ class Plant:
 
     def __repr__(self) -> str:
         drive = f"{len(self.motors)} DC motors" if self.motors else "ideal torque drive"
-        return f"Plant({self.arm.name!r}, nv={self.nv}, {drive})"
+        p = self.physics
+        on = [n for n, f in (("damping", p.has_damping), ("friction", p.has_friction)) if f]
+        on += [f"{len(p.stop_q)} stops"] if p.has_stops else []
+        physics = ", ".join(on) or "no joint physics"
+        return f"Plant({self.arm.name!r}, nv={self.nv}, {drive}, {physics})"
 
     def state0(self, q0: Any = None, v0: Any = None, current0: Any = None) -> PlantState:
         """Initial state: ``q0`` (default neutral), at rest, motor currents zero."""
         q = self.arm.neutral() if q0 is None else self.arm.check_q(q0).copy()
+        self._check_inside_stops(q)
         v = np.zeros(self.nv) if v0 is None else as_vector("v0", v0, self.nv).copy()
         ni = self.nv if self.voltage_driven else 0
         i = np.zeros(ni) if current0 is None else as_vector("current0", current0, ni).copy()
         return PlantState(q, v, i)
+
+    def _check_inside_stops(self, q: np.ndarray) -> None:
+        p = self.physics
+        if not p.has_stops:
+            return
+        qs, tol = q[p.stop_q], 1e-9 * (1.0 + np.abs(p.upper - p.lower))
+        bad = np.flatnonzero((qs < p.lower - tol) | (qs > p.upper + tol))
+        if len(bad):
+            names = self.arm.model.names
+            joints = {j.idx_q: names[k] for k, j in enumerate(self.arm.model.joints) if k}
+            what = "; ".join(
+                f"{joints[int(p.stop_q[b])]} = {qs[b]:.6g} not in [{p.lower[b]:.6g}, "
+                f"{p.upper[b]:.6g}]"
+                for b in bad
+            )
+            raise ParameterError(
+                f"the start configuration is outside the joint position limits ({what}); "
+                "start inside them, or build the plant with Plant(..., stops=False)"
+            )
 
     def clip_input(self, u: np.ndarray) -> np.ndarray:
         """The input the plant applies: voltages clipped to ``±max_voltage``, torques as is."""
@@ -145,7 +198,7 @@ class Plant:
 
     def stepper(self, h: float, substeps: int, integrator: str = "semi-implicit") -> Stepper:
         """A :class:`~taskspace.stepper.Stepper`: ``substeps`` substeps of ``h`` [s]."""
-        return Stepper(self.arm.model, self.motor_arrays, h, substeps, integrator)
+        return Stepper(self.arm.model, self.motor_arrays, h, substeps, integrator, self.physics)
 
     def step(
         self, state: PlantState, u: Any, h: float, integrator: str = "semi-implicit"

@@ -14,12 +14,26 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ParameterError
+from .joint_physics import (
+    JointPhysics,
+    dynamics_functions,
+    no_physics,
+    project_velocities,
+    stop_bounds,
+)
 from .motor import MotorArrays
 
 MOTOR_SUBSTEP = 1e-4
 """Longest default physics substep [s] for voltage-driven plants (>= 10 kHz physics)."""
-TORQUE_SUBSTEP = 1e-3
-"""Longest default physics substep [s] for torque-driven plants."""
+TORQUE_SUBSTEP = 1e-4
+"""Longest default physics substep [s] for torque-driven plants.
+
+Chosen for accuracy: 1 s of unactuated fall of iiwa14 from
+``q0 = (0.4, 0.6, -0.3, -1, 0.5, 0.8, -0.2)`` is 4.7e-2 rad off a converged RK4 reference
+with one 1 ms substep and 4.7e-4 rad with 0.1 ms (the scheme is second order: the error
+falls as h²). RK4 at 1 ms would be 2e-6 rad off but costs four ABA calls and cannot
+carry the stick–slip friction and stops inside its stages; ten fast substeps cost about
+ten ABA calls (``benchmarks/physics.py``)."""
 
 
 class _Drive(Protocol):
@@ -28,7 +42,7 @@ class _Drive(Protocol):
 
 
 def default_substeps(plant: _Drive, dt: float) -> int:
-    """Substeps per control period: ≥ 10 and ``h <= 0.1 ms`` with motors, ``h <= 1 ms`` without.
+    """Substeps per control period: ``h <= 0.1 ms`` (and ≥ 10 with motors).
 
     ``plant`` is anything with ``voltage_driven`` (a :class:`~taskspace.Plant`, a plant of
     :mod:`taskspace.plants`); ``dt`` is the control period [s].
@@ -106,14 +120,28 @@ class Stepper:
         h: float,
         substeps: int,
         integrator: str = "semi-implicit",
+        physics: JointPhysics | None = None,
     ):
         self.h, self.substeps = h, int(substeps)
         self.integrator = check_integrator(integrator)
+        phys = self.physics = no_physics(model.nv) if physics is None else physics
+        if phys.has_damping and integrator == "semi-implicit":  # trapezoidal damping
+            model = model.copy()
+            model.armature = np.asarray(model.armature) + 0.5 * h * phys.damping
         self.model, self.data = model, model.createData()
+        self.fd, self.minv = dynamics_functions(model)
         nq, nv = model.nq, model.nv
         ni = nv if motors is not None else 0
         self.nq, self.nv, self.ni = nq, nv, ni
         self.m = motors
+        self._damped = phys.has_damping
+        self.nt = nv if (ni or self._damped) else 0  # a torque slot in the buffers
+        self._friction = phys.has_friction
+        self._friction_joints = np.flatnonzero(phys.friction > 0)
+        self._hf = h * phys.friction
+        self._tau_c = np.zeros(nv)
+        self._stops = phys.has_stops
+        self._near_stop = False  # the last period ended close to a stop: go substep-wise
         if self.m is not None and integrator == "rk4":
             tau_e = float(np.min(self.m.inductance / self.m.resistance))
             if h > 2.5 * tau_e:
@@ -123,7 +151,8 @@ class Stepper:
                     f"integrator='semi-implicit' (exact in the current)"
                 )
         # buffer layout: q, v, i, qm, vm, tau, u, a (tau and u only with motors)
-        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": ni, "u": ni, "a": nv}
+        nt = self.nt
+        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": nt, "u": nt, "a": nv}
         self.sl: dict[str, slice] = {}
         start = 0
         for key, size in sizes.items():
@@ -148,10 +177,11 @@ class Stepper:
         ]
         self.cur = 0
         self._coef = None if self.m is None else self._motor_coefficients()  # fixed for h
-        self._fast = is_additive(model) and integrator == "semi-implicit"
+        self._fast = is_additive(model) and integrator == "semi-implicit" and self.fd is pin.aba
         self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
         self.u = np.zeros(nv)
         self._a_prev = np.zeros(nv)
+        self._saved = np.zeros(self.nw)
         self._primed = False
         self.a_slot = self.sl["a"]
         if self._fast:
@@ -197,7 +227,14 @@ class Stepper:
         G[s["qm"]] = G[s["q"]] + 0.5 * h * G[s["v"]]
         G[s["vm"]] = G[s["v"]]
         G[s["vm"], s["a"]] += 0.5 * h * eye
-        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (motors only)
+        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (motors or damping)
+        if self.m is None and self._damped:  # τ = u - D q̇ (trapezoidal, see joint_physics)
+            D = np.diag(self.physics.damping)
+            G[s["u"], s["u"]] = eye
+            G[s["tau"]] = -D @ G[s["v"]]
+            G[s["tau"], s["u"]] += eye
+            TT[s["v"]] = -D
+            TT[s["u"]] = eye
         if self.m is not None:
             m = self.m
             assert self._coef is not None
@@ -211,6 +248,10 @@ class Stepper:
             TT[s["i"]] = np.diag(tau_i)
             TT[s["vm"]] = np.diag(tau_v)
             TT[s["u"]] = np.diag(tau_u)
+            if self._damped:
+                D = np.diag(self.physics.damping)
+                G[s["tau"]] -= D @ G[s["v"]]
+                TT[s["v"]] = -D
         self.GT = np.ascontiguousarray(G.T)
         self.TT = TT
         self._loop_constants = (
@@ -239,11 +280,9 @@ class Stepper:
     def _prime(self) -> None:
         """First substep of a run: q̈ at the initial state seeds the midpoint velocity."""
         q, v, i, _, vm, *_ = self.views[self.cur]
-        if self.m is None:
-            tau_now = self.u
-        else:
-            tau_now = self.m.torque(i, v)
-        self._a_prev[:] = pin.aba(self.model, self.data, q, v, tau_now)
+        tau_now = self.u if self.m is None else self.m.torque(i, v)
+        tau_now = tau_now - self.physics.damping * v
+        self._a_prev[:] = self.fd(self.model, self.data, q, v, tau_now)
         if self._fast:
             vm[:] = v + 0.5 * self.h * self._a_prev
         self._primed = True
@@ -289,16 +328,82 @@ class Stepper:
         if not self._primed:
             self.u[:] = u
             self._prime()
+        if self._friction or self._near_stop:
+            return self._advance_hooked(u)
+        if self._stops:
+            self._saved[:] = self.bufs[self.cur]
+            cur0 = self.cur
+        self._advance_fast(u)
+        if self._stops and self._crossed_a_stop():  # redo the period with the stops
+            self.cur = cur0
+            self.bufs[cur0][:] = self._saved
+            return self._advance_hooked(u)
+        return self._phys[self.cur]
+
+    def _crossed_a_stop(self) -> bool:
+        p, q = self.physics, self.views[self.cur][0]
+        qs = q[p.stop_q]
+        return bool((qs > p.upper).any() or (qs < p.lower).any())
+
+    def _advance_hooked(self, u: np.ndarray) -> np.ndarray:
+        """The fast scheme one substep at a time, with the friction and stop impulses.
+
+        Used for a period that a plain fast pass would end beyond a stop, while a joint
+        stays near a stop, and for arms with Coulomb friction. The sliding friction
+        ``-F sign(q̇_n)`` is added to the substep's torque; where a frictional joint is
+        stuck or would reverse, or a joint would cross a stop, the velocity after the
+        substep is replaced by :func:`~taskspace.joint_physics.project_velocities`' and
+        the acceleration slot by ``(q̇_{n+1} - q̇_n)/h``, so ``G`` carries on consistently
+        (``q_{n+1} = q_n + (h/2)(q̇_n + q̇_{n+1})``).
+        """
+        cur, h, n = self.cur, self.h, self.substeps
+        model, data, GT, TT, a_slot = self.model, self.data, self.GT, self.TT, self.a_slot
+        friction, tau_c = self.physics.friction, self._tau_c
+        if self.nt:
+            self.views[cur][6][:] = u
+            np.dot(self.bufs[cur], TT, self.views[cur][5])
+        for _ in range(n):
+            w, (q, v, _, qm, vm, tau, _, _) = self.bufs[cur], self.views[cur]
+            tau_in = tau if self.nt else u
+            if self._friction:
+                np.multiply(-friction, np.sign(v), out=tau_c)
+                tau_in = tau_in + tau_c
+            a = pin.aba(model, data, qm, vm, tau_in)
+            v_next = v + h * a
+            if self._needs_impulses(q, v, v_next):
+                W = self.minv(model, data, qm)
+                v_free = v_next - h * (W @ tau_c) if self._friction else v_next
+                v_low, v_high = stop_bounds(self.physics, q, v, h, self.nv)
+                v_new = project_velocities(W, v_free, self._hf, v_low, v_high)
+                a = (v_new - v) * (1.0 / h)
+            w[a_slot] = a
+            cur ^= 1
+            nxt, head = self.bufs[cur], self.views[cur][7]
+            np.dot(w, GT, head)
+            if self._limited:
+                assert self.m is not None
+                i = self.views[cur][2]
+                np.clip(i, -self.m.max_current, self.m.max_current, out=i)
+                np.dot(nxt, TT, self.views[cur][5])
+        self.cur = cur
+        if self._stops:
+            p, (q, v) = self.physics, self.views[cur][:2]
+            margin = np.abs(v[p.stop_v]) * (2.0 * h * n) + 1e-6
+            qs = q[p.stop_q]
+            self._near_stop = bool((qs > p.upper - margin).any() or (qs < p.lower + margin).any())
+        return self._phys[cur]
+
+    def _advance_fast(self, u: np.ndarray) -> None:
         cur = self.cur
         w0, qm0, vm0, tau0, u0, head0, w1, qm1, vm1, tau1, head1 = self._plans[cur]
-        if self.m is None:  # the held torque goes to ABA as it is
+        if self.nt == 0:  # the held torque goes to ABA as it is
             tau0 = tau1 = u
         else:
             u0[:] = u
             np.dot(w0, self.TT, tau0)  # this substep's torque under the new input
             if self._limited:
                 self._advance_limited()
-                return self._phys[self.cur]
+                return
         model, data, aba, dot, GT, a, n = self._loop_constants
         for _ in range(n >> 1):  # two substeps per pass: no buffer swap in the loop
             w0[a] = aba(model, data, qm0, vm0, tau0)
@@ -310,7 +415,6 @@ class Stepper:
             dot(w0, GT, head1)
             cur ^= 1
             self.cur = cur
-        return self._phys[cur]
 
     def _advance_limited(self) -> None:
         """The substeps with a current limit: ``|i| <= max_current`` after each one."""
@@ -328,39 +432,71 @@ class Stepper:
         self.cur = cur
 
     def _derivative(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, ...]:
+        """RK4's right-hand side (damping explicit, sliding friction held over the substep)."""
+        tau = self._tau_c - self.physics.damping * v
         if self.m is None:
-            a = pin.aba(self.model, self.data, q, v, self.u)
+            a = self.fd(self.model, self.data, q, v, self.u + tau)
             return v, a, i
         m = self.m
-        a = pin.aba(self.model, self.data, q, v, m.torque(i, v))
+        tau += m.torque(i, v)
+        a = self.fd(self.model, self.data, q, v, tau)
         di = m.di_dt(self.u, i, v)
         return v, a, di
 
     def _substep_general(self) -> None:
-        """One substep on any joints (``pin.integrate``): the default scheme or RK4."""
+        """One substep on any joints (``pin.integrate``), with friction and stops.
+
+        The smooth step (the default scheme or RK4, with the sliding friction
+        ``-F sign(q̇_n)`` as a torque) gives ``v_free``. If a frictional joint is stuck or
+        would reverse, or a joint would cross a stop, the friction and stop impulses are
+        found instead (:func:`~taskspace.joint_physics.project_velocities`) and the
+        position follows the trapezoidal rule with the corrected velocity.
+        """
         q, v, i = self.views[self.cur][:3]
         h, model = self.h, self.model
+        tau_c = self._tau_c
+        if len(self._friction_joints):
+            np.multiply(-self.physics.friction, np.sign(v), out=tau_c)
+        q_old, v_old = q.copy(), v.copy()
         if self.integrator == "rk4":
             self._substep_rk4(q, v, i)
+            q_at, a = q_old, None
         else:
-            qm = pin.integrate(model, q, 0.5 * h * v)
+            q_at = qm = pin.integrate(model, q, 0.5 * h * v)
             vm = v + 0.5 * h * self._a_prev
+            tau = tau_c - self.physics.damping * v
             if self.m is None:
-                tau = self.u
+                tau += self.u
             else:
                 assert self._coef is not None
                 E, _, tau_i, tau_v, tau_u = self._coef
-                tau = tau_i * i + tau_v * vm + tau_u * self.u
+                tau += tau_i * i + tau_v * vm + tau_u * self.u
                 m = self.m
                 i[:] = E * i + (1.0 - E) * (self.u - m.back_emf_gain * vm) / m.resistance
-            a = pin.aba(model, self.data, qm, vm, tau)
-            v_new = v + h * a
-            q[:] = pin.integrate(model, q, 0.5 * h * (v + v_new))
-            v[:] = v_new
+            a = self.fd(model, self.data, qm, vm, tau)
+            v[:] = v + h * a
+            q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
             self._a_prev[:] = a
+        if self._needs_impulses(q_old, v_old, v):
+            W = self.minv(model, self.data, q_at)
+            v_free = v - h * (W @ tau_c)  # without the sliding friction torque
+            v_low, v_high = stop_bounds(self.physics, q_old, v_old, h, self.nv)
+            v[:] = project_velocities(W, v_free, self._hf, v_low, v_high)
+            q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
         if self._limited:
             assert self.m is not None
             np.clip(i, -self.m.max_current, self.m.max_current, out=i)
+
+    def _needs_impulses(self, q: np.ndarray, v: np.ndarray, v_next: np.ndarray) -> bool:
+        """A frictional joint stuck or reversing, or a joint about to cross a stop."""
+        fj = self._friction_joints
+        if len(fj) and (v[fj] * v_next[fj] <= 0.0).any():
+            return True
+        if not self._stops:
+            return False
+        p = self.physics
+        qs = q[p.stop_q] + 0.5 * self.h * (v[p.stop_v] + v_next[p.stop_v])
+        return bool((qs > p.upper).any() or (qs < p.lower).any())
 
     def _substep_rk4(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> None:
         h, model = self.h, self.model

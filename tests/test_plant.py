@@ -119,12 +119,13 @@ def test_unactuated_frictionless_arm_conserves_energy(arm: ts.Arm) -> None:
 
     The default scheme is second order, so its energy error scales with (ω h)² for the
     fastest motion ω; it is not symplectic, but over 10 s the error stays at the level of
-    its local truncation error. We measured |ΔE| ≈ 1.6e-4 KE_max at h = 1 ms (default
-    substeps) and 2e-6 KE_max at h = 0.1 ms, shrinking 3.4-4x per halving of h. The
+    its local truncation error. We measured |ΔE| ≈ 1.6e-4 KE_max at h = 1 ms
+    and 2e-6 KE_max at h = 0.1 ms, shrinking 3.4-4x per halving of h. The
     tolerances below are those values with a ~3x margin, and the convergence check
-    confirms the error is the integrator's, not a modelling leak.
+    confirms the error is the integrator's, not a modelling leak. Without stops (joint 2
+    winds past the URDF's ±2π limits).
     """
-    plant = ts.Plant(arm)
+    plant = ts.Plant(arm, stops=False)
     q0 = np.array([0.3, 0.5])
     errors = []
     for substeps in (1, 2, 10):
@@ -207,7 +208,7 @@ def test_free_fall_matches_independent_integration(arm: ts.Arm) -> None:
         )
         gaps.append(np.max(np.abs(res.q - sol.y[:2].T)))
         np.testing.assert_allclose(res.v, sol.y[2:].T, atol=4 * 1e-3 / substeps**2)
-    assert gaps[0] < 1e-3  # h = 1 ms (default substeps of a torque-driven plant)
+    assert gaps[0] < 1e-3  # h = 1 ms (one substep per 1 ms control period)
     assert gaps[2] < 1e-5  # h = 0.1 ms
     assert gaps[0] / gaps[1] > 3.5
 

@@ -102,8 +102,9 @@ def test_default_substeps(arm: ts.Arm, motor_plant: ts.Plant) -> None:
 
     assert default_substeps(motor_plant, 1e-3) == 10
     assert default_substeps(motor_plant, 5e-3) == 50
-    assert default_substeps(ts.Plant(arm), 1e-3) == 1
-    assert default_substeps(ts.Plant(arm), 4e-3) == 4
+    assert default_substeps(ts.Plant(arm), 1e-3) == 10  # h <= 0.1 ms: accurate free fall
+    assert default_substeps(ts.Plant(arm), 4e-3) == 40
+    assert default_substeps(ts.Plant(arm), 1e-4) == 1
 
 
 def test_result_series_are_consistent(arm: ts.Arm, motor_plant: ts.Plant) -> None:
