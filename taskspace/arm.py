@@ -28,6 +28,7 @@ from .description.mjcf import load_mjcf, looks_like_xacro, xacro_source
 from .description.two_link import GRAVITY as TWO_LINK_GRAVITY
 from .description.two_link import two_link_urdf
 from .errors import DimensionError, ParameterError, UrdfError
+from .joint_physics import dynamics_functions
 from .tasks import TASKS, TaskRows, task_rows
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
@@ -242,8 +243,11 @@ class Arm:
 
     @property
     def joint_names(self) -> list[str]:
-        """Names of the joints, in the order of q̇."""
-        return list(self.model.names)[1:]
+        """Names of the joints, in the order of q̇ (mimic joints, which have no q̇ of their
+        own, are not listed)."""
+        return [
+            n for n, j in zip(self.model.names[1:], self.model.joints[1:], strict=True) if j.nv > 0
+        ]
 
     @property
     def gravity_vector(self) -> np.ndarray:
@@ -431,7 +435,7 @@ class Arm:
         mass or inertia) :class:`~taskspace.errors.NumericalError`.
         """
         q, v, tau = self.check_q(q), self.check_v(v), self.check_v(tau, "tau")
-        a = pin.aba(self.model, self.data, q, v, tau)
+        a = dynamics_functions(self.model)[0](self.model, self.data, q, v, tau)  # ABA
         if math.isfinite(a.dot(a)):
             return a
         return finite_result("forward_dynamics", a, {"q": q, "v": v, "tau": tau}, self.model)

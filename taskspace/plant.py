@@ -189,7 +189,11 @@ class Plant:
         model, data = self.arm.model, self.arm.data
         q, v = self.arm.check_q(state.q), self.arm.check_v(state.v)
         kinetic = 0.5 * float(v @ self.arm.mass_matrix(q) @ v)  # armature included (CRBA)
-        potential = float(pin.computePotentialEnergy(model, data, q))
+        if any(j.nv == 0 for j in model.joints[1:]):  # mimic joints: -m g·c (centre of mass)
+            com = pin.centerOfMass(model, data, q)
+            potential = -float(pin.computeTotalMass(model) * model.gravity.linear @ com)
+        else:
+            potential = float(pin.computePotentialEnergy(model, data, q))
         magnetic = 0.0
         if self.motor_arrays is not None:
             i = state.current

@@ -169,11 +169,14 @@ def load_urdf(path_or_text: str | Path, package_dirs: Sequence[str] | None = Non
     return LoadedUrdf(model, text, source, gravity_hint(text, source), dirs)
 
 
+_MIMIC = re.compile(r"<\s*mimic\b")
+
+
 def _build_model(text: str, source: str) -> pin.Model:
     """``pin.buildModelFromXML`` with urdfdom's console output turned into the message."""
     with _captured_output() as output:
         try:
-            model = pin.buildModelFromXML(text)
+            model = pin.buildModelFromXML(text, mimic=_MIMIC.search(text) is not None)
         except Exception as err:  # Pinocchio/urdfdom raise bare ValueError/RuntimeError
             failure: Exception | None = err
         else:
@@ -299,15 +302,78 @@ def reduce_model(
                     f"joint {name!r} has nq = {model.joints[jid].nq}; lock it at neutral"
                 )
             q_ref[model.joints[jid].idx_q] = float(value)
+    to_lock = _with_mimics(model, to_lock, keep, {model.getJointId(n) for n in named})
     if not to_lock:
         return model
     if len(to_lock) == model.njoints - 1:
         raise UrdfError("every joint would be locked: the end effector is not moved by any joint")
+    model, renamed = _rename_clashing_joints(model, to_lock)
     try:
-        return pin.buildReducedModel(model, sorted(to_lock), q_ref)
-    except Exception as err:  # e.g. a link and a joint of the same name confuse the reduction
+        reduced = pin.buildReducedModel(model, sorted(to_lock), q_ref)
+    except Exception as err:  # Pinocchio's own reasons
         locked = ", ".join(model.names[j] for j in sorted(to_lock))
         raise UrdfError(
             f"could not lock the joints that do not move the end effector ({locked}): {err}; "
             "rename the clashing link or joint in the URDF"
         ) from err
+    for frame in reduced.frames:  # the locked joints' frames get their URDF names back
+        if frame.name in renamed:
+            frame.name = renamed[frame.name]
+    return reduced
+
+
+def mimic_leaders(model: pin.Model) -> dict[int, int]:
+    """``{mimic joint id: id of the joint it follows}`` (Pinocchio's mimic joints share
+    their leader's configuration index)."""
+    by_q = {j.idx_q: k for k, j in enumerate(model.joints) if k and j.nq > 0}
+    return {
+        k: by_q[j.idx_q]
+        for k, j in enumerate(model.joints)
+        if k and j.shortname() == "JointModelMimic"
+    }
+
+
+def _with_mimics(model: pin.Model, to_lock: set[int], path: set[int], user: set[int]) -> set[int]:
+    """Lock a mimic joint exactly when its leader is locked.
+
+    A joint the user locks takes its mimic partner with it (the follower then sits at
+    ``multiplier × value + offset``). Otherwise a mimic joint and its leader are kept
+    when either is on the end effector's path: the follower cannot move without the
+    leader, and locking a follower of a moving leader would freeze a body that moves
+    (its mass would ride on the wrong link).
+    """
+    to_lock = set(to_lock)
+    for mimic, leader in mimic_leaders(model).items():
+        if mimic in user or leader in user:
+            to_lock |= {mimic, leader}
+        elif mimic in path or leader in path:
+            to_lock -= {mimic, leader}
+    return to_lock
+
+
+def _rename_clashing_joints(
+    model: pin.Model, to_lock: set[int]
+) -> tuple[pin.Model, dict[str, str]]:
+    """A copy whose joints to lock no longer share a name with another frame (a link).
+
+    Pinocchio's reduction looks the locked joints' frames up by name and refuses a name
+    two frames share (SO-ARM100's link and joint ``gripper``). The joint and its JOINT
+    frame are renamed in a copy; returns it and ``{temporary name: URDF name}``.
+    """
+    counts: dict[str, int] = {}
+    for frame in model.frames:
+        counts[frame.name] = counts.get(frame.name, 0) + 1
+    clashing = [j for j in sorted(to_lock) if counts.get(model.names[j], 0) > 1]
+    if not clashing:
+        return model, {}
+    model = model.copy()
+    renamed: dict[str, str] = {}
+    for jid in clashing:
+        name = model.names[jid]
+        temporary = f"{name}#locked-joint-{jid}"
+        model.names[jid] = temporary
+        for frame in model.frames:
+            if frame.name == name and frame.type == pin.JOINT and frame.parentJoint == jid:
+                frame.name = temporary
+        renamed[temporary] = name
+    return model, renamed
