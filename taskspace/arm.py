@@ -135,7 +135,7 @@ class Arm:
         loaded = load_urdf(path_or_text, package_dirs)
         full = loaded.model
         ee_id = resolve_frame(full, ee)
-        model = reduce_model(full, ee_id, lock_joints)
+        model = reduce_model(full, ee_id, lock_joints, loaded.unbuilt_mimics, loaded.mimic_error)
         check_moving_mass(model, loaded.source)
         g = gravity if gravity is not None else loaded.gravity
         if g is not None:

@@ -147,8 +147,11 @@ def test_talos_arm_with_mimic_tags_on_fixed_joints_loads() -> None:
 def test_mimic_across_units_warns() -> None:
     text = _edit('<joint name="joint2" type="revolute">', '<joint name="joint2" type="prismatic">')
     text = text.replace(AXIS1, AXIS1 + '<mimic joint="joint2"/>', 1)
-    with pytest.warns(UrdfWarning, match="converts between m and rad"):
-        ts.Arm.from_urdf(text)
+    with (
+        pytest.warns(UrdfWarning, match="converts between m and rad"),
+        pytest.raises(ts.UrdfError, match="cannot build it as a mimic joint"),
+    ):
+        ts.Arm.from_urdf(text)  # joint1 follows its own child: Pinocchio cannot build that
 
 
 # ------------------------------------------------------------------ the gravity hint

@@ -3,6 +3,9 @@ share a name (SO-ARM100's ``gripper``) loaded with the link as end effector."""
 
 from __future__ import annotations
 
+import warnings
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -89,16 +92,12 @@ def test_mimic_plant_conserves_energy_and_obeys_stops() -> None:
     assert 0.1 - 1e-3 <= s.q[1] <= 0.1 + 1e-3
 
 
-@pytest.mark.parametrize(
-    ("mimic", "match"),
-    [
-        ('<mimic joint="finger_right"/>', "mimics itself"),
-        ('<mimic joint="nowhere"/>', "mimic"),
-    ],
-)
-def test_bad_mimic_is_an_error(mimic: str, match: str) -> None:
-    with pytest.raises(ts.UrdfError, match=match):
-        ts.Arm.from_urdf(gripper_urdf(mimic), ee="right")
+def test_mimic_of_itself_is_an_error_and_of_nothing_a_warning() -> None:
+    with pytest.raises(ts.UrdfError, match="mimics itself"):
+        ts.Arm.from_urdf(gripper_urdf('<mimic joint="finger_right"/>'), ee="right")
+    with pytest.warns(ts.UrdfWarning, match="nowhere"):  # urdfdom ignores such a mimic
+        arm = ts.Arm.from_urdf(gripper_urdf('<mimic joint="nowhere"/>'), ee="right")
+    assert arm.joint_names == ["shoulder", "finger_right"]
 
 
 def test_mimic_of_a_fixed_joint_is_an_error() -> None:
@@ -150,3 +149,18 @@ def test_link_and_joint_of_the_same_name_load_with_the_link_as_end_effector() ->
     np.testing.assert_allclose(
         arm.mass_matrix([0.0, 0.3]), whole.mass_matrix([0.0, 0.3, 0.0])[:2, :2], rtol=1e-12
     )
+
+
+def test_gripper_pinocchio_cannot_build_loads_locked_and_refuses_to_move() -> None:
+    """Kinova Gen3 + Robotiq 2F-85: Pinocchio cannot build its finger mimics (closed chain);
+    the arm loads with the gripper locked, and a finger end effector is a clear error."""
+    path = Path(__file__).resolve().parents[2] / "shared" / "urdf-zoo" / "gen3_2f85.urdf"
+    path = path if path.is_file() else Path("/work/shared/urdf-zoo/gen3_2f85.urdf")
+    if not path.is_file():
+        pytest.skip("urdf-zoo not available")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # its meshes are not shipped
+        arm = ts.Arm.from_urdf(path)
+        assert arm.nv == 7 and all(n.startswith("gen3_joint_") for n in arm.joint_names)
+        with pytest.raises(ts.UrdfError, match=r"cannot build it as a mimic joint.*lock both"):
+            ts.Arm.from_urdf(path, ee="gen3_robotiq_85_left_finger_tip_link")

@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from defusedxml import ElementTree
 
 from ..errors import FrameNotFoundError, UrdfError, UrdfWarning
 from . import checks as urdf_checks
@@ -53,6 +54,10 @@ class LoadedUrdf(NamedTuple):
     source: str
     gravity: np.ndarray | None
     package_dirs: list[str]
+    unbuilt_mimics: tuple[tuple[str, str], ...] = ()
+    """(follower, leader) pairs Pinocchio could not build as mimic joints (loaded as
+    independent joints; :func:`reduce_model` refuses to keep them)."""
+    mimic_error: str = ""
 
 
 def read_urdf_text(path_or_text: str | Path) -> tuple[str, str]:
@@ -163,25 +168,33 @@ def load_urdf(path_or_text: str | Path, package_dirs: Sequence[str] | None = Non
     text, source = read_urdf_text(path_or_text)
     dirs = default_package_dirs(source) if package_dirs is None else list(package_dirs)
     urdf_checks.check_urdf_text(text, source)
-    model = _build_model(text, source)
+    model, unbuilt, mimic_error = _build_model(text, source)
     urdf_checks.check_model(model, text, source)
     urdf_checks.check_mesh_paths(text, dirs, source)
-    return LoadedUrdf(model, text, source, gravity_hint(text, source), dirs)
+    return LoadedUrdf(model, text, source, gravity_hint(text, source), dirs, unbuilt, mimic_error)
 
 
 _MIMIC = re.compile(r"<\s*mimic\b")
 
 
-def _build_model(text: str, source: str) -> pin.Model:
-    """``pin.buildModelFromXML`` with urdfdom's console output turned into the message."""
-    with _captured_output() as output:
-        try:
-            model = pin.buildModelFromXML(text, mimic=_MIMIC.search(text) is not None)
-        except Exception as err:  # Pinocchio/urdfdom raise bare ValueError/RuntimeError
-            failure: Exception | None = err
-        else:
-            failure = None
-    said = _meaningful(output)
+def _build_model(text: str, source: str) -> tuple[pin.Model, tuple[tuple[str, str], ...], str]:
+    """``pin.buildModelFromXML`` with urdfdom's console output turned into the message.
+
+    A URDF with ``<mimic>`` tags is built with Pinocchio's mimic joints. If Pinocchio
+    cannot build them (e.g. a gripper's closed chain whose leader comes later in its
+    tree), the model is built with the followers as independent joints and the
+    ``(follower, leader)`` pairs are returned with Pinocchio's reason, so that
+    :func:`reduce_model` can refuse to move them independently.
+    """
+    mimic = _MIMIC.search(text) is not None
+    model, failure, said = _parse(text, mimic)
+    unbuilt: tuple[tuple[str, str], ...] = ()
+    mimic_error = ""
+    if failure is not None and mimic:
+        plain, plain_failure, plain_said = _parse(text, False)
+        if plain_failure is None:
+            model, unbuilt, mimic_error = plain, _mimic_pairs(text), str(failure)
+            failure, said = None, plain_said
     if failure is not None:
         extra = f"; urdfdom said: {said}" if said else ""
         raise UrdfError(
@@ -193,7 +206,33 @@ def _build_model(text: str, source: str) -> pin.Model:
             UrdfWarning,
             stacklevel=user_stacklevel(),
         )
-    return model
+    assert model is not None
+    return model, unbuilt, mimic_error
+
+
+def _parse(text: str, mimic: bool) -> tuple[pin.Model | None, Exception | None, str]:
+    """Pinocchio's model (or its exception) and what urdfdom printed meanwhile."""
+    model: pin.Model | None = None
+    failure: Exception | None = None
+    with _captured_output() as output:
+        try:
+            model = (
+                pin.buildModelFromXML(text, mimic=True) if mimic else pin.buildModelFromXML(text)
+            )
+        except Exception as err:  # Pinocchio/urdfdom raise bare ValueError/RuntimeError
+            failure = err
+    return model, failure, _meaningful(output)
+
+
+def _mimic_pairs(text: str) -> tuple[tuple[str, str], ...]:
+    """``(follower, leader)`` of every ``<mimic>`` (the text has passed the URDF checks)."""
+    root = ElementTree.fromstring(text)
+    joints = {joint.get("name") for joint in root.iter("joint")}
+    return tuple(  # a mimic of a joint that does not exist is ignored by urdfdom (a warning)
+        (str(joint.get("name")), str(mimic.get("joint")))
+        for joint in root.iter("joint")
+        if (mimic := joint.find("mimic")) is not None and mimic.get("joint") in joints
+    )
 
 
 @contextlib.contextmanager
@@ -276,11 +315,15 @@ def reduce_model(
     model: pin.Model,
     ee_id: int,
     lock_joints: Iterable[str] | Mapping[str, float] | None,
+    unbuilt_mimics: Sequence[tuple[str, str]] = (),
+    mimic_error: str = "",
 ) -> pin.Model:
     """Lock the joints that do not move the end effector, and those the user names.
 
     Locked joints are held at the value given in ``lock_joints`` (a mapping) or at
-    their neutral value.
+    their neutral value. ``unbuilt_mimics`` (from :class:`LoadedUrdf`) are followers
+    Pinocchio could not build as mimic joints: they and their leaders must be locked,
+    else this is a :class:`~taskspace.errors.UrdfError` (never a mimic moving freely).
     """
     keep = set(support_joints(model, ee_id))
     q_ref = pin.neutral(model)
@@ -303,6 +346,7 @@ def reduce_model(
                 )
             q_ref[model.joints[jid].idx_q] = float(value)
     to_lock = _with_mimics(model, to_lock, keep, {model.getJointId(n) for n in named})
+    _check_unbuilt_mimics(model, to_lock, unbuilt_mimics, mimic_error)
     if not to_lock:
         return model
     if len(to_lock) == model.njoints - 1:
@@ -349,6 +393,20 @@ def _with_mimics(model: pin.Model, to_lock: set[int], path: set[int], user: set[
         elif mimic in path or leader in path:
             to_lock -= {mimic, leader}
     return to_lock
+
+
+def _check_unbuilt_mimics(
+    model: pin.Model, to_lock: set[int], pairs: Sequence[tuple[str, str]], reason: str
+) -> None:
+    for follower, leader in pairs:
+        ids = [model.getJointId(n) for n in (follower, leader) if model.existJointName(n)]
+        if any(j not in to_lock for j in ids):
+            raise UrdfError(
+                f"joint {follower!r} mimics {leader!r}, but Pinocchio cannot build it as a "
+                f"mimic joint ({reason}), and taskspace does not move a mimic joint "
+                f"independently; choose an end effector that neither moves, or lock both "
+                f"with lock_joints=[{follower!r}, {leader!r}]"
+            )
 
 
 def _rename_clashing_joints(
