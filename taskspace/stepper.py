@@ -371,15 +371,17 @@ class Stepper:
             a = pin.aba(model, data, qm, vm, tau_in)
             v_next = v + h * a
             if self._needs_impulses(q, v, v_next):
-                W = self.minv(model, data, qm)
-                v_free = v_next - h * (W @ tau_c) if self._friction else v_next
-                v_low, v_high = stop_bounds(self.physics, q, v, h, self.nv)
-                v_new = project_velocities(W, v_free, self._hf, v_low, v_high)
+                v_new = self._impulse_velocity(qm, q, v, v_next)
                 a = (v_new - v) * (1.0 / h)
+                at_rest = self.m is None and not v.any() and not v_new.any()
+            else:
+                at_rest = False
             w[a_slot] = a
             cur ^= 1
             nxt, head = self.bufs[cur], self.views[cur][7]
             np.dot(w, GT, head)
+            if at_rest:  # held still under a held torque: the other substeps are this one
+                break
             if self._limited:
                 assert self.m is not None
                 i = self.views[cur][2]
@@ -478,14 +480,31 @@ class Stepper:
             q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
             self._a_prev[:] = a
         if self._needs_impulses(q_old, v_old, v):
-            W = self.minv(model, self.data, q_at)
-            v_free = v - h * (W @ tau_c)  # without the sliding friction torque
-            v_low, v_high = stop_bounds(self.physics, q_old, v_old, h, self.nv)
-            v[:] = project_velocities(W, v_free, self._hf, v_low, v_high)
+            v[:] = self._impulse_velocity(q_at, q_old, v_old, v.copy())
             q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
         if self._limited:
             assert self.m is not None
             np.clip(i, -self.m.max_current, self.m.max_current, out=i)
+
+    def _impulse_velocity(
+        self, q_at: np.ndarray, q: np.ndarray, v: np.ndarray, v_next: np.ndarray
+    ) -> np.ndarray:
+        """``q̇_{n+1}`` after the friction and stop impulses (``v_next``: the smooth step's).
+
+        Only the frictional joints that are stuck or would reverse get a free friction
+        impulse (their sliding torque is taken out of ``v_next``); the joints that slide on
+        keep ``-F sign(q̇_n)``. ``W = M⁻¹`` at ``q_at`` (the substep's midpoint).
+        """
+        W = self.minv(self.model, self.data, q_at)
+        hf = self._hf
+        if self._friction:
+            free = (hf > 0) & (v * v_next <= 0.0)
+            hf = np.where(free, hf, 0.0)
+            moving = free & (self._tau_c != 0.0)
+            if moving.any():
+                v_next = v_next - self.h * (W[:, moving] @ self._tau_c[moving])
+        v_low, v_high = stop_bounds(self.physics, q, v, self.h, self.nv)
+        return project_velocities(W, v_next, hf, v_low, v_high)
 
     def _needs_impulses(self, q: np.ndarray, v: np.ndarray, v_next: np.ndarray) -> bool:
         """A frictional joint stuck or reversing, or a joint about to cross a stop."""

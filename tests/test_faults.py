@@ -42,9 +42,10 @@ def _run(
     *,
     motors: bool = False,
     pid: ts.PID | None = None,
+    stops: bool = True,
     **kw: Any,
 ) -> ts.Result:
-    plant = ts.Plant(ARM, [MOTOR] * 2 if motors else None)
+    plant = ts.Plant(ARM, [MOTOR] * 2 if motors else None, stops=stops)
     pid = pid or ts.PID(400.0, 0.0, 40.0)
     ctrl = ts.TaskSpaceController(ARM, pid, mapping=mapping)
     return ts.simulate(plant, ctrl, target, duration, 1e-3, q0, **kw)
@@ -245,10 +246,11 @@ def test_a_short_saturation_transient_does_not_warn() -> None:
 # ----------------------------------------------------------------------------- instability
 @pytest.mark.parametrize("mapping", ["transpose", "inverse"])
 def test_unstable_gains_raise_with_time_and_finite_partial_result(mapping: str) -> None:
-    """K_P far beyond the sampled loop's stability limit (dt = 1 ms): the state blows up."""
+    """K_P far beyond the sampled loop's stability limit (dt = 1 ms): the state blows up
+    (without the ±2π stops, which would hold the arm's excursion)."""
     pid = ts.PID(5e7, 0.0, 0.0)
     with pytest.raises(ts.SimulationError, match=r"diverged between t = .* s and t = .* s") as info:
-        _run(mapping, ARM.task_position(np.array([0.6, 0.9])), 2.0, pid=pid)
+        _run(mapping, ARM.task_position(np.array([0.6, 0.9])), 2.0, pid=pid, stops=False)
     err = info.value
     res = err.result
     assert 0.0 < err.time < 2.0
