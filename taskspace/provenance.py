@@ -23,6 +23,7 @@ from a file (nothing else is imported).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
 import inspect
@@ -100,6 +101,12 @@ def encode(value: Any) -> Any:
     return describe_object(value)
 
 
+@functools.lru_cache(maxsize=256)
+def _parameters(cls: Any) -> tuple[tuple[str, inspect.Parameter], ...]:
+    """The constructor's parameters of ``cls`` (cached: ``inspect.signature`` is slow)."""
+    return tuple(inspect.signature(cls).parameters.items())
+
+
 def describe_object(obj: Any) -> dict[str, Any]:
     """``{"class": "taskspace.module.Name", "args": {...}}`` read back from ``obj``.
 
@@ -113,7 +120,7 @@ def describe_object(obj: Any) -> dict[str, Any]:
     spec = getattr(obj, "spec_args", None)
     given = dict(spec()) if callable(spec) else {}
     raw = {}
-    for name, p in inspect.signature(cls.__init__).parameters.items():
+    for name, p in _parameters(cls):
         if name == "self" or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
             continue
         if name in given:
