@@ -114,7 +114,7 @@ def describe_object(obj: Any) -> dict[str, Any]:
     of the same name (a parameter it does not keep must have a default). A class can
     instead give its arguments with a ``spec_args()`` method.
     """
-    cls = type(obj)
+    cls: Any = type(obj)
     if not cls.__module__.startswith("taskspace"):
         raise NotReproducibleError(f"{cls.__module__}.{cls.__qualname__} is not a taskspace class")
     spec = getattr(obj, "spec_args", None)
