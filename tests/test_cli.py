@@ -47,20 +47,38 @@ def test_paper(tmp_path, elsewhere, capsys):
             str(out),
             "--l2",
             "0.5",
+            "--readings",
+            "g_model",
             "--duration",
-            "1",
+            "0.5",
             "--hold",
-            "0.2",
+            "0.1",
+            "--offset",
+            "0",
+            "--stability-step",
+            "0.25",
+            "--workers",
+            "1",
             "--quiet",
             "--save-results",
         )
         == 0
     )
-    assert len(list(out.glob("fig*_l2_0.5m.png"))) == 6
-    assert len(list(out.glob("run_*.npz"))) == 3
+    # Figs. 5, 6, 7, the readings grid; then stability and identification
+    assert len(list(out.glob("fig*_l2_0.5m.png"))) == 4
+    assert (out / "stability_l2_0.5m.png").is_file()
+    assert (out / "identification_l2_0.5m.png").is_file()
+    assert len(list(out.glob("run_*.npz"))) == 3 + 6  # 3 cases, 2 cases x 3 models
     header = next(csv.reader((out / "paper_table.csv").open()))
     assert header[:3] == ["l2_m", "case", "mapping"]
-    assert "set1_inverse" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "set 1, J⁻¹" in printed and "Verdicts" in printed and "Identification" in printed
+    assert printed.startswith((out / "paper_table.md").read_text())  # the report, then a line
+
+
+def test_paper_bad_offset(tmp_path, elsewhere, capsys):
+    assert run("paper", "--out", str(tmp_path / "p"), "--offset", "-0.1", "--quiet") == 2
+    assert "--offset" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("trajectory", ["circle", "line", "fixed"])

@@ -1,76 +1,73 @@
-"""The paper's two-link study (section 6) as one library call: runs, Figs. 5–10, a table.
+"""The paper's two-link study (section 6) as one library call: runs, figures, table, verdicts.
 
-:func:`run_paper_study` simulates, for each reading of the second link length
-(the text says ``l2 = 5 m``, which may be a typo for 0.5 m; both are run):
+:func:`run_paper_study` simulates the arm of Fig. 1 (m₁ = 2 kg, m₂ = 1 kg, l₁ = 1 m and
+**l₂ = 5 m as printed, the primary case**; l₂ = 0.5 m as a labelled sensitivity run),
+each joint driven by a PMDC motor (:meth:`DCMotor.paper_default`), along the path
+:func:`~taskspace.trajectories.paper_two_link` (det J never zero, lowest at the start,
+Fig. 7), with the paper's gains as printed: set 1 (KP 1000, KI 4000, KD 100) and set 2
+(KP 2000, KI 10000, KD 100) with J⁻¹ (Figs. 8, 9), set 2 with Jᵀ (Fig. 10). Three
+dimensions the paper leaves open or only motivates are part of the study
+(:mod:`~taskspace.studies.paper_runs`):
 
-* the two-link arm of Fig. 1 (``m1 = 2 kg, m2 = 1 kg, l1 = 1 m``, :meth:`Arm.two_link`),
-  each joint driven by a PMDC motor (:meth:`DCMotor.paper_default`, voltage input);
-* the desired path :func:`~taskspace.trajectories.paper_two_link` (det J never zero and
-  lowest at the start, Fig. 7), the arm starting at rest on the path;
-* the control system of Fig. 4: task PID → J⁻¹ or Jᵀ → + g(q), with the paper's gains as
-  printed — set 1 (KP 1000, KI 4000, KD 100) and set 2 (KP 2000, KI 10000, KD 100) with
-  J⁻¹ (Figs. 8, 9), then set 2 with Jᵀ (Fig. 10).
+* **readings** of the set-up: gravity compensation off (Figs. 2–3, which §6 names) or
+  on (Fig. 4, the conclusions) × motor voltage from the inverse motor model or
+  ``V = u`` — four readings, each run with the three controllers;
+* **identification**: a true arm with link-length errors (:data:`LINK_SCALE`) and a
+  noisy camera, run with the nominal J, the J of eq. (10) fitted on camera + encoder
+  samples, and the online estimator in the loop (J⁻¹ and Jᵀ, set 2);
+* **robustness**: every case also from ``q₀ + offset`` (default 0.01 rad on both joints),
+  and the frozen-pose stability of every loop along the path
+  (:mod:`~taskspace.studies.paper_stability`).
 
-Nothing is tuned to match the paper's numbers. The paper states no units for its gains,
-no motor data and no figure data; our reading of the gains' units is that of
-:mod:`taskspace.controller` (N·m/rad through J⁻¹, N/m with Jᵀ). Runs that diverge or
-saturate the motors, and J⁻¹ runs stopped by a singular J
-(:class:`~taskspace.SingularJacobianError`), are kept and marked in the table's
-``status`` column.
-
-Outputs (all under ``out_dir``), for each ``l2`` with tag ``l2_<value>m``:
-``fig5_desired_x1_<tag>.png``, ``fig6_desired_x2_<tag>.png``, ``fig7_det_j_<tag>.png``,
-``fig8_error_set1_inverse_<tag>.png``, ``fig9_error_set2_inverse_<tag>.png``,
-``fig10_inverse_vs_transpose_<tag>.png``; and ``paper_table.md``, ``paper_table.csv``.
+Each claim of the paper then gets a verdict computed from the numbers
+(:mod:`~taskspace.studies.paper_verdicts`). Nothing is tuned to match the paper.
+Outputs under ``out_dir``: figures (:mod:`~taskspace.studies.paper_figures`),
+``paper_table.csv`` (every run, :data:`TABLE_COLUMNS`) and ``paper_table.md`` (the
+report of :meth:`PaperStudy.to_markdown`).
 """
 
 from __future__ import annotations
 
-import csv
 import math
-import warnings
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from .._files import atomic_write, save_figure, write_text
-from ..arm import Arm
-from ..controller import TaskSpaceController
-from ..errors import ParameterError, SimulationError, SimulationWarning, SingularJacobianError
-from ..motor import DCMotor
-from ..pid import PID
-from ..plant import Plant
+from ..errors import ParameterError, SimulationError
 from ..result import Result
-from ..simulate import simulate
-from ..trajectories import PaperTwoLink, paper_two_link
+from ..trajectories import paper_two_link
 from ._progress import progress_reporter
-
-
-class PaperCase(NamedTuple):
-    """One controller of section 6: gains as printed in the paper and a mapping."""
-
-    key: str  #: short identifier, e.g. ``"set2_transpose"``
-    label: str  #: human label, e.g. ``"set 2, Jᵀ (Fig. 10)"``
-    kp: float  #: K_P as printed (unitless in the paper)
-    ki: float  #: K_I as printed
-    kd: float  #: K_D as printed
-    mapping: str  #: ``"inverse"`` (Fig. 2) or ``"transpose"`` (Fig. 3)
-    paper_peak: float  #: peak tracking error the paper reports [m]
-
-
-PAPER_CASES: tuple[PaperCase, ...] = (
-    PaperCase("set1_inverse", "set 1, J⁻¹ (Fig. 8)", 1000.0, 4000.0, 100.0, "inverse", 0.7),
-    PaperCase("set2_inverse", "set 2, J⁻¹ (Fig. 9)", 2000.0, 10000.0, 100.0, "inverse", 0.01),
-    PaperCase("set2_transpose", "set 2, Jᵀ (Fig. 10)", 2000.0, 10000.0, 100.0, "transpose", 0.002),
+from .paper_runs import (
+    CAMERA_NOISE,
+    CASE_BY_KEY,
+    LINK_SCALE,
+    PAPER_CASES,
+    READING_BY_KEY,
+    READINGS,
+    PaperCase,
+    Reading,
+    RunOutput,
+    RunSpec,
+    identify_eq10,
+    run_spec,
 )
-"""The three runs of section 6, with the peak errors the text quotes (≈ 0.7, 0.01, 0.002 m)."""
+from .paper_verdicts import (
+    CaseMetrics,
+    Verdict,
+    grade_identification,
+    stability_label,
+    verdicts_for,
+)
 
 TABLE_COLUMNS: tuple[str, ...] = (
     "l2_m",
     "case",
     "mapping",
+    "reading",
+    "model",
+    "start",
     "kp",
     "ki",
     "kd",
@@ -81,41 +78,63 @@ TABLE_COLUMNS: tuple[str, ...] = (
     "paper_peak_m",
     "peak_voltage_v",
     "saturated_pct",
+    "sigma_max_per_s",
+    "sigma_c_max_per_s",
+    "unstable_s",
+    "stability",
     "status",
 )
 """Columns of :attr:`PaperStudy.rows` and of ``paper_table.csv``."""
 
+READING_KEYS: tuple[str, ...] = tuple(r.key for r in READINGS)
+"""Keys of every reading, the default of ``readings=``."""
+
+IDENTIFICATION_CASES = ("set2_inverse", "set2_transpose")
+"""The controllers run with the three models of the identification rows."""
+
 
 class PaperRow(NamedTuple):
-    """One line of the study's table (units in the field names)."""
+    """One run of the study (units in the field names)."""
 
-    l2_m: float  #: second link length [m]
+    l2_m: float  #: nominal second link length [m]
     case: str  #: :attr:`PaperCase.key`
     mapping: str  #: ``"inverse"`` or ``"transpose"``
+    reading: str  #: :attr:`Reading.key`
+    model: str  #: ``"exact"``, ``"nominal"``, ``"eq10"`` or ``"online"``
+    start: str  #: ``"path"`` or ``"q0+0.01rad"``
     kp: float
     ki: float
     kd: float
-    peak_error_m: float  #: max_k ‖e(t_k)‖ [m] (over the samples simulated)
+    peak_error_m: float  #: max_k ‖e(t_k)‖ [m]
     time_of_peak_s: float  #: time of that peak [s]
-    rms_error_m: float  #: sqrt(mean ‖e‖²) [m]
+    rms_error_m: float  #: sqrt(mean ‖e‖²) over the run [m]
     final_error_m: float  #: ‖e‖ at the last sample [m]
     paper_peak_m: float  #: what the paper reports [m]
     peak_voltage_v: float  #: max |motor voltage| applied [V]
     saturated_pct: float  #: share of control periods with a voltage at the rail [%]
-    status: str  #: ``"ok"``, ``"saturated"``, ``"diverged at t = … s"``, ``"singular J at …"``
+    sigma_max_per_s: float  #: largest frozen-pose σ_d along the path [s⁻¹] (path runs)
+    sigma_c_max_per_s: float  #: the same, controller taken as continuous [s⁻¹]
+    unstable_s: float  #: time along the path with σ_d > 0 [s]
+    stability: str  #: :func:`~taskspace.studies.paper_verdicts.stability_label`
+    status: str  #: ``"ok"``, ``"diverged at t = … s"``, ``"singular J at t = … s"``
 
 
 class PaperStudy(NamedTuple):
     """What :func:`run_paper_study` returns."""
 
-    rows: list[PaperRow]  #: one per (l2, case)
-    results: dict[tuple[float, str], Result]  #: (l2, case key) → time series
-    files: list[Path]  #: every file written (figures, tables, optional .npz)
-    comparisons: list[dict[str, float]]  #: per l2: Jᵀ vs J⁻¹ and set 2 vs set 1 (see table)
+    rows: list[PaperRow]  #: one per run
+    results: dict[str, Result]  #: :attr:`RunSpec.key` → time series
+    files: list[Path]  #: every file written
+    comparisons: list[dict[str, Any]]  #: per (l₂, reading): Jᵀ vs J⁻¹ and set 2 vs set 1
+    verdicts: list[Verdict]  #: every claim graded, per set-up
+    outputs: dict[str, RunOutput]  #: key → run output (stability trace, online history)
+    settings: dict[str, Any]  #: the study's parameters (for the report)
 
-    def to_markdown(self) -> str:
-        """The table (and the comparison lines) as Markdown."""
-        return _markdown(self.rows, self.comparisons)
+    def to_markdown(self, images: str | None = None) -> str:
+        """The report as Markdown; ``images`` = folder prefix to embed the figures."""
+        from .paper_report import report_markdown
+
+        return report_markdown(self, images)
 
 
 def run_paper_study(
@@ -125,110 +144,181 @@ def run_paper_study(
     *,
     hold: float = 1.0,
     dt: float = 1e-3,
-    l1: float = 1.0,
-    m1: float = 2.0,
-    m2: float = 1.0,
-    motor: DCMotor | None = None,
+    readings: Sequence[str] = READING_KEYS,
+    identification_l2: Sequence[float] | None = None,
+    identification_reading: str = "g_model",
+    offset: float = 0.01,
+    stability_step: float = 0.2,
+    link_scale: tuple[float, float] = LINK_SCALE,
+    camera_noise: float = CAMERA_NOISE,
     cases: Sequence[PaperCase] = PAPER_CASES,
     figures: bool = True,
     save_results: bool = False,
+    workers: int = 1,
     progress: bool | Callable[[str], None] = False,
 ) -> PaperStudy:
-    """Run the paper's section-6 study and write Figs. 5–10 and the table under ``out_dir``.
+    """Run the study and write its figures and tables under ``out_dir``.
 
     Parameters
     ----------
     out_dir :
         Folder for the outputs (created if missing). Nothing is written elsewhere.
     l2_values :
-        Readings of the second link length [m] (paper: 5 m, perhaps a typo for 0.5 m).
-    duration :
-        Duration ``T`` [s] of the desired motion (:func:`paper_two_link`).
-    hold :
-        Extra simulated time [s] after the motion, the end point held.
-    dt :
-        Control period [s] (the physics is integrated in finer substeps).
-    l1, m1, m2 :
-        First link length [m] and the link masses [kg] (paper: 1 m, 2 kg, 1 kg).
-    motor :
-        Motor of both joints; default :meth:`DCMotor.paper_default`.
+        Second link lengths [m]; the first is the primary case (paper: 5 m), the others
+        sensitivity runs.
+    duration, hold, dt :
+        Duration of the desired motion [s], extra time held at its end [s], control
+        period [s] (the physics is integrated in 0.1 ms substeps).
+    readings :
+        Keys of :data:`READINGS` to run (default all four).
+    identification_l2 :
+        The l₂ values [m] that get identification runs; default the primary one.
+    identification_reading :
+        The reading of the identification runs (default ``"g_model"``: Fig. 4 with the
+        library's motor model, the conclusions' set-up).
+    offset :
+        Start offset [rad] added to both joints for the robustness runs; 0 for none.
+    stability_step :
+        Spacing [s] of the frozen poses along the path; 0 skips the analysis.
+    link_scale, camera_noise :
+        True / nominal link lengths and the camera σ [m] of the identification runs.
     cases :
-        Controllers to run; default :data:`PAPER_CASES` (all three Figs. 8–10 need them).
-    figures :
-        Write the PNG figures (matplotlib, Agg canvas).
-    save_results :
-        Also write every run as ``.npz`` (:meth:`Result.save`).
+        Controllers (default :data:`PAPER_CASES`; the verdicts need all three).
+    figures, save_results :
+        Write the PNG figures; also write every run as ``.npz`` (:meth:`Result.save`).
+    workers :
+        Processes to run the runs in; 1 (default) runs them in-line. More than 1 starts
+        fresh worker processes, which import ``__main__``: call from a script only under
+        ``if __name__ == "__main__":`` (the ``taskspace paper`` command uses 2).
     progress :
         ``True`` for a tqdm bar over the runs, or a callable receiving one line per run.
-
-    Returns
-    -------
-    PaperStudy
-        Table rows, the results, the files written and the Jᵀ / J⁻¹ comparison.
     """
     out = Path(out_dir).resolve()
     out.mkdir(parents=True, exist_ok=True)
-    if not l2_values:
+    l2s = list(dict.fromkeys(float(v) for v in l2_values))
+    if not l2s:
         raise ParameterError("l2_values must name at least one second-link length [m]")
-    motor = DCMotor.paper_default() if motor is None else motor
-    runs = [(float(l2), case) for l2 in l2_values for case in cases]
-    rows: list[PaperRow] = []
-    results: dict[tuple[float, str], Result] = {}
+    for key in (*readings, identification_reading):
+        if key not in READING_BY_KEY:
+            raise ParameterError(f"unknown reading {key!r}; choose from {sorted(READING_BY_KEY)}")
+    ident = l2s[:1] if identification_l2 is None else [float(v) for v in identification_l2]
+    base = {"duration": duration, "hold": hold, "dt": dt, "link_scale": tuple(link_scale)}
+    base["camera_noise"] = camera_noise
+    specs = _specs(
+        l2s, readings, cases, ident, identification_reading, offset, stability_step, base
+    )
+    outputs: dict[str, RunOutput] = {}
+    with progress_reporter(progress, len(specs), "paper study") as report:
+        for o in _execute(specs, workers):
+            outputs[o.spec.key] = o
+            report(f"{o.spec.key}: peak {np.nanmax(o.result.error_norm):.3g} m ({o.status})")
+    outputs = {s.key: outputs[s.key] for s in specs}
+    rows = [_row(o) for o in outputs.values()]
+    comparisons = _comparisons(outputs, l2s, readings)
+    verdicts = _verdicts(outputs, l2s, readings, ident, identification_reading, duration)
+    settings = {
+        "l2_values": l2s,
+        "readings": list(readings),
+        "identification_l2": ident,
+        "identification_reading": identification_reading,
+        "offset": offset,
+        "stability_step": stability_step,
+        "n_runs": len(specs),
+        "fits": {l2: s.fitted for s in specs if s.fitted is not None for l2 in [s.l2]},
+        **base,
+    }
+    settings["cpu_s"] = sum(o.cpu_s for o in outputs.values())  # not in the report
+    results = {k: o.result for k, o in outputs.items()}
+    study = PaperStudy(rows, results, [], comparisons, verdicts, outputs, settings)
     files: list[Path] = []
-    with progress_reporter(progress, len(runs), "paper study") as report:
-        for l2, case in runs:
-            arm = Arm.two_link(l1=l1, l2=l2, m1=m1, m2=m2)
-            traj = paper_two_link(l1, l2, duration)
-            res, status = _run_case(arm, traj, case, motor, duration + hold, dt)
-            results[(l2, case.key)] = res
-            rows.append(_row(l2, case, res, status, motor))
-            if save_results:
-                files.append(res.save(out / f"run_{_tag(l2)}_{case.key}.npz"))
-            report(f"l2 = {l2:g} m, {case.label}: peak {rows[-1].peak_error_m:.3g} m ({status})")
-    comparisons = [_compare(l2, results) for l2 in dict.fromkeys(float(v) for v in l2_values)]
+    if save_results:
+        for k, res in results.items():
+            files.append(res.save(out / f"run_{k.replace('/', '_')}.npz"))
     if figures:
-        for l2 in dict.fromkeys(float(v) for v in l2_values):
-            traj = paper_two_link(l1, l2, duration)
-            files += write_figures(out, l2, traj, results, duration + hold, dt)
-    files += write_table(out, rows, comparisons)
-    return PaperStudy(rows, results, files, comparisons)
+        from .paper_figures import write_figures
+
+        files += write_figures(out, study)
+    from .paper_report import write_table
+
+    files += write_table(out, study)
+    return study._replace(files=files)
 
 
-def _run_case(
-    arm: Arm, traj: PaperTwoLink, case: PaperCase, motor: DCMotor, sim_time: float, dt: float
-) -> tuple[Result, str]:
-    """Simulate one case from rest on the path; a divergence is kept, not raised."""
-    plant = Plant(arm, motors=[motor] * arm.nv)
-    pid = PID(case.kp, case.ki, case.kd)
-    ctrl = TaskSpaceController(arm, pid, mapping=case.mapping, gravity=True)
-    n = max(1, round(sim_time / dt))
+def _specs(
+    l2s: list[float],
+    readings: Sequence[str],
+    cases: Sequence[PaperCase],
+    ident: list[float],
+    ident_reading: str,
+    offset: float,
+    step: float,
+    base: dict[str, Any],
+) -> list[RunSpec]:
+    starts = [0.0, offset] if offset else [0.0]
+    specs = [
+        RunSpec(l2, c.key, r, "exact", s, **base, stability_step=step if s == 0.0 else 0.0)
+        for l2 in l2s
+        for r in readings
+        for c in cases
+        for s in starts
+    ]
+    for l2 in ident:
+        fit = identify_eq10(1.0, l2, base["duration"], base["link_scale"], base["camera_noise"])
+        fitted = (float(fit.parameters[0]), float(fit.parameters[1]))
+        for key in IDENTIFICATION_CASES:
+            for model in ("nominal", "eq10", "online"):
+                for s in starts:
+                    stab = step if s == 0.0 else 0.0
+                    specs.append(
+                        RunSpec(
+                            l2, key, ident_reading, model, s, **base, fitted=fitted,
+                            stability_step=stab,
+                        )
+                    )  # fmt: skip
+    return specs
+
+
+def _execute(specs: list[RunSpec], workers: int) -> Iterator[RunOutput]:
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ParameterError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers == 1 or len(specs) == 1:
+        yield from map(run_spec, specs)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
     try:
-        with warnings.catch_warnings():  # saturation is reported in the table's status column
-            warnings.filterwarnings("ignore", "motor voltage saturated", SimulationWarning)
-            return simulate(plant, ctrl, traj, duration=n * dt, dt=dt, q0=traj.start_q()), "ok"
-    except SimulationError as err:
-        if err.result is None or len(err.result) == 0:
-            raise
-        return err.result, f"diverged at t = {err.time:.3g} s"
-    except SingularJacobianError as err:  # J⁻¹ met a singularity: keep the run so far
-        result = getattr(err, "result", None)
-        if result is None or len(result) == 0:
-            raise
-        return result, f"singular J at t = {getattr(err, 'time', math.nan):.3g} s"
+        with ProcessPoolExecutor(max_workers=min(workers, len(specs)), mp_context=ctx) as pool:
+            futures = [pool.submit(run_spec, s) for s in specs]
+            for fut in as_completed(futures):
+                yield fut.result()
+    except BrokenProcessPool as err:
+        raise SimulationError(
+            "a paper-study worker process died: it was killed (out of memory?), or it re-ran "
+            "your script on start-up, because workers start fresh and import __main__: call "
+            'run_paper_study under `if __name__ == "__main__":`, or pass workers=1'
+        ) from err
 
 
-def _row(l2: float, case: PaperCase, res: Result, status: str, motor: DCMotor) -> PaperRow:
+def _row(o: RunOutput) -> PaperRow:
+    spec, res = o.spec, o.result
+    case = CASE_BY_KEY[spec.case]
     norm = res.error_norm
     k = int(np.nanargmax(norm)) if np.isfinite(norm).any() else 0
     volts = np.abs(res.voltage)
-    rail = np.any(volts >= motor.max_voltage * (1.0 - 1e-9), axis=1)
-    sat = 100.0 * float(np.mean(rail)) if len(rail) else 0.0
-    if status == "ok" and sat > 0.0:
-        status = "saturated"
+    rail = np.any(volts >= 40.0 * (1.0 - 1e-9), axis=1)  # DCMotor.paper_default's rail
+    s = o.stability.summary() if o.stability is not None else None
+    nan = math.nan
     return PaperRow(
-        l2_m=l2,
-        case=case.key,
+        l2_m=spec.l2,
+        case=spec.case,
         mapping=case.mapping,
+        reading=spec.reading,
+        model=spec.model,
+        start="path" if spec.offset == 0.0 else f"q0+{spec.offset:g}rad",
         kp=case.kp,
         ki=case.ki,
         kd=case.kd,
@@ -237,173 +327,136 @@ def _row(l2: float, case: PaperCase, res: Result, status: str, motor: DCMotor) -
         rms_error_m=res.rms_error(),
         final_error_m=float(norm[-1]),
         paper_peak_m=case.paper_peak,
-        peak_voltage_v=float(np.nanmax(volts)) if np.isfinite(volts).any() else math.nan,
-        saturated_pct=sat,
-        status=status,
+        peak_voltage_v=float(np.nanmax(volts)) if np.isfinite(volts).any() else nan,
+        saturated_pct=100.0 * float(np.mean(rail)) if len(rail) else 0.0,
+        sigma_max_per_s=s["sigma_max"] if s else nan,
+        sigma_c_max_per_s=s["sigma_c_max"] if s else nan,
+        unstable_s=s["unstable_s"] if s else nan,
+        stability=stability_label(s["sigma_max"], s["unstable_s"]) if s else "not analysed",
+        status=o.status,
     )
 
 
-def _compare(l2: float, results: dict[tuple[float, str], Result]) -> dict[str, float]:
-    """Jᵀ vs J⁻¹ (set 2) and set 2 vs set 1 (J⁻¹) for one l2."""
-    out: dict[str, float] = {"l2_m": l2}
-    inv, tr, s1 = (results.get((l2, k)) for k in ("set2_inverse", "set2_transpose", "set1_inverse"))
-    if inv is not None and tr is not None:
-        n = min(len(inv), len(tr))
-        out["transpose_below_inverse_pct"] = 100.0 * float(
-            np.mean(tr.error_norm[:n] < inv.error_norm[:n])
-        )
-        out["peak_ratio_transpose_to_inverse"] = tr.max_error() / inv.max_error()
-    if inv is not None and s1 is not None:
-        out["peak_ratio_set2_to_set1"] = inv.max_error() / s1.max_error()
+def _key(l2: float, reading: str, case: str, model: str = "exact", offset: float = 0.0) -> str:
+    start = "path" if offset == 0.0 else f"offset{offset:g}"
+    return f"l2_{l2:g}m/{reading}/{case}/{model}/{start}"
+
+
+def _below(inv: Result, tr: Result, window: float = math.inf) -> float:
+    """Share [%] of samples (t < window) where Jᵀ's ‖e‖ is below J⁻¹'s."""
+    n = min(len(inv), len(tr))
+    keep = inv.t[:n] < window
+    return 100.0 * float(np.mean(tr.error_norm[:n][keep] < inv.error_norm[:n][keep]))
+
+
+def _comparisons(
+    outputs: dict[str, RunOutput], l2s: Iterable[float], readings: Sequence[str]
+) -> list[dict[str, Any]]:
+    from .paper_verdicts import START_WINDOW
+
+    out = []
+    for l2 in l2s:
+        for r in readings:
+            got = {c: outputs.get(_key(l2, r, c)) for c in CASE_BY_KEY}
+            inv, tr, s1 = (got[k] for k in ("set2_inverse", "set2_transpose", "set1_inverse"))
+            row: dict[str, Any] = {"l2_m": l2, "reading": r}
+            if inv is not None and tr is not None:
+                row["transpose_below_inverse_pct"] = _below(inv.result, tr.result)
+                row["transpose_below_inverse_start_pct"] = _below(
+                    inv.result, tr.result, START_WINDOW
+                )
+                row["peak_ratio_transpose_to_inverse"] = (
+                    tr.result.max_error() / inv.result.max_error()
+                )
+            if inv is not None and s1 is not None:
+                row["peak_ratio_set2_to_set1"] = inv.result.max_error() / s1.result.max_error()
+            out.append(row)
     return out
 
 
-# --------------------------------------------------------------------------- table
-def _fmt(value: Any) -> str:
-    if isinstance(value, float):
-        return f"{value:.4g}"
-    return str(value)
-
-
-def _markdown(rows: Iterable[PaperRow], comparisons: Iterable[dict[str, float]]) -> str:
-    head = (
-        "| l2 [m] | case | mapping | KP | KI | KD | peak ‖e‖ [m] | t at peak [s] | "
-        "RMS ‖e‖ [m] | final ‖e‖ [m] | paper peak [m] | peak \\|V\\| [V] | "
-        "saturated [% steps] | status |"
+def case_metrics(outputs: dict[str, RunOutput], path_key: str, offset_key: str) -> CaseMetrics:
+    """:class:`CaseMetrics` of one case from its path run (and offset run, if any)."""
+    o = outputs[path_key]
+    spec, res = o.spec, o.result
+    norm = res.error_norm
+    k = int(np.nanargmax(norm))
+    traj = paper_two_link(spec.l1, spec.l2, spec.duration)
+    det = traj.det_j(np.linspace(0.0, spec.duration, 501))
+    det_peak = float(np.ravel(traj.det_j([min(float(res.t[k]), spec.duration)]))[0])
+    lo, hi = float(det.min()), float(det.max())
+    moving = res.t <= spec.duration
+    off = outputs.get(offset_key)
+    s = o.stability.summary() if o.stability is not None else {"sigma_max": math.nan}
+    return CaseMetrics(
+        peak_m=float(norm[k]),
+        t_peak_s=float(res.t[k]),
+        rms_motion_m=float(np.sqrt(np.mean(norm[moving] ** 2))),
+        final_m=float(norm[-1]),
+        offset_peak_m=float(np.nanmax(off.result.error_norm)) if off is not None else math.nan,
+        sigma_max=s["sigma_max"],
+        det_at_peak=(det_peak - lo) / (hi - lo) if hi > lo else 0.0,
+        paper_peak_m=CASE_BY_KEY[spec.case].paper_peak,
     )
-    lines = [head, "|" + "---|" * len(TABLE_COLUMNS)]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(v) for v in r) + " |")
-    names = {
-        "transpose_below_inverse_pct": "Jᵀ error below J⁻¹ error (set 2) [% of samples]",
-        "peak_ratio_transpose_to_inverse": "peak Jᵀ / peak J⁻¹ (set 2)",
-        "peak_ratio_set2_to_set1": "peak set 2 / peak set 1 (J⁻¹)",
-    }
-    lines += ["", "| l2 [m] | comparison | value |", "|---|---|---|"]
-    for c in comparisons:
-        for key, name in names.items():
-            if key in c:
-                lines.append(f"| {c['l2_m']:g} | {name} | {c[key]:.4g} |")
-    return "\n".join(lines) + "\n"
 
 
-def write_table(
-    out_dir: str | Path, rows: Sequence[PaperRow], comparisons: Sequence[dict[str, float]] = ()
-) -> list[Path]:
-    """Write ``paper_table.md`` and ``paper_table.csv`` (columns :data:`TABLE_COLUMNS`)."""
-    out = Path(out_dir)
-    md = out / "paper_table.md"
-    write_text(md, _markdown(rows, comparisons))
-    path = out / "paper_table.csv"
-    with atomic_write(path, "w", encoding="utf-8", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(TABLE_COLUMNS)
-        for r in rows:
-            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
-    return [md, path]
+def scope_label(l2: float, reading: str, primary: bool) -> str:
+    """``"l2 = 5 m, no g(q), V = u"`` (``"(sensitivity)"`` appended for l₂ ≠ primary)."""
+    tail = "" if primary else " (sensitivity)"
+    return f"l2 = {l2:g} m{tail}, {READING_BY_KEY[reading].label}"
 
 
-# --------------------------------------------------------------------------- figures
-def _tag(l2: float) -> str:
-    return f"l2_{l2:g}m"
+def _verdicts(
+    outputs: dict[str, RunOutput],
+    l2s: list[float],
+    readings: Sequence[str],
+    ident: list[float],
+    ident_reading: str,
+    duration: float,
+) -> list[Verdict]:
+    from .paper_verdicts import START_WINDOW
+
+    found: list[Verdict] = []
+    for l2 in l2s:
+        for r in readings:
+            keys = {c: (_key(l2, r, c), _offset_key(outputs, l2, r, c)) for c in CASE_BY_KEY}
+            if not all(k[0] in outputs for k in keys.values()):
+                continue
+            cases = {c: case_metrics(outputs, *k) for c, k in keys.items()}
+            inv, tr = (outputs[keys[c][0]].result for c in ("set2_inverse", "set2_transpose"))
+            below, start = _below(inv, tr), _below(inv, tr, START_WINDOW)
+            found += verdicts_for(scope_label(l2, r, l2 == l2s[0]), cases, below, start)
+    for l2 in ident:
+        rms = {
+            CASE_BY_KEY[c].mapping: {
+                m: outputs[_key(l2, ident_reading, c, m)].result.rms_error()
+                for m in ("nominal", "eq10", "online")
+            }
+            for c in IDENTIFICATION_CASES
+        }
+        verdict, evidence = grade_identification(rms)
+        scope = scope_label(l2, ident_reading, l2 == l2s[0]) + ", link errors, camera noise"
+        found.append(Verdict("identification", scope, verdict, evidence))
+    return found
 
 
-def _figure(height: float = 3.2) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.4, height), layout="constrained")
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Any, path: Path) -> Path:
-    return save_figure(fig, path, dpi=110)
-
-
-def _error_figure(res: Result, title: str) -> Any:
-    fig = _figure(3.6)
-    ax = fig.subplots()
-    ax.plot(res.t, res.error[:, 0], label="e₁ = X₁d − X₁")
-    ax.plot(res.t, res.error[:, 1], label="e₂ = X₂d − X₂")
-    ax.plot(res.t, res.error_norm, "k", lw=1.0, label="‖e‖")
-    ax.set(xlabel="t [s]", ylabel="tracking error [m]", title=title)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return fig
-
-
-def write_figures(
-    out_dir: str | Path,
-    l2: float,
-    traj: PaperTwoLink,
-    results: dict[tuple[float, str], Result],
-    sim_time: float,
-    dt: float = 1e-3,
-) -> list[Path]:
-    """Figs. 5–10 for one ``l2``; a figure whose run is missing from ``results`` is skipped."""
-    out, tag = Path(out_dir), _tag(l2)
-    t = np.arange(round(sim_time / dt) + 1) * dt
-    ref = traj.sample_many(t)
-    files = []
-    for k, (num, name) in enumerate(((5, "x1"), (6, "x2"))):
-        fig = _figure()
-        ax = fig.subplots()
-        ax.plot(t, ref.x[:, k])
-        ax.set(
-            xlabel="t [s]",
-            ylabel=f"X{k + 1} desired [m]",
-            title=f"Fig. {num}: desired X{k + 1} (l2 = {l2:g} m)",
-        )
-        ax.grid(True, alpha=0.3)
-        files.append(_save(fig, out / f"fig{num}_desired_{name}_{tag}.png"))
-    fig = _figure()
-    ax = fig.subplots()
-    ax.plot(t, traj.det_j(t), label="along the desired path (eq. 13)")
-    for key, style in (("set2_inverse", "--"), ("set2_transpose", ":")):
-        if (l2, key) in results:
-            r = results[(l2, key)]
-            ax.plot(r.t, r.det_j, style, label=f"actual, {key.replace('_', ', ')}")
-    ax.set(xlabel="t [s]", ylabel="det J [m²]", title=f"Fig. 7: det J (l2 = {l2:g} m)")
-    ax.set_ylim(bottom=0.0)
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    files.append(_save(fig, out / f"fig7_det_j_{tag}.png"))
-    for num, key, what in ((8, "set1_inverse", "set 1, J⁻¹"), (9, "set2_inverse", "set 2, J⁻¹")):
-        if (l2, key) in results:
-            fig = _error_figure(
-                results[(l2, key)], f"Fig. {num}: tracking error, {what} (l2 = {l2:g} m)"
-            )
-            files.append(_save(fig, out / f"fig{num}_error_{key}_{tag}.png"))
-    if (l2, "set2_inverse") in results and (l2, "set2_transpose") in results:
-        files.append(
-            _save(_comparison_figure(results, l2), out / f"fig10_inverse_vs_transpose_{tag}.png")
-        )
-    return files
-
-
-def _comparison_figure(results: dict[tuple[float, str], Result], l2: float) -> Any:
-    fig = _figure(5.0)
-    top, bottom = fig.subplots(2, 1, sharex=True)
-    for key, label in (("set2_inverse", "J⁻¹ (Fig. 2)"), ("set2_transpose", "Jᵀ (Fig. 3)")):
-        r = results[(l2, key)]
-        top.plot(r.t, r.error_norm, label=label)
-        bottom.semilogy(r.t, np.maximum(r.error_norm, 1e-12), label=label)
-    top.set(ylabel="‖e‖ [m]", title=f"Fig. 10: J⁻¹ vs Jᵀ, gains set 2 (l2 = {l2:g} m)")
-    bottom.set(xlabel="t [s]", ylabel="‖e‖ [m] (log)")
-    for ax in (top, bottom):
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    return fig
+def _offset_key(outputs: dict[str, RunOutput], l2: float, reading: str, case: str) -> str:
+    for key, o in outputs.items():
+        s = o.spec
+        if (s.l2, s.reading, s.case, s.model) == (l2, reading, case, "exact") and s.offset:
+            return key
+    return ""
 
 
 __all__ = [
+    "IDENTIFICATION_CASES",
     "PAPER_CASES",
+    "READINGS",
     "TABLE_COLUMNS",
     "PaperCase",
     "PaperRow",
     "PaperStudy",
+    "Reading",
+    "case_metrics",
     "run_paper_study",
-    "write_figures",
-    "write_table",
+    "scope_label",
 ]
