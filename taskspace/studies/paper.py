@@ -28,6 +28,7 @@ report of :meth:`PaperStudy.to_markdown`).
 
 from __future__ import annotations
 
+import csv
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
@@ -35,6 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._files import atomic_write, write_text
 from ..errors import ParameterError, SimulationError
 from ..result import Result
 from ..trajectories import paper_two_link
@@ -238,10 +240,23 @@ def run_paper_study(
         from .paper_figures import write_figures
 
         files += write_figures(out, study)
-    from .paper_report import write_table
-
     files += write_table(out, study)
     return study._replace(files=files)
+
+
+def write_table(out_dir: str | Path, study: PaperStudy) -> list[Path]:
+    """Write ``paper_table.md`` (the report) and ``paper_table.csv`` (every run, one row)."""
+    from .paper_report import report_markdown
+
+    out = Path(out_dir)
+    md = write_text(out / "paper_table.md", report_markdown(study))
+    path = out / "paper_table.csv"
+    with atomic_write(path, "w", encoding="utf-8", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(TABLE_COLUMNS)
+        for r in study.rows:
+            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
+    return [md, path]
 
 
 def _specs(
@@ -459,4 +474,5 @@ __all__ = [
     "case_metrics",
     "run_paper_study",
     "scope_label",
+    "write_table",
 ]

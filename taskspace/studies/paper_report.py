@@ -8,13 +8,12 @@ matches the study, so the page cannot drift from the code.
 
 from __future__ import annotations
 
-import csv
 import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .._files import atomic_write, write_text
+from .._files import write_text
 from ..errors import ParameterError
 from .paper_runs import CASE_BY_KEY, N_SAMPLES, ONLINE_PERIOD, READING_BY_KEY
 from .paper_verdicts import CLAIM_BY_KEY, CLAIMS, REPRODUCES, Verdict
@@ -202,21 +201,6 @@ def report_markdown(study: PaperStudy, images: str | None = None) -> str:
     return "\n".join(lines).rstrip() + "\n"
 
 
-def write_table(out_dir: str | Path, study: PaperStudy) -> list[Path]:
-    """Write ``paper_table.md`` (the report) and ``paper_table.csv`` (every run)."""
-    from .paper import TABLE_COLUMNS
-
-    out = Path(out_dir)
-    md = write_text(out / "paper_table.md", report_markdown(study))
-    path = out / "paper_table.csv"
-    with atomic_write(path, "w", encoding="utf-8", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(TABLE_COLUMNS)
-        for r in study.rows:
-            writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in r])
-    return [md, path]
-
-
 def update_docs(path: str | Path, study: PaperStudy, images: str = "img/paper") -> Path:
     """Replace the generated block of the Markdown page ``path`` with this study's report."""
     page = Path(path)
@@ -237,4 +221,4 @@ def docs_block(path: str | Path) -> str:
     return text.split(BEGIN, 1)[1].split(END, 1)[0].strip() + "\n"
 
 
-__all__ = ["BEGIN", "END", "docs_block", "report_markdown", "update_docs", "write_table"]
+__all__ = ["BEGIN", "END", "docs_block", "report_markdown", "update_docs"]

@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -298,8 +299,27 @@ def run_spec(spec: RunSpec) -> RunOutput:
         )
     trace = None
     if spec.stability_step > 0 and spec.offset == 0.0:
-        trace = frozen_pose_trace(spec, plant, traj, history)
+        times = np.arange(0.0, spec.duration + 1e-9, spec.stability_step)
+        trace = frozen_pose_trace(
+            plant, traj, times, spec.true_lengths, _controller_at(spec, model, history), spec.dt
+        )
     return RunOutput(spec, result, status, trace, history, time.process_time() - cpu0)
+
+
+def _controller_at(
+    spec: RunSpec, model: Arm, history: tuple[np.ndarray, np.ndarray] | None
+) -> Callable[[float], tuple[Controller, TaskSpaceController]]:
+    """``t → controller``: on ``model``, or on the online estimate in force at ``t``."""
+
+    def at(t: float) -> tuple[Controller, TaskSpaceController]:
+        arm = model
+        if history is not None:
+            j = max(int(np.searchsorted(history[0], t, side="right")) - 1, 0)
+            l1, l2 = (float(v) for v in history[1][j])
+            arm = Arm.two_link(l1, l2, spec.m1, spec.m2)
+        return make_controller(arm, spec)
+
+    return at
 
 
 def _simulate(

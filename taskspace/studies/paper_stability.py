@@ -36,10 +36,11 @@ from ..controller_base import Controller, Measurement
 from ..trajectories import Reference, two_link_ik
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from ..controller import TaskSpaceController
     from ..plant import Plant
     from ..trajectories import PaperTwoLink
-    from .paper_runs import RunSpec
 
 _STEP = 1e-6  # central-difference step on q [rad], q̇ [rad/s], i [A], V [V], ∫e [m·s]
 
@@ -193,33 +194,27 @@ def loop_matrices(
 
 
 def frozen_pose_trace(
-    spec: RunSpec,
     plant: Plant,
     traj: PaperTwoLink,
-    history: tuple[np.ndarray, np.ndarray] | None = None,
+    times: np.ndarray,
+    true_lengths: tuple[float, float],
+    controller_at: Callable[[float], tuple[Controller, TaskSpaceController]],
+    dt: float,
 ) -> StabilityTrace:
-    """:class:`StabilityTrace` of ``spec``'s loop every ``spec.stability_step`` s of the path.
+    """:class:`StabilityTrace` of the loop at the poses of ``traj`` at ``times`` [s].
 
-    For the online estimator the model at time ``t`` is the last estimate handed to the
-    controller before ``t`` (``history`` = (times, lengths)).
+    ``controller_at(t)`` builds the controller in force at time ``t`` (for the online
+    estimator: on the last model it handed over before ``t``); the pose is the true arm's
+    (link lengths ``true_lengths`` [m]) at rest with its tip on the path point ``x_d(t)``.
     """
-    from ..arm import Arm
-    from .paper_runs import _arms, make_controller
-
-    times = np.arange(0.0, spec.duration + 1e-9, spec.stability_step)
     zmax, sig_c = np.empty(times.size), np.empty(times.size)
-    model = _arms(spec)[1]
     for k, t in enumerate(times):
-        if history is not None:
-            j = int(np.searchsorted(history[0], t, side="right")) - 1
-            l1, l2 = (float(v) for v in history[1][max(j, 0)])
-            model = Arm.two_link(l1, l2, spec.m1, spec.m2)
-        runner, ctrl = make_controller(model, spec)
-        q_star = two_link_ik(traj.sample(float(t)).x, *spec.true_lengths)
-        M, C = loop_matrices(plant, runner, ctrl, q_star, spec.dt)
+        runner, ctrl = controller_at(float(t))
+        q_star = two_link_ik(traj.sample(float(t)).x, *true_lengths)
+        M, C = loop_matrices(plant, runner, ctrl, q_star, dt)
         zmax[k] = float(np.max(np.abs(np.linalg.eigvals(M))))
         sig_c[k] = float(np.max(np.linalg.eigvals(C).real))
-    return StabilityTrace(times, zmax, np.log(zmax) / spec.dt, sig_c)
+    return StabilityTrace(times, zmax, np.log(zmax) / dt, sig_c)
 
 
 __all__ = [
