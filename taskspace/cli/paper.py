@@ -39,7 +39,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "its set-up, with link-length errors and identification (nominal J, eq. (10), online), "
         "from the path and from q0 + 0.01 rad, with the frozen-pose stability of every loop; "
         "print the report and the verdict on each claim, and write figures and tables into "
-        "--out. About a minute of CPU time (2 processes by default).",
+        "--out. 60 runs in 2 processes by default (timings: docs/paper.md).",
         epilog=PAPER_EPILOG,
         formatter_class=HelpFormatter,
     )
