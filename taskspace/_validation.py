@@ -7,6 +7,7 @@ naming the argument instead of a bare numpy or Pinocchio error.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -82,16 +83,9 @@ def as_matrix(
     return np.ascontiguousarray(arr)
 
 
-def positive(
-    name: str,
-    value: Any,
-    *,
-    allow_zero: bool = False,
-    error: type[TaskspaceError] = ParameterError,
-) -> float:
-    """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0).
+def real(name: str, value: Any, *, error: type[TaskspaceError] = ParameterError) -> float:
+    """Return ``value`` as a finite float; refuse strings, booleans, complex, masked, NaN, Inf.
 
-    Numbers and 0-d arrays are accepted; strings, booleans and complex numbers are not.
     ``error`` is the :class:`~taskspace.errors.TaskspaceError` subclass raised (default
     :class:`~taskspace.errors.ParameterError`), e.g. ``TrajectoryError`` for a trajectory.
     """
@@ -106,9 +100,32 @@ def positive(
         raise error(f"{name} = {_show(value)} is too large for a float (beyond ±1.8e308)") from None
     except (TypeError, ValueError) as err:
         raise error(f"{name} must be a number, got {_show(value)}") from err
-    ok = x >= 0.0 if allow_zero else x > 0.0
-    if not np.isfinite(x) or not ok:
-        bound = ">= 0" if allow_zero else "> 0"
+    if not math.isfinite(x):
+        raise error(f"{name} must be finite, got {_show(value)}")
+    return x
+
+
+def positive(
+    name: str,
+    value: Any,
+    *,
+    allow_zero: bool = False,
+    error: type[TaskspaceError] = ParameterError,
+) -> float:
+    """Return ``value`` as a float, checking that it is finite and > 0 (or >= 0).
+
+    Numbers and 0-d arrays are accepted; strings, booleans and complex numbers are not
+    (:func:`real`). ``error`` is the :class:`~taskspace.errors.TaskspaceError` subclass
+    raised, e.g. ``TrajectoryError`` for a trajectory.
+    """
+    bound = ">= 0" if allow_zero else "> 0"
+    try:
+        x = real(name, value, error=error)
+    except error as err:
+        if "must be finite" not in str(err):
+            raise
+        x = math.nan
+    if not (x >= 0.0 if allow_zero else x > 0.0):
         raise error(f"{name} must be finite and {bound}, got {_show(value)}")
     return x
 

@@ -6,13 +6,12 @@ Also the min-jerk time scaling :func:`min_jerk_profile` shared by the shapes, an
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from typing import Any, NamedTuple, overload
 
 import numpy as np
 
-from .._validation import positive
+from .._validation import positive, real
 from ..errors import TrajectoryError
 from .poses import task_vector
 
@@ -40,23 +39,8 @@ class Reference(NamedTuple):
     xdd: np.ndarray
 
 
-def _not_a_number(value: Any) -> bool:
-    """Strings, booleans and complex numbers, which ``float()`` would convert or truncate."""
-    return isinstance(value, (str, bytes, bool, np.bool_)) or np.iscomplexobj(value)
-
-
 def _time(t: Any) -> float:
-    if _not_a_number(t):
-        raise TrajectoryError(f"time t must be a number [s], got {t!r:.80}")
-    try:
-        tf = float(t)
-    except OverflowError:
-        raise TrajectoryError(f"time t must be finite [s], got {t!r:.80}") from None
-    except (TypeError, ValueError) as err:
-        raise TrajectoryError(f"time t must be a number [s], got {t!r:.80}") from err
-    if not math.isfinite(tf):
-        raise TrajectoryError(f"time t must be finite [s], got {tf}")
-    return tf
+    return real("time t [s]", t, error=TrajectoryError)
 
 
 def _times(ts: Any) -> np.ndarray:
