@@ -171,7 +171,9 @@ def run(
     plant, ctrl, traj = paper_setup()
     q0 = traj.path.start_q()
     n = round(seconds / dt)
-    res = ts.simulate(plant, ctrl, traj, duration=n * dt, dt=dt, q0=q0, substeps=substeps)
+    res = ts.simulate(
+        plant, ctrl, traj, duration=n * dt, dt=dt, q0=q0, substeps=substeps, max_samples=n + 1
+    )
     return plant, res
 
 

@@ -49,7 +49,7 @@ def check_run_size(plant: Any, n_steps: int, substeps: int, max_samples: Any) ->
             f"duration / dt = {n_steps:.4g} control periods: the log would hold "
             f"{samples:.4g} samples (about {samples * per_sample / 2**30:.3g} GiB), more than "
             f"max_samples = {limit} (default {MAX_SAMPLES}); shorten the run, use a "
-            "longer dt, or pass max_samples= to allow it"
+            "longer dt, or pass max_samples= (--max-samples) to allow it"
         )
     if substeps > MAX_SUBSTEPS:
         raise ParameterError(

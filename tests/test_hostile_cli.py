@@ -45,6 +45,16 @@ def test_text_options_that_cannot_name_a_file_are_usage_errors(
     assert not list(tmp_path.iterdir())  # nothing written, not even into the current folder
 
 
+def test_a_run_longer_than_max_samples_is_a_usage_error_with_the_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main([*QUICK, "--out", str(tmp_path / "r"), "--max-samples", "10"])
+    err = capsys.readouterr().err
+    assert code == 2 and "more than max_samples = 10" in err and "--max-samples" in err
+    assert main([*QUICK, "--out", str(tmp_path / "r"), "--max-samples", "21"]) == 0
+    assert main([*QUICK, "--out", str(tmp_path / "r"), "--max-samples", "0"]) == 2
+
+
 @pytest.mark.slow  # a whole CLI run in a subprocess (about 5 s, more on a loaded machine)
 def test_a_fresh_home_gets_no_matplotlib_folders(tmp_path: Path) -> None:
     home, out = tmp_path / "home", tmp_path / "out"

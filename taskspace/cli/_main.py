@@ -219,6 +219,7 @@ NUMBER_OPTIONS: tuple[tuple[str, bool, str], ...] = (
     ("--seed", True, "a seed"),
     ("--first-seed", True, "a seed"),
     ("--seeds", False, "a count"),
+    ("--max-samples", False, "a count of samples"),
     ("--workers", False, "a count"),
 )
 

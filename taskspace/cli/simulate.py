@@ -76,6 +76,14 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--duration", type=float, default=5.0, help="simulated time [s] (%(default)s)")
     p.add_argument("--dt", type=float, default=1e-3, help="control period [s] (%(default)s)")
+    p.add_argument(
+        "--max-samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="most samples duration/dt + 1 to log (default 2000000: 33 min at 1 kHz); a longer "
+        "run is refused before anything is allocated",
+    )
     add_motors_option(p)
     add_placement_std_option(p, 0.0)
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
@@ -154,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
             q0=q0,
             viewer=viewer,
             progress=show_progress(args),
+            max_samples=args.max_samples,
         )
         if viewer is not None:
             _keep_viewer_open(viewer, res, args.meshcat_wait)
