@@ -112,15 +112,20 @@ class Plant:
             if not isinstance(flag, (bool, np.bool_)):
                 raise ParameterError(f"{name} must be True or False, got {flag!r}")
         self.physics = joint_physics(self.arm.model, bool(damping), bool(friction), bool(stops))
+        self._switches = {
+            "damping": bool(damping),
+            "friction": bool(friction),
+            "stops": bool(stops),
+        }
 
     def spec_args(self) -> dict[str, Any]:
         """Constructor arguments that rebuild this plant (:mod:`taskspace.provenance`).
 
         ``true_arm`` is the plant's arm with the armature it was given (the motors'
-        ``N² Jm`` is added again by the constructor). Other arguments are read back
-        from the attributes of the same name.
+        ``N² Jm`` is added again by the constructor); the effect switches as given.
         """
-        return {"true_arm": self.arm.with_armature(self._base_armature), "motors": self.motors}
+        arm = self.arm.with_armature(self._base_armature)
+        return {"true_arm": arm, "motors": self.motors, **self._switches}
 
     @property
     def voltage_driven(self) -> bool:

@@ -28,6 +28,12 @@ def bare(arm: ts.Arm) -> ts.Arm:
     return out
 
 
+def PLANT(arm: ts.Arm, **effects: bool) -> ts.Plant:
+    """ts.Plant with its effect switches given explicitly (all off unless named)."""
+    switches = {"damping": False, "friction": False, "stops": False, **effects}
+    return ts.Plant(arm, **switches)
+
+
 def with_rotors(arm: ts.Arm) -> ts.Arm:
     """Armature (reflected rotor inertia) on every joint: both plants must carry it."""
     return arm.with_armature(0.05 + 0.01 * np.arange(arm.nv))
@@ -58,13 +64,29 @@ def test_open_loop_trajectories_agree_to_1e_8_rad(case) -> None:
     runs = [
         ts.simulate(P, OpenLoop(arm, q0), arm.task_position(q0), 1.0, 1e-3, q0=q0,
                     substeps=1, integrator="rk4")
-        for P in (ts.Plant(arm), MuJoCoPlant(arm, damping=False, friction=False, limits=False))
+        for P in (PLANT(arm), MuJoCoPlant(arm, damping=False, friction=False, limits=False))
     ]  # fmt: skip
     a, b = runs
     moved = np.abs(a.q[-1] - q0).max()
     assert moved > 0.05  # the arm really moved (it is not at rest under 0.9 g)
     assert np.abs(a.q - b.q).max() < 1e-8, name
     assert np.abs(a.v - b.v).max() < 1e-7, name
+
+
+def test_viscous_damping_on_in_both_agrees_to_1e_8_rad(case) -> None:
+    name, arm, q0 = case
+    damped = arm.copy()
+    damped.model.damping[:] = 0.2 + 0.05 * np.arange(arm.nv)  # N·m·s/rad, both plants
+    runs = [
+        ts.simulate(P, OpenLoop(damped, q0), damped.task_position(q0), 1.0, 1e-3, q0=q0,
+                    substeps=1, integrator="rk4")
+        for P in (PLANT(damped, damping=True),
+                  MuJoCoPlant(damped, damping=True, friction=False, limits=False))
+    ]  # fmt: skip
+    undamped = ts.simulate(PLANT(damped), OpenLoop(damped, q0), damped.task_position(q0), 1.0,
+                           1e-3, q0=q0, substeps=1, integrator="rk4")  # fmt: skip
+    assert np.abs(runs[0].q - undamped.q).max() > 1e-3  # damping changes the motion
+    assert np.abs(runs[0].q - runs[1].q).max() < 1e-8, name
 
 
 def test_closed_loop_agrees_to_1e_6(case) -> None:
@@ -75,7 +97,7 @@ def test_closed_loop_agrees_to_1e_6(case) -> None:
     runs = [
         ts.simulate(P, ts.TaskSpaceController(arm, pid, joint_damping=2.0), traj, 1.0, 1e-3,
                     q0=q0, substeps=1, integrator="rk4")
-        for P in (ts.Plant(arm), MuJoCoPlant(arm, damping=False, friction=False, limits=False))
+        for P in (PLANT(arm), MuJoCoPlant(arm, damping=False, friction=False, limits=False))
     ]  # fmt: skip
     a, b = runs
     assert np.abs(a.q - b.q).max() < 1e-6, name

@@ -69,6 +69,17 @@ def test_meta_holds_the_run_as_numbers(ur5_run: ts.Result) -> None:
     json.dumps(ur5_run.meta)  # all of it is JSON
 
 
+def test_plant_effect_switches_are_kept() -> None:
+    arm = ts.Arm.from_example("panda", ee="panda_hand")  # URDF damping 0.003
+    q0 = np.array([0.0, -0.4, 0.0, -2.0, 0.0, 1.6, 0.8])
+    ctrl = ts.TaskSpaceController(arm, ts.PID(kp=10.0))
+    plant = ts.Plant(arm, damping=False, stops=False)
+    res = ts.simulate(plant, ctrl, arm.task_position(q0), 0.05, q0=q0)
+    args = res.meta["run"]["plant"]["args"]
+    assert (args["damping"], args["friction"], args["stops"]) == (False, True, False)
+    np.testing.assert_array_equal(res.rerun().q, res.q)
+
+
 def test_no_link_errors_means_zero_offsets() -> None:
     arm = ts.Arm.two_link()
     res = ts.simulate(ts.Plant(arm), ts.TaskSpaceController(arm, ts.PID(kp=50.0)), [1.0, 0.6], 0.01)
