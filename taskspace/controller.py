@@ -133,7 +133,9 @@ class TaskSpaceController(Controller):
         Fig. 2 / 3.
     joint_damping :
         ``D`` [N·m·s/rad], scalar or per joint: ``−D q̇`` damps a redundant arm's
-        self-motion (which the task PID cannot see).
+        self-motion (which the task PID cannot see). With ``mapping="osc"`` it is
+        projected into the dynamically consistent null space (``(I − Jᵀ J̄ᵀ) D q̇``),
+        so it does not disturb the linearised task.
     motors :
         Nominal motor models for the torque → voltage conversion; ``None`` uses the
         plant's motors (exact) when the plant is voltage-driven.
@@ -357,7 +359,10 @@ class TaskSpaceController(Controller):
         if self.gravity:
             tau += pin.computeGeneralizedGravity(model, data, q)
         if self._damped:
-            tau -= self.joint_damping * v
+            damping = self.joint_damping * v
+            if self._osc and self._dyn is not None:  # self-motion only: no task acceleration
+                damping -= np.dot(self._dyn.Lam @ (damping @ self._dyn.MinvJt), J)
+            tau -= damping
         self._J = J
         self._tau = tau
         return tau

@@ -310,7 +310,7 @@ def _task_damping(arm: Arm, mapping: str | Mapping, pid: PID, q: np.ndarray) -> 
     try:
         T = make_mapping(mapping).matrix(J)
     except (SingularJacobianError, MappingError):
-        return float("inf")  # no cap where the mapping is undefined (it fails anyway)
+        return float("inf")  # no cap where undefined (J⁻¹ fails; osc projects D anyway)
     kd = np.broadcast_to(np.asarray(pid.kd, dtype=float), (arm.task_dim,))
     B = T @ (kd[:, None] * J)
     rank = max(1, int(np.linalg.matrix_rank(J)))

@@ -59,6 +59,24 @@ def test_dynamic_posture_leaves_the_task_acceleration_unchanged(
         np.testing.assert_allclose(xdd[1], xdd[0], atol=1e-8 * (1 + np.abs(xdd[0]).max()))
 
 
+def test_osc_joint_damping_acts_on_the_self_motion_only(panda: ts.Arm) -> None:
+    """mapping='osc': −D q̇ is projected, J M⁻¹ Δτ = 0 (no task acceleration from it)."""
+    q, v = _states(panda, 1)[0]
+    x = panda.task_position(q)
+    ref = ts.Reference(x + 0.01, np.zeros(3), np.zeros(3))
+    taus = []
+    for damping in (0.0, 3.0):
+        ctrl = ts.TaskSpaceController(
+            panda, ts.PID(100.0, 0.0, 14.0), mapping="osc", joint_damping=damping
+        )
+        ctrl.reset(ts.Plant(panda))
+        taus.append(ctrl.step(ts.Measurement(0.0, q, v, x), ref, 1e-3))
+    d_tau = taus[1] - taus[0]
+    assert np.linalg.norm(d_tau) > 0.1
+    J, M = panda.jacobian(q), panda.mass_matrix(q)
+    np.testing.assert_allclose(J @ np.linalg.solve(M, d_tau), 0.0, atol=1e-9)
+
+
 def test_kinematic_posture_moves_no_task_coordinate(panda: ts.Arm) -> None:
     """DLS: the posture torque lies in the null space of J (statically: no task force)."""
     q, v = _states(panda, 1)[0]
