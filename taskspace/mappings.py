@@ -322,8 +322,9 @@ class OperationalSpace(Mapping):
     threshold :
         ``ε`` of the damped inverse near singularities (:func:`taskspace.osc.task_inertia`).
     coriolis :
-        Also compensate ``C(q, q̇) q̇`` in joint space (the exact linearisation; without it
-        ``J M⁻¹ C q̇`` remains as a task disturbance).
+        Also compensate ``C(q, q̇) q̇`` and the model's URDF viscous damping in joint
+        space (the exact linearisation; without it ``J M⁻¹ (C + D) q̇`` remains as a task
+        disturbance: 10.8° peak on an iiwa14 turn with its URDF damping of 0.5).
     """
 
     name = "osc"

@@ -10,7 +10,8 @@ into a joint torque through the task-space inertia ``Λ(q)``:
     τ = J^T Λ(q)\\,(\\ddot x_d + \\mathrm{PID}(e) - \\dot J \\dot q) + C(q, \\dot q)\\dot q + g(q),
     \\qquad Λ = (J M^{-1} J^T)^{-1}
 
-(``g`` added by the controller when ``gravity=True``, ``C q̇`` when ``coriolis=True``).
+(``g`` added by the controller when ``gravity=True``; ``C q̇`` and the model's URDF
+viscous joint damping ``D_urdf q̇`` when ``coriolis=True``).
 With the model exact, ``ẍ = J M⁻¹(τ − C q̇ − g) + J̇ q̇ = ẍ_d + PID(e)``: every task row
 becomes the same unit-mass double integrator, so one bandwidth serves position and
 orientation on any arm (``kp`` [1/s²], ``ki`` [1/s³], ``kd`` [1/s] for every row;
@@ -102,10 +103,11 @@ def osc_torque(
     dyn = task_dynamics(arm, q, J, mapping.threshold)
     jdot_v = bias_acceleration(model, data, q, v, arm.ee_id)[arm.task_rows]
     tau = np.dot(dyn.Lam @ (a - jdot_v), J)
-    if mapping.coriolis:
+    if mapping.coriolis:  # C q̇ and the model's URDF viscous damping: the velocity torques
         tau += pin.rnea(model, data, q, v, np.zeros(model.nv)) - pin.computeGeneralizedGravity(
             model, data, q
         )
+        tau += model.damping * v
     return tau, dyn
 
 

@@ -75,7 +75,7 @@ def test_osc_law_gives_the_commanded_task_acceleration(iiwa: ts.Arm) -> None:
     ref = ts.Reference(x + rng.uniform(-0.02, 0.02, 6), xd_ref, rng.uniform(-1, 1, 6))
     ctrl.reset(ts.Plant(iiwa))
     tau = ctrl.step(ts.Measurement(0.0, q, v, x), ref, 1e-3)
-    qdd = iiwa.forward_dynamics(q, v, tau)
+    qdd = iiwa.forward_dynamics(q, v, tau - iiwa.model.damping * v)  # URDF damping 0.5
     xdd = J @ qdd + bias_acceleration(iiwa.model, iiwa.data, q, v, iiwa.ee_id)
     e, e_dot = iiwa.task_difference(ref.x, x), ref.xd - J @ v
     np.testing.assert_allclose(xdd, ref.xdd + kp * e + kd * e_dot, atol=1e-8)
@@ -109,7 +109,8 @@ def test_osc_position_and_orientation_errors_decay_at_the_same_rate(iiwa: ts.Arm
         M0.translation + np.array([0.02, -0.015, 0.01]),
     )
     ctrl = ts.TaskSpaceController(iiwa, pid, mapping="osc", nullspace=ts.Posture(IIWA_Q0, 5.0, 2.0))
-    res = ts.simulate(ts.Plant(iiwa), ctrl, target, duration=0.8, dt=1e-3, q0=IIWA_Q0)
+    plant = ts.Plant(iiwa)  # with the URDF joint damping, which the law cancels
+    res = ts.simulate(plant, ctrl, target, duration=0.8, dt=1e-3, q0=IIWA_Q0)
     pos = np.linalg.norm(res.error[:, :3], axis=1)
     ori = np.linalg.norm(res.error[:, 3:], axis=1)
     pos, ori = pos / pos[0], ori / ori[0]
