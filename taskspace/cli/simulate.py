@@ -118,7 +118,6 @@ def run(args: argparse.Namespace) -> int:
     from .. import gains
     from ..controller import TaskSpaceController
     from ..motor import DCMotor
-    from ..pid import PID
     from ..plant import Plant
     from ..simulate import simulate
 
@@ -130,17 +129,7 @@ def run(args: argparse.Namespace) -> int:
         arm.with_link_errors(std=args.placement_std, seed=args.seed) if args.placement_std else arm
     )
     motors = [DCMotor.paper_default()] * arm.nv if args.motors == "on" else None
-    with warnings.catch_warnings():  # said below in CLI terms (--bandwidth, --dt)
-        warnings.filterwarnings("ignore", "gains.suggest: bandwidth", ControlWarning)
-        pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)
-    if args.kp is None or args.ki is None or args.kd is None:
-        _warn_lowered_bandwidth(arm, args.mapping, pid, motors, args.bandwidth, args.dt)
-    if args.kp is not None or args.ki is not None or args.kd is not None:
-        pid = PID(
-            pid.kp if args.kp is None else args.kp,
-            pid.ki if args.ki is None else args.ki,
-            pid.kd if args.kd is None else args.kd,
-        )
+    pid = _pid(args, arm, motors)
     q0 = start_configuration(arm)
     damping = (
         gains.joint_damping(arm, args.dt, q0, motors=motors, pid=pid, mapping=args.mapping)
@@ -183,6 +172,26 @@ def run(args: argparse.Namespace) -> int:
     for f in files:
         print(f"wrote {f}")
     return 0
+
+
+def _pid(args: argparse.Namespace, arm: Any, motors: Any) -> Any:
+    """The PID: gains.suggest for the arm, mapping, motors and --bandwidth; --kp/--ki/--kd
+    override single gains (a lowered bandwidth is reported in command-line terms)."""
+    from .. import gains
+    from ..pid import PID
+
+    with warnings.catch_warnings():  # said below in CLI terms (--bandwidth, --dt)
+        warnings.filterwarnings("ignore", "gains.suggest: bandwidth", ControlWarning)
+        pid = gains.suggest(arm, args.mapping, motors=motors, dt=args.dt, bandwidth=args.bandwidth)
+    if args.kp is None or args.ki is None or args.kd is None:
+        _warn_lowered_bandwidth(arm, args.mapping, pid, motors, args.bandwidth, args.dt)
+    if args.kp is None and args.ki is None and args.kd is None:
+        return pid
+    return PID(
+        pid.kp if args.kp is None else args.kp,
+        pid.ki if args.ki is None else args.ki,
+        pid.kd if args.kd is None else args.kd,
+    )
 
 
 def _warn_lowered_bandwidth(

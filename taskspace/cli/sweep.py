@@ -55,12 +55,26 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         default=None,
         help="deprecated: two_link, an example name or a URDF path",
     )
+    _task_options(p)
+    _grid_options(p)
+    _run_options(p)
+    _output_options(p)
+    p.set_defaults(func=run_sweep_command)
+    return p
+
+
+def _task_options(p: argparse.ArgumentParser) -> None:
+    """``--ee``, ``--task``: the end effector and the task rows."""
     p.add_argument("--ee", default=None, help="end-effector frame (default: the arm's)")
     p.add_argument(
         "--task",
         default=None,
         help="xy | position | pose (default: xy for two_link, else position)",
     )
+
+
+def _grid_options(p: argparse.ArgumentParser) -> None:
+    """The axes of the grid: mappings, length errors, seeds, noise, gains."""
     p.add_argument(
         "--mapping",
         nargs="+",
@@ -122,6 +136,10 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         type=float,
         help="PID kd values of the gain grid (N·s/m with transpose, N·m·s/rad otherwise)",
     )
+
+
+def _run_options(p: argparse.ArgumentParser) -> None:
+    """One run: duration, period, motors, trajectory, damping; where the runs go."""
     p.add_argument(
         "--duration", type=float, default=2.0, help="simulated time per run [s] (%(default)s)"
     )
@@ -153,6 +171,10 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="processes | serial | a Dask scheduler address tcp://HOST:PORT (default %(default)s)",
     )
     p.add_argument("--workers", type=int, default=None, help="local processes (default: cores)")
+
+
+def _output_options(p: argparse.ArgumentParser) -> None:
+    """Files and what they show: ``--out``, ``--name``, ``--no-plot``, ``--value``."""
     p.add_argument(
         "--out",
         required=True,
@@ -173,8 +195,6 @@ def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--no-resume", action="store_true", help="overwrite --out instead of resuming")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run_sweep_command)
-    return p
 
 
 def _option(match: re.Match[str]) -> str:
