@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ..errors import (
     UrdfError,
 )
 from ._common import TASK_CHOICES, UsageError, input_file
+
+if TYPE_CHECKING:
+    from ..arm import Arm
 
 
 def add_arm_options(p: argparse.ArgumentParser) -> None:
@@ -44,7 +47,7 @@ def add_arm_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def load_arm(args: argparse.Namespace, default_example: str | None = None) -> Any:
+def load_arm(args: argparse.Namespace, default_example: str | None = None) -> Arm:
     from ..arm import Arm
 
     if args.two_link:

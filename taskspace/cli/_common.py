@@ -14,7 +14,7 @@ import textwrap
 import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,6 +29,9 @@ from ..errors import (
 from ..mappings import MAPPING_NAMES
 
 PROG = "taskspace"
+
+if TYPE_CHECKING:
+    from ..arm import Arm
 
 
 RUNTIME_ERRORS = (
@@ -184,7 +187,7 @@ class Renamed(argparse.Action):
         setattr(namespace, self.dest, values)
 
 
-def warn_large_link_errors(arm: Any, std: float) -> None:
+def warn_large_link_errors(arm: Arm, std: float) -> None:
     """Warn when the --placement-std σ [m] exceeds the arm's median link length."""
     lengths = [float(np.linalg.norm(p.translation)) for p in arm.link_placements()]
     typical = float(np.median([v for v in lengths if v > 1e-9] or [np.inf]))

@@ -8,14 +8,18 @@ directions the arm can move at the start.
 from __future__ import annotations
 
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import ParameterError, SimulationWarning
 
+if TYPE_CHECKING:
+    from ..arm import Arm
+    from ..trajectories import Trajectory
 
-def start_configuration(arm: Any) -> np.ndarray:
+
+def start_configuration(arm: Arm) -> np.ndarray:
     """The start of every entry point: :func:`taskspace.start.start_configuration`."""
     from ..start import start_configuration as choose
 
@@ -23,7 +27,7 @@ def start_configuration(arm: Any) -> np.ndarray:
 
 
 def _directions(
-    arm: Any, x0: np.ndarray, kind: str, q0: np.ndarray | None = None
+    arm: Arm, x0: np.ndarray, kind: str, q0: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     """Unit task vectors: ``u`` from the start towards the base, ``v`` ⟂ ``u`` (linear rows).
 
@@ -54,7 +58,7 @@ def _directions(
 
 def _reachable_directions(
     J: np.ndarray, p: np.ndarray, w: np.ndarray, circle: bool
-) -> tuple[Any, Any]:
+) -> tuple[np.ndarray, np.ndarray]:
     """``p``, ``w`` projected onto range(J) when J does not span every linear row."""
     U, S, _ = np.linalg.svd(J)
     R = U[:, : int(np.count_nonzero(S > 1e-6 * S[0]))] if S.size and S[0] > 0 else U[:, :0]
@@ -81,8 +85,8 @@ def _reachable_directions(
 
 
 def default_trajectory(
-    kind: str, arm: Any, x0: np.ndarray, size: float, duration: float, q0: Any = None
-) -> Any:
+    kind: str, arm: Arm, x0: np.ndarray, size: float, duration: float, q0: Any = None
+) -> Trajectory:
     """Circle through the start, line or step of ``size`` [m] towards the base."""
     from ..trajectories import Circle, Fixed, Line
 
@@ -95,7 +99,7 @@ def default_trajectory(
     return Circle(x0 + size * u, size, period, axes=(-u, v), ramp_time=min(1.0, period / 2))
 
 
-def _reach(arm: Any) -> float:
+def _reach(arm: Arm) -> float:
     """Upper bound [m] of the end effector's distance from joint 1: the sum of the link
     lengths ``Σ ‖p_i‖`` of the placements after the first (revolute joints only; inf with
     a prismatic joint)."""
@@ -104,7 +108,7 @@ def _reach(arm: Any) -> float:
     return float(sum(np.linalg.norm(p.translation) for p in arm.link_placements()[1:]))
 
 
-def warn_unreachable(arm: Any, traj: Any, duration: float) -> None:
+def warn_unreachable(arm: Arm, traj: Trajectory, duration: float) -> None:
     """Warn when the desired path leaves the arm's workspace (farther than its reach)."""
     linear = arm.rows.linear
     if linear.size == 0:

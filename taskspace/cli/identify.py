@@ -10,13 +10,16 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
 from .._files import write_text
 from ._arm import add_arm_options, load_arm
 from ._common import HelpFormatter, UsageError, add_output_options, input_file, out_dir, output_path
+
+if TYPE_CHECKING:
+    from ..arm import Arm
 
 
 def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +75,9 @@ def read_samples_csv(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, : len(qi)], data[:, len(qi) :]
 
 
-def identify_samples(args: argparse.Namespace, arm: Any, q: np.ndarray, x: np.ndarray) -> Any:
+def identify_samples(
+    args: argparse.Namespace, arm: Arm, q: np.ndarray, x: np.ndarray
+) -> np.ndarray:
     """Check the CSV's columns against the arm and task; the joint configurations (N, nq).
 
     One column per joint in the model's order (``arm.joint_names``); for an arm with
@@ -115,7 +120,7 @@ def identify_samples(args: argparse.Namespace, arm: Any, q: np.ndarray, x: np.nd
     return configurations
 
 
-def _wrong_joint_columns(csv_name: str, arm: Any, columns: int) -> NoReturn:
+def _wrong_joint_columns(csv_name: str, arm: Arm, columns: int) -> NoReturn:
     """Refuse a CSV whose joint columns do not match the arm's joints (usage error)."""
     joints = ", ".join(arm.joint_names)
     continuous = (
