@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import csv
 import math
-from collections.abc import Callable, Iterable, Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -39,11 +39,12 @@ import numpy as np
 from .._files import atomic_write, write_text
 from ..errors import ParameterError, SimulationError
 from ..result import Result
-from ..trajectories import paper_two_link
 from ._progress import progress_reporter
+from .paper_metrics import case_metrics, comparisons, scope_label, study_verdicts
 from .paper_runs import (
     CAMERA_NOISE,
     CASE_BY_KEY,
+    IDENTIFICATION_CASES,
     LINK_SCALE,
     PAPER_CASES,
     READING_BY_KEY,
@@ -55,13 +56,7 @@ from .paper_runs import (
     identify_eq10,
     run_spec,
 )
-from .paper_verdicts import (
-    CaseMetrics,
-    Verdict,
-    grade_identification,
-    stability_label,
-    verdicts_for,
-)
+from .paper_verdicts import Verdict, stability_label
 
 TABLE_COLUMNS: tuple[str, ...] = (
     "l2_m",
@@ -90,9 +85,6 @@ TABLE_COLUMNS: tuple[str, ...] = (
 
 READING_KEYS: tuple[str, ...] = tuple(r.key for r in READINGS)
 """Keys of every reading, the default of ``readings=``."""
-
-IDENTIFICATION_CASES = ("set2_inverse", "set2_transpose")
-"""The controllers run with the three models of the identification rows."""
 
 
 class PaperRow(NamedTuple):
@@ -216,8 +208,8 @@ def run_paper_study(
             report(f"{o.spec.key}: peak {np.nanmax(o.result.error_norm):.3g} m ({o.status})")
     outputs = {s.key: outputs[s.key] for s in specs}
     rows = [_row(o) for o in outputs.values()]
-    comparisons = _comparisons(outputs, l2s, readings)
-    verdicts = _verdicts(outputs, l2s, readings, ident, identification_reading, duration)
+    compared = comparisons(outputs, l2s, readings)
+    verdicts = study_verdicts(outputs, l2s, readings, ident, identification_reading)
     settings = {
         "l2_values": l2s,
         "readings": list(readings),
@@ -231,7 +223,7 @@ def run_paper_study(
     }
     settings["cpu_s"] = sum(o.cpu_s for o in outputs.values())  # not in the report
     results = {k: o.result for k, o in outputs.items()}
-    study = PaperStudy(rows, results, [], comparisons, verdicts, outputs, settings)
+    study = PaperStudy(rows, results, [], compared, verdicts, outputs, settings)
     files: list[Path] = []
     if save_results:
         for k, res in results.items():
@@ -350,116 +342,6 @@ def _row(o: RunOutput) -> PaperRow:
         stability=stability_label(s["sigma_max"], s["unstable_s"]) if s else "not analysed",
         status=o.status,
     )
-
-
-def _key(l2: float, reading: str, case: str, model: str = "exact", offset: float = 0.0) -> str:
-    start = "path" if offset == 0.0 else f"offset{offset:g}"
-    return f"l2_{l2:g}m/{reading}/{case}/{model}/{start}"
-
-
-def _below(inv: Result, tr: Result, window: float = math.inf) -> float:
-    """Share [%] of samples (t < window) where Jᵀ's ‖e‖ is below J⁻¹'s."""
-    n = min(len(inv), len(tr))
-    keep = inv.t[:n] < window
-    return 100.0 * float(np.mean(tr.error_norm[:n][keep] < inv.error_norm[:n][keep]))
-
-
-def _comparisons(
-    outputs: dict[str, RunOutput], l2s: Iterable[float], readings: Sequence[str]
-) -> list[dict[str, Any]]:
-    from .paper_verdicts import START_WINDOW
-
-    out = []
-    for l2 in l2s:
-        for r in readings:
-            got = {c: outputs.get(_key(l2, r, c)) for c in CASE_BY_KEY}
-            inv, tr, s1 = (got[k] for k in ("set2_inverse", "set2_transpose", "set1_inverse"))
-            row: dict[str, Any] = {"l2_m": l2, "reading": r}
-            if inv is not None and tr is not None:
-                row["transpose_below_inverse_pct"] = _below(inv.result, tr.result)
-                row["transpose_below_inverse_start_pct"] = _below(
-                    inv.result, tr.result, START_WINDOW
-                )
-                row["peak_ratio_transpose_to_inverse"] = (
-                    tr.result.max_error() / inv.result.max_error()
-                )
-            if inv is not None and s1 is not None:
-                row["peak_ratio_set2_to_set1"] = inv.result.max_error() / s1.result.max_error()
-            out.append(row)
-    return out
-
-
-def case_metrics(outputs: dict[str, RunOutput], path_key: str, offset_key: str) -> CaseMetrics:
-    """:class:`CaseMetrics` of one case from its path run (and offset run, if any)."""
-    o = outputs[path_key]
-    spec, res = o.spec, o.result
-    norm = res.error_norm
-    k = int(np.nanargmax(norm))
-    traj = paper_two_link(spec.l1, spec.l2, spec.duration)
-    det = traj.det_j(np.linspace(0.0, spec.duration, 501))
-    det_peak = float(np.ravel(traj.det_j([min(float(res.t[k]), spec.duration)]))[0])
-    lo, hi = float(det.min()), float(det.max())
-    moving = res.t <= spec.duration
-    off = outputs.get(offset_key)
-    s = o.stability.summary() if o.stability is not None else {"sigma_max": math.nan}
-    return CaseMetrics(
-        peak_m=float(norm[k]),
-        t_peak_s=float(res.t[k]),
-        rms_motion_m=float(np.sqrt(np.mean(norm[moving] ** 2))),
-        final_m=float(norm[-1]),
-        offset_peak_m=float(np.nanmax(off.result.error_norm)) if off is not None else math.nan,
-        sigma_max=s["sigma_max"],
-        det_at_peak=(det_peak - lo) / (hi - lo) if hi > lo else 0.0,
-        paper_peak_m=CASE_BY_KEY[spec.case].paper_peak,
-    )
-
-
-def scope_label(l2: float, reading: str, primary: bool) -> str:
-    """``"l2 = 5 m, no g(q), V = u"`` (``"(sensitivity)"`` appended for l₂ ≠ primary)."""
-    tail = "" if primary else " (sensitivity)"
-    return f"l2 = {l2:g} m{tail}, {READING_BY_KEY[reading].label}"
-
-
-def _verdicts(
-    outputs: dict[str, RunOutput],
-    l2s: list[float],
-    readings: Sequence[str],
-    ident: list[float],
-    ident_reading: str,
-    duration: float,
-) -> list[Verdict]:
-    from .paper_verdicts import START_WINDOW
-
-    found: list[Verdict] = []
-    for l2 in l2s:
-        for r in readings:
-            keys = {c: (_key(l2, r, c), _offset_key(outputs, l2, r, c)) for c in CASE_BY_KEY}
-            if not all(k[0] in outputs for k in keys.values()):
-                continue
-            cases = {c: case_metrics(outputs, *k) for c, k in keys.items()}
-            inv, tr = (outputs[keys[c][0]].result for c in ("set2_inverse", "set2_transpose"))
-            below, start = _below(inv, tr), _below(inv, tr, START_WINDOW)
-            found += verdicts_for(scope_label(l2, r, l2 == l2s[0]), cases, below, start)
-    for l2 in ident:
-        rms = {
-            CASE_BY_KEY[c].mapping: {
-                m: outputs[_key(l2, ident_reading, c, m)].result.rms_error()
-                for m in ("nominal", "eq10", "online")
-            }
-            for c in IDENTIFICATION_CASES
-        }
-        verdict, evidence = grade_identification(rms)
-        scope = scope_label(l2, ident_reading, l2 == l2s[0]) + ", link errors, camera noise"
-        found.append(Verdict("identification", scope, verdict, evidence))
-    return found
-
-
-def _offset_key(outputs: dict[str, RunOutput], l2: float, reading: str, case: str) -> str:
-    for key, o in outputs.items():
-        s = o.spec
-        if (s.l2, s.reading, s.case, s.model) == (l2, reading, case, "exact") and s.offset:
-            return key
-    return ""
 
 
 __all__ = [

@@ -110,6 +110,9 @@ N_SAMPLES = 50
 ONLINE_PERIOD = 50
 """Control periods between two model updates of the online estimator (20 Hz at 1 ms)."""
 
+IDENTIFICATION_CASES = ("set2_inverse", "set2_transpose")
+"""The controllers run with the three models of the identification rows (J⁻¹ and Jᵀ)."""
+
 MODELS = ("exact", "nominal", "eq10", "online")
 """Controller models: perfect (no link errors), nominal J, eq. (10) J, online J."""
 
@@ -345,6 +348,7 @@ def _simulate(
 
 __all__ = [
     "CAMERA_NOISE",
+    "IDENTIFICATION_CASES",
     "LINK_SCALE",
     "MODELS",
     "PAPER_CASES",
