@@ -54,9 +54,9 @@ def test_compare_and_sweep_tables(tmp_path: Path) -> None:
         '[sweep]\nmapping = ["dls"]\nlink-error = [0, 0.02]\nseeds = 3\n',
     )
     args = _parse(["compare", "--config", str(cfg), "--out", "o"])
-    assert args.mappings == ["inverse", "transpose"] and args.motors is True
+    assert args.mapping == ["inverse", "transpose"] and args.motors == "on"
     args = _parse(["sweep", "--config", str(cfg), "--out", "o"])
-    assert args.mapping == ["dls"] and args.link_error == [0.0, 0.02] and args.seeds == 3
+    assert args.mapping == ["dls"] and args.length_error == [0.0, 0.02] and args.seeds == 3
 
 
 @pytest.mark.parametrize(
@@ -66,7 +66,8 @@ def test_compare_and_sweep_tables(tmp_path: Path) -> None:
         ('kp = "high"\n', "kp must be a number"),
         ("seed = 1.5\n", "seed must be an integer"),
         ('mapping = "magic"\n', "mapping must be one of"),
-        ("motors = 1\n", "motors must be true or false"),
+        ("motors = 1\n", "motors must be one of"),
+        ("quiet = 1\n", "quiet must be true or false"),
         ("duration = [1, 2]\n", "takes one value"),
         ("duration = \n", "not valid TOML"),
     ],

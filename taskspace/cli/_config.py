@@ -43,15 +43,23 @@ def _load_toml(path: Path) -> dict[str, Any]:
 
 
 def _options(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
-    return {
-        a.dest: a
-        for a in parser._actions
-        if a.option_strings and a.dest not in ("help", "config", "version")
-    }
+    """``key -> action`` for every long option name (and alias) and destination."""
+    out: dict[str, argparse.Action] = {}
+    for a in parser._actions:
+        if not a.option_strings or a.dest in ("help", "config", "version"):
+            continue
+        out[a.dest] = a
+        for opt in a.option_strings:
+            if opt.startswith("--"):
+                out[opt[2:].replace("-", "_")] = a
+    return out
 
 
 def _check_one(key: str, action: argparse.Action, value: Any, path: Path) -> Any:
     where = f"--config {path.name}: {key}"
+    if action.nargs == "?" and isinstance(value, bool) and action.choices is not None:
+        allowed = list(action.choices)  # --motors on|off: true is the bare flag, false "off"
+        value = action.const if value else ("off" if "off" in allowed else action.default)
     if action.nargs == 0:  # a flag
         if not isinstance(value, bool):
             raise UsageError(f"{where} must be true or false, got {value!r}")
@@ -112,7 +120,7 @@ def config_defaults(
                 f"--config {path.name}: unknown key {key!r} for `taskspace {command}`; "
                 f"keys are its long options, e.g. {', '.join(sorted(options)[:6])}, …{hint}"
             )
-        out[dest] = _check(key, options[dest], value, path)
+        out[options[dest].dest] = _check(key, options[dest], value, path)
     if isinstance(out.get("urdf"), str) and not Path(out["urdf"]).is_absolute():
         out["urdf"] = str(path.parent / out["urdf"])
     for group in parser._mutually_exclusive_groups:  # the command line's arm source wins
@@ -127,8 +135,8 @@ def given_on_command_line(parser: argparse.ArgumentParser, argv: Sequence[str]) 
     """The options written in ``argv`` (``--kp 3`` or ``--kp=3``), as destinations."""
     words = {w.split("=", 1)[0] for w in argv if w.startswith("-")}
     return {
-        dest
-        for dest, action in _options(parser).items()
+        action.dest
+        for action in _options(parser).values()
         if any(opt in words for opt in action.option_strings)
     }
 
