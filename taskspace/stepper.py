@@ -52,6 +52,8 @@ def default_substeps(plant: _Drive, dt: float) -> int:
     return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
 
 
+_ON_STOP = 1e-9  # [rad or m] a joint this close to its limit, at rest, sits on its stop
+
 INTEGRATORS = ("semi-implicit", "rk4")
 """Names accepted by ``integrator=``."""
 
@@ -178,7 +180,9 @@ class Stepper:
         self.cur = 0
         self._coef = None if self.m is None else self._motor_coefficients()  # fixed for h
         self._fast = is_additive(model) and integrator == "semi-implicit" and self.fd is pin.aba
+        self._locked: dict[bytes, tuple[pin.Model, pin.Data]] = {}
         self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
+        self._lockable = self._fast and self._stops and not self._friction and not self._limited
         self.u = np.zeros(nv)
         self._a_prev = np.zeros(nv)
         self._saved = np.zeros(self.nw)
@@ -328,6 +332,10 @@ class Stepper:
         if not self._primed:
             self.u[:] = u
             self._prime()
+        if self._lockable:
+            resting = self._resting()
+            if resting is not None:
+                return self._advance_locked(u, resting)
         if self._friction or self._near_stop:
             return self._advance_hooked(u)
         if self._stops:
@@ -339,6 +347,59 @@ class Stepper:
             self.bufs[cur0][:] = self._saved
             return self._advance_hooked(u)
         return self._phys[self.cur]
+
+    def _resting(self) -> np.ndarray | None:
+        """Stops (a mask over ``physics.stop_*``) whose joint sits on its limit at rest."""
+        p, (q, v) = self.physics, self.views[self.cur][:2]
+        qs, vs = q[p.stop_q], v[p.stop_v]
+        mask = (vs == 0.0) & ((qs >= p.upper - _ON_STOP) | (qs <= p.lower + _ON_STOP))
+        return mask if mask.any() else None
+
+    def _advance_locked(self, u: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """A period with the joints resting on their stops held there (a resting contact).
+
+        The fast scheme runs on a copy of the model whose resting joints carry a huge
+        armature ``A`` (1e9 × the largest ``M_ii``): they stay put to ~1e-9 and the others
+        move as with those joints locked. The sign of a held joint's tiny drift is the sign
+        of the force on it: outwards, the stop holds (the joint is put back at rest where it
+        was); inwards, the joint leaves its stop, and, as when another joint crosses a stop,
+        the period is redone substep by substep with the impulses (:meth:`_advance_hooked`),
+        so the joint leaves at the right substep.
+        """
+        p, cur0 = self.physics, self.cur
+        self._saved[:] = self.bufs[cur0]
+        model, data = self._locked_model(mask)
+        self._advance_fast(u, model, data)
+        w, (q, v, _, qm, vm, tau, _, _) = self.bufs[self.cur], self.views[self.cur]
+        qs = q[p.stop_q]
+        vs = v[p.stop_v]
+        on_up = mask & (qs >= p.upper - _ON_STOP) & (vs >= 0.0)
+        on_low = mask & (qs <= p.lower + _ON_STOP) & (vs <= 0.0)
+        held = on_up | on_low
+        crossed = ((qs > p.upper) | (qs < p.lower)) & ~mask
+        if crossed.any() or (mask & ~held).any():  # a stop hit, or a held joint released
+            self.cur = cur0
+            self.bufs[cur0][:] = self._saved
+            return self._advance_hooked(u)
+        if held.any():  # pushed outwards: back where it rested (never moved inwards)
+            iq, iv = p.stop_q[held], p.stop_v[held]
+            q[iq] = qm[iq] = self._saved[self.sl["q"]][iq]
+            v[iv] = vm[iv] = 0.0
+        if self.nt:
+            np.dot(w, self.TT, tau)
+        self._near_stop = True
+        return self._phys[self.cur]
+
+    def _locked_model(self, mask: np.ndarray) -> tuple[pin.Model, pin.Data]:
+        key = mask.tobytes()
+        if key not in self._locked:
+            model = self.model.copy()
+            scale = float(np.max(np.diag(pin.crba(model, self.data, self.q))))
+            armature = np.asarray(model.armature, dtype=float).copy()
+            armature[self.physics.stop_v[mask]] += 1e9 * max(scale, 1e-12)
+            model.armature = armature
+            self._locked[key] = (model, model.createData())
+        return self._locked[key]
 
     def _crossed_a_stop(self) -> bool:
         p, q = self.physics, self.views[self.cur][0]
@@ -370,18 +431,23 @@ class Stepper:
                 tau_in = tau_in + tau_c
             a = pin.aba(model, data, qm, vm, tau_in)
             v_next = v + h * a
-            if self._needs_impulses(q, v, v_next):
+            impulse = self._needs_impulses(q, v, v_next)
+            if impulse:
+                a_smooth = a
                 v_new = self._impulse_velocity(qm, q, v, v_next)
                 a = (v_new - v) * (1.0 / h)
-                at_rest = self.m is None and not v.any() and not v_new.any()
-            else:
-                at_rest = False
             w[a_slot] = a
             cur ^= 1
             nxt, head = self.bufs[cur], self.views[cur][7]
             np.dot(w, GT, head)
-            if at_rest:  # held still under a held torque: the other substeps are this one
-                break
+            if impulse:
+                # the next midpoint velocity extrapolates the smooth acceleration (not the
+                # impulse's), zero for a joint the impulses stopped
+                self.views[cur][4][:] = v_new + (0.5 * h) * np.where(v_new == 0.0, 0.0, a_smooth)
+                if self.m is not None:
+                    np.dot(nxt, TT, self.views[cur][5])
+                if self.m is None and not v.any() and not v_new.any():
+                    break  # held still under a held torque: the other substeps are this one
             if self._limited:
                 assert self.m is not None
                 i = self.views[cur][2]
@@ -395,7 +461,9 @@ class Stepper:
             self._near_stop = bool((qs > p.upper - margin).any() or (qs < p.lower + margin).any())
         return self._phys[cur]
 
-    def _advance_fast(self, u: np.ndarray) -> None:
+    def _advance_fast(
+        self, u: np.ndarray, model: pin.Model | None = None, data: pin.Data | None = None
+    ) -> None:
         cur = self.cur
         w0, qm0, vm0, tau0, u0, head0, w1, qm1, vm1, tau1, head1 = self._plans[cur]
         if self.nt == 0:  # the held torque goes to ABA as it is
@@ -406,7 +474,8 @@ class Stepper:
             if self._limited:
                 self._advance_limited()
                 return
-        model, data, aba, dot, GT, a, n = self._loop_constants
+        model0, data0, aba, dot, GT, a, n = self._loop_constants
+        model, data = (model0, data0) if model is None else (model, data)
         for _ in range(n >> 1):  # two substeps per pass: no buffer swap in the loop
             w0[a] = aba(model, data, qm0, vm0, tau0)
             dot(w0, GT, head1)

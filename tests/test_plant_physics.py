@@ -97,7 +97,8 @@ def test_damped_pendulum_decays_like_the_analytic_solution() -> None:
 
 
 def test_damped_pendulum_large_swing_matches_ode() -> None:
-    """The issue's case: damping 0.5, 1 rad: vs scipy on I θ̈ = -m g l sin θ - D θ̇."""
+    """Damping 0.5, 1 rad (this swung on undamped at 1 rad before the plant applied D):
+    vs scipy on I θ̈ = -m g l sin θ - D θ̇."""
     m, length, d, theta0 = 1.0, 0.5, 0.5, 1.0
     arm = ts.Arm.from_urdf(pendulum_urdf(damping=d, mass=m, length=length), ee="bob")
     inertia = m * length**2 + 1e-3
@@ -252,3 +253,26 @@ def test_default_integration_is_accurate_on_iiwa() -> None:
     assert np.abs(q[-1] - reference[-1]).max() < 1e-3
     coarse, _ = free_run(plant, q0, 1.0, substeps=1)
     assert np.abs(coarse[-1] - reference[-1]).max() > 1e-2
+
+
+def test_resting_contact_shortcut_agrees_with_impulses() -> None:
+    """A joint resting on its stop is held through a heavy-armature fast pass; the run
+    equals the substep-by-substep impulse treatment (double pendulum on ±0.6 rad stops)."""
+    arm = ts.Arm.two_link()
+    arm.model.lowerPositionLimit = np.full(2, -0.6)
+    arm.model.upperPositionLimit = np.full(2, 0.6)
+    plant = ts.Plant(arm)
+    runs = []
+    for lockable in (True, False):
+        s = plant.stepper(1e-4, 10)
+        s._lockable = lockable
+        s.set_state(plant.state0([0.5, -0.5]))
+        locked, qs = 0, []
+        for _ in range(800):
+            locked += s._lockable and s._resting() is not None
+            s.advance(np.zeros(2))
+            qs.append(s.q.copy())
+        runs.append((np.array(qs), locked))
+    (q_a, n_locked), (q_b, _) = runs
+    assert n_locked > 100  # the shortcut ran
+    assert np.abs(q_a - q_b).max() < 1e-9  # released at the same substep: the same motion
