@@ -68,6 +68,7 @@ nav:
       - The plant: guide/plant.md
       - What the plant models: guide/plant-model.md
       - Controllers and mappings: guide/controllers.md
+      - Joint limits and verdicts: guide/limits.md
       - Gains: guide/gains.md
       - Pose tasks and redundancy: guide/pose-tasks.md
       - Simulation: guide/simulation.md

@@ -1,4 +1,4 @@
-"""Warnings about a finished run: long voltage saturation and camera dropouts.
+"""Warnings about a finished run: voltage saturation, camera dropouts, joint limits.
 
 :func:`~taskspace.simulate` calls :func:`warn_about_run` once, after the loop, on the
 logged samples, so the control loop itself carries no extra checks. Each warning is a
@@ -7,11 +7,15 @@ logged samples, so the control loop itself carries no extra checks. Each warning
 
 from __future__ import annotations
 
+import math
 import warnings
+from typing import Any
 
 import numpy as np
 
-from .errors import SimulationWarning
+from .errors import LimitWarning, SimulationWarning
+from .joints import joint_layout
+from .limits import EFFORT, POSITION, VELOCITY, JointLimits
 from .result import Result
 
 SATURATION_WARNING_TIME = 0.1
@@ -77,20 +81,115 @@ def dropout_message(x_measured: np.ndarray, t: np.ndarray, dt: float) -> str | N
     )
 
 
+def run_meta(plant: Any, raised: Any, failure: Any) -> dict[str, Any]:
+    """``meta`` entries for the verdict: URDF limits, joint layout, where the run stopped."""
+    arm = plant.arm
+    ma = plant.motor_arrays
+    stopped: dict[str, Any] | None = None
+    if raised is not None:
+        err, time = raised
+        stopped = {
+            "time": float(time),
+            "reason": "controller",
+            "error": type(err).__name__,
+            "message": str(err)[:500],
+        }
+    elif failure is not None:
+        stopped = {"time": float(failure[1]), "reason": "diverged", "message": failure[0][:500]}
+    return {
+        "limits": JointLimits.from_arm(arm).to_meta(),
+        "joint_layout": joint_layout(arm.model),
+        "max_voltage": None if ma is None else [float(v) for v in ma.max_voltage],
+        "stopped": stopped,
+    }
+
+
+def condition_meta(condition: np.ndarray, dt: float) -> dict[str, Any]:
+    """Largest condition number σ_max/σ_min of the true arm's J over the run and its time."""
+    finite = np.where(np.isnan(condition), -1.0, condition)
+    if finite.size == 0 or finite.max() < 0:
+        return {"max_condition": None, "max_condition_time": None}
+    k = int(np.argmax(finite))
+    kappa = float(finite[k])
+    return {"max_condition": kappa if math.isfinite(kappa) else 1e300, "max_condition_time": k * dt}
+
+
+def _joint_runs(mask: np.ndarray, t: np.ndarray) -> str:
+    share = 100.0 * float(mask.mean())
+    return f"{share:.3g} % of the run, first at t = {float(t[np.argmax(mask)]):.4g} s"
+
+
+def limit_message(result: Result) -> str | None:
+    """Describe joint-limit violations and the controller's limit activity, or ``None``.
+
+    Names each joint with: how far beyond its position limit it went, its peak speed
+    against the velocity limit, its peak torque against ``effort`` (all when exceeded),
+    and the share of the run the controller spent clipping, braking or pushing it away
+    from a limit (when ≥ :data:`SATURATION_WARNING_TIME` in total).
+    """
+    from .verdict import POSITION_SLACK, SPEED_SLACK, angles_of
+
+    d = result.meta.get("limits")
+    if not isinstance(d, dict) or len(result) == 0:
+        return None
+    lim, t = JointLimits.from_meta(d), result.t
+    dt = float(result.meta.get("dt", 1.0))
+    theta, speed, torque = angles_of(result), np.abs(result.v), np.abs(result.torque)
+    act = np.asarray(result.limit_activity, dtype=np.int64)
+    parts = []
+    for i, name in enumerate(lim.names):
+        over = np.maximum(theta[:, i] - lim.upper[i], lim.lower[i] - theta[:, i])
+        if over.max() > POSITION_SLACK:
+            side = "upper" if theta[np.argmax(over), i] > lim.upper[i] else "lower"
+            bound = lim.upper[i] if side == "upper" else lim.lower[i]
+            parts.append(
+                f"{name} beyond its {side} limit {bound:.4g} by up to {over.max():.3g} "
+                f"({_joint_runs(over > POSITION_SLACK, t)})"
+            )
+        if speed[:, i].max() > (1 + SPEED_SLACK) * lim.velocity[i]:
+            parts.append(
+                f"{name} speed up to {speed[:, i].max():.3g} > limit {lim.velocity[i]:.3g} "
+                f"({_joint_runs(speed[:, i] > lim.velocity[i], t)})"
+            )
+        if np.nanmax(torque[:, i]) > lim.effort[i] * (1 + 1e-9):
+            parts.append(
+                f"{name} torque up to {np.nanmax(torque[:, i]):.3g} > effort {lim.effort[i]:.3g}"
+            )
+        for bit, what in (
+            (EFFORT, "clipped at effort"),
+            (VELOCITY, "braked"),
+            (POSITION, "pushed from a limit"),
+        ):
+            mask = (act[:, i] & bit) != 0 if act.size else np.zeros(0, dtype=bool)
+            if mask.sum() * dt >= SATURATION_WARNING_TIME:
+                parts.append(f"{name} {what} by the controller ({_joint_runs(mask, t)})")
+    if not parts:
+        return None
+    return "joint limits: " + "; ".join(parts)
+
+
 def warn_about_run(result: Result, max_voltage: np.ndarray | None, sensors: bool) -> None:
     """Issue the :class:`SimulationWarning` s of a run (stack level: the caller of simulate)."""
     t = result.t
     if t.size == 0:
         return
     dt = float(result.meta["dt"])
-    messages = []
+    messages: list[tuple[str | None, type[Warning]]] = []
     if max_voltage is not None:
-        messages.append(saturation_message(result.voltage, max_voltage, t, dt))
+        messages.append((saturation_message(result.voltage, max_voltage, t, dt), SimulationWarning))
     if sensors:
-        messages.append(dropout_message(result.x_measured, t, dt))
-    for message in messages:
+        messages.append((dropout_message(result.x_measured, t, dt), SimulationWarning))
+    if not result.meta.get("stopped"):  # a run that stopped raises: its error says why
+        messages.append((limit_message(result), LimitWarning))
+    for message, category in messages:
         if message is not None:
-            warnings.warn(message, SimulationWarning, stacklevel=3)
+            warnings.warn(message, category, stacklevel=3)
 
 
-__all__ = ["SATURATION_WARNING_TIME", "warn_about_run"]
+__all__ = [
+    "SATURATION_WARNING_TIME",
+    "condition_meta",
+    "limit_message",
+    "run_meta",
+    "warn_about_run",
+]

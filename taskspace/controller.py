@@ -54,6 +54,18 @@ fraction, and that is handed to the PID's anti-windup at the next step. For the 
 ``Δv = v_sat − v``: the torque the clipped voltages deliver through the nominal motor
 model, minus the commanded torque, mapped back into task space (``J Δτ`` after J⁻¹, J⁺
 or DLS; ``(Jᵀ)⁺ Δτ`` after Jᵀ).
+
+Joint limits
+------------
+With ``limits=True`` (default) the torque respects the *model* arm's URDF limits
+(:mod:`taskspace.limits`): a repulsive term near the position limits through the task's
+null space on a redundant arm; a brake for every arm that clamps each joint's
+acceleration (model forward dynamics, then inverse dynamics) so its speed stays within
+the URDF velocity and shrinks to zero at a position limit (the joints that would be too
+fast are braked; the task command is not rescaled); and saturation at ``effort``.
+A torque clipped at ``effort`` is handed to the PID's anti-windup exactly as a clipped
+voltage is (``Δτ = τ_sat − τ``, mapped back into task space for back-calculation). The
+per-step activity is kept for ``Result.limit_activity`` (:meth:`limit_activity`).
 """
 
 from __future__ import annotations
@@ -76,6 +88,7 @@ from .errors import (
     NonFiniteError,
     ParameterError,
 )
+from .limits import JointLimits, LimitShaper
 from .mappings import Inverse, Mapping, OperationalSpace, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
 from .nullspace import Posture
@@ -114,6 +127,12 @@ def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.n
     return arr
 
 
+def _shaper(arm: Arm, limits: bool | JointLimits) -> LimitShaper | None:
+    if limits is False:
+        return None
+    return LimitShaper(arm, None if limits is True else limits)
+
+
 class TaskSpaceController(Controller):
     """PID in task space → J⁻¹ / J⁺ / DLS / Jᵀ → + g(q) → joint torques or motor voltages.
 
@@ -144,6 +163,10 @@ class TaskSpaceController(Controller):
         projected into the task's null space (:mod:`taskspace.nullspace`), for redundant
         arms. With ``mapping="osc"`` (:mod:`taskspace.osc`) the PID output is a task
         acceleration and ``τ = Jᵀ Λ (ẍ_d + PID(e) − J̇ q̇) + C q̇ + g``.
+    limits :
+        ``True`` (default): respect the model arm's URDF effort, velocity and position
+        limits (module docstring, :mod:`taskspace.limits`); a
+        :class:`~taskspace.limits.JointLimits` for other limits; ``False`` for none.
 
     Attributes
     ----------
@@ -153,7 +176,8 @@ class TaskSpaceController(Controller):
         After each step: ``det_j`` (det J for a square J, NaN otherwise),
         ``manipulability`` (sqrt(det(J Jᵀ))), ``saturated`` (any voltage clipped),
         ``saturation_ratio`` (delivered / commanded, ≤ 1), ``torque`` (commanded τ),
-        ``task_deficit`` (``v_sat − v`` for back-calculation anti-windup, else ``None``).
+        ``task_deficit`` (``v_sat − v`` for back-calculation anti-windup, else ``None``),
+        ``limit_codes`` (per joint, bits of :mod:`taskspace.limits`; zeros without limits).
     """
 
     def __init__(
@@ -165,6 +189,7 @@ class TaskSpaceController(Controller):
         joint_damping: float | Sequence[float] | np.ndarray = 0.0,
         motors: Sequence[DCMotor] | None = None,
         nullspace: Posture | None = None,
+        limits: bool | JointLimits = True,
     ) -> None:
         if not isinstance(pid, PID):
             raise ParameterError(f"pid must be a taskspace.PID, got {type(pid).__name__}")
@@ -180,6 +205,12 @@ class TaskSpaceController(Controller):
         if arm.task_dim > arm.nv:
             warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=2)
         self.gravity = bool(gravity)
+        self.limits = limits if isinstance(limits, JointLimits) else bool(limits)
+        self._shaper = _shaper(arm, self.limits)
+        self._events: list[tuple[int, np.ndarray]] = []
+        self._k = 0
+        self._effort_ratio = 1.0
+        self._d_tau: np.ndarray | None = None
         self.joint_damping = _joint_damping(joint_damping, arm.nv)
         self._damped = bool(np.any(np.asarray(self.joint_damping) > 0))
         self.motors = None if motors is None else list(motors)
@@ -210,7 +241,7 @@ class TaskSpaceController(Controller):
     def __repr__(self) -> str:
         return (
             f"TaskSpaceController({self.arm.name!r}, {self.pid!r}, mapping={self.mapping!r}, "
-            f"gravity={self.gravity})"
+            f"gravity={self.gravity}, limits={self.limits is not False})"
         )
 
     def set_arm(self, arm: Arm) -> None:
@@ -237,6 +268,7 @@ class TaskSpaceController(Controller):
                 f"build a new TaskSpaceController for a different arm or task"
             )
         self.arm = arm
+        self._shaper = _shaper(arm, self.limits)
 
     def reset(
         self,
@@ -307,6 +339,10 @@ class TaskSpaceController(Controller):
         self._deficit = None
         self._back_calculation = self.pid.anti_windup == "back_calculation"
         self._J = None
+        self._events = []
+        self._k = 0
+        self._effort_ratio = 1.0
+        self._d_tau = None
 
     def joint_torque(
         self, q: np.ndarray, v: np.ndarray, x: np.ndarray | None, ref: Any, dt: float
@@ -356,15 +392,41 @@ class TaskSpaceController(Controller):
             if self._null_kind == "dynamic" and not self._osc:
                 self._dyn = task_dynamics(arm, q, J)
             tau += self.nullspace.torque(arm, q, v, J, self._dyn, self._null_kind)
+        shaper = self._shaper
+        bias: Any = 0.0  # g(q) − D q̇: what the effort clip keeps (limits.LimitShaper.clip)
         if self.gravity:
-            tau += pin.computeGeneralizedGravity(model, data, q)
+            g = pin.computeGeneralizedGravity(model, data, q)
+            tau += g
+            if shaper is not None:
+                bias = g.copy()
         if self._damped:
             damping = self.joint_damping * v
             if self._osc and self._dyn is not None:  # self-motion only: no task acceleration
                 damping -= np.dot(self._dyn.Lam @ (damping @ self._dyn.MinvJt), J)
             tau -= damping
+            if shaper is not None:
+                bias = bias - damping
         self._J = J
+        if shaper is not None:
+            tau = self._limited(shaper, q, v, tau, bias, J, dt)
         self._tau = tau
+        return tau
+
+    def _limited(
+        self,
+        shaper: LimitShaper,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        bias: Any,
+        J: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """Limits (:class:`~taskspace.limits.LimitShaper`); records the effort clip."""
+        tau = shaper.shape(q, v, tau, J, dt)
+        wanted = tau.copy()
+        tau, self._effort_ratio = shaper.clip(tau, bias)
+        self._d_tau = tau - wanted if self._effort_ratio < 1.0 else None
         return tau
 
     def _check_x(self, x: Any) -> np.ndarray:
@@ -397,6 +459,11 @@ class TaskSpaceController(Controller):
             "saturation_ratio": self._ratio,
             "task_deficit": None if self._deficit is None else self._deficit.copy(),
             "torque": self._tau.copy(),
+            "limit_codes": (
+                np.zeros(self.arm.nv, np.int8)
+                if self._shaper is None
+                else self._shaper.codes.copy()
+            ),
             **self._extra_info,
         }
 
@@ -408,10 +475,39 @@ class TaskSpaceController(Controller):
     def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
         """One control period: joint torques [N·m] or motor voltages [V], shape (nv,)."""
         tau = self.joint_torque(meas.q, meas.v, meas.x, ref, dt)
+        shaper = self._shaper
+        if shaper is not None:
+            codes = shaper.codes
+            if codes.any():
+                self._events.append((self._k, codes.copy()))
+        self._k += 1
         motors = self._motor_arrays
         if motors is None:
+            if shaper is not None:
+                self._effort_saturation()
             return tau
         return self._voltage(tau, meas.v, motors)
+
+    def _effort_saturation(self) -> None:
+        """Anti-windup state after an effort clip of a torque-driven plant."""
+        ratio = self._effort_ratio
+        self._ratio = ratio
+        self._saturated = ratio < 1.0
+        self._deficit = None
+        if self._saturated and self._back_calculation and self._d_tau is not None:
+            self._deficit = self._map_back(self._d_tau)
+
+    def limit_activity(self, n: int) -> np.ndarray:
+        """Per-step limit codes (n, nv) of the last run (bits of :mod:`taskspace.limits`).
+
+        Row k is control step k since :meth:`reset` (0 where no limit acted); steps
+        beyond the run are 0.
+        """
+        out = np.zeros((n, self.arm.nv))
+        for k, codes in self._events:
+            if k < n:
+                out[k] = codes
+        return out
 
     def _voltage(self, tau: np.ndarray, v: np.ndarray, m: MotorArrays) -> np.ndarray:
         """``i* = (τ + N² Bm q̇)/(N Km)``, ``u = R i* + Kb N q̇``, clipped to ±max_voltage."""
@@ -428,11 +524,16 @@ class TaskSpaceController(Controller):
         if over.any():
             ratio = min(ratio, float(np.min(m.max_voltage[over] / mag[over])))
             np.clip(u, -m.max_voltage, m.max_voltage, out=u)
-        self._ratio = ratio
-        self._saturated = ratio < 1.0
+        effort = self._effort_ratio if self._shaper is not None else 1.0
+        self._ratio = min(ratio, effort)
+        self._saturated = self._ratio < 1.0
         self._deficit = None
         if self._saturated and self._back_calculation:
-            self._deficit = self._task_deficit(tau, u, v, m)
+            deficit = self._task_deficit(tau, u, v, m) if ratio < 1.0 else None
+            if effort < 1.0 and self._d_tau is not None:
+                extra = self._map_back(self._d_tau)
+                deficit = extra if deficit is None else deficit + extra
+            self._deficit = deficit
         return u
 
     def _task_deficit(
@@ -445,7 +546,10 @@ class TaskSpaceController(Controller):
         (``τ = J⁻¹ v``, J⁺, DLS) gives ``Δv = J Δτ``; Jᵀ (``τ = Jᵀ v``) gives the least
         squares ``Δv = (Jᵀ)⁺ Δτ``. The PID's back-calculation uses it at the next step.
         """
-        d_tau = m.torque_for_voltage(u, v) - tau
+        return self._map_back(m.torque_for_voltage(u, v) - tau)
+
+    def _map_back(self, d_tau: np.ndarray) -> np.ndarray:
+        """Δτ → task space: ``J Δτ`` after J⁻¹/J⁺/DLS, ``(Jᵀ)⁺ Δτ`` after Jᵀ."""
         J = self._J
         assert J is not None
         if self.mapping.inverts:

@@ -121,6 +121,12 @@ class SimulationWarning(TaskspaceWarning):
     """Something noteworthy happened during a simulation (saturation, sensor dropout, ...)."""
 
 
+class LimitWarning(SimulationWarning):
+    """A run met the arm's URDF joint limits: the message names the joints, the times and
+    the amounts (beyond a position limit, over the speed limit or effort, or held at a
+    limit by the controller)."""
+
+
 class ControlWarning(TaskspaceWarning):
     """The controller runs, but cannot do all it is asked (e.g. more task rows than joints)."""
 
@@ -161,6 +167,7 @@ __all__ = [
     "FrameNotFoundError",
     "IdentificationError",
     "IdentificationWarning",
+    "LimitWarning",
     "MappingError",
     "NonFiniteError",
     "NumericalError",

@@ -32,7 +32,7 @@ def joint_layout(model: pin.Model) -> list[dict[str, Any]]:
     for jid in range(1, model.njoints):
         j = model.joints[jid]
         short = j.shortname()
-        if "Unbounded" in short:
+        if (j.nq, j.nv) == (2, 1) and ("RUB" in short or "Unbounded" in short):
             kind, unit = "continuous", "rad"
         elif "Prismatic" in short:
             kind, unit = "prismatic", "m"

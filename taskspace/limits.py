@@ -5,31 +5,40 @@
 
 .. math:: \\tau_0 = T(J)\\,\\mathrm{PID}(e) + g(q) - D\\dot q
 
-into one that respects them, in three stages, every control period:
+into one that respects them, every control period, in three stages:
 
-1. **Position limits: a repulsive term.** In a zone of width
-   ``ρ_i = min(POSITION_ZONE · range_i, POSITION_ZONE_MAX)`` inside each limit, at a
-   distance ``d_i < ρ_i`` from it, a critically damped spring pushes the joint back:
+1. **Redundant arms: a repulsive term in the null space.** In a zone of width
+   ``ρ_i = min(POSITION_ZONE · range_i, POSITION_ZONE_MAX)`` inside each position limit,
+   at a distance ``d_i < ρ_i`` from it, a critically damped spring
+   ``τ_p,i = M_ii [±ω² (ρ_i − d_i) − 2ω q̇_i]`` (``±`` away from the limit,
+   ``ω = 1/(POSITION_PERIODS dt)``) is added through the task's null space,
+   ``Nᵀ τ_p`` with ``N = I − J⁺J``: it moves the joint away without disturbing the
+   task (the self-motion a redundant arm has). Non-redundant arms skip this stage.
+2. **Speed and position: an acceleration clamp (a brake).** Each joint gets a speed
+   window that shrinks near its position limits,
 
-   .. math:: \\tau_{p,i} = \\pm M_{ii}(q)\\,[\\omega^2(\\rho_i - d_i) - 2\\omega\\dot q_{\\to}]
+   .. math::
 
-   (``±`` away from the limit, ``q̇→ ≥ 0`` the speed towards it, ``ω = 1/(POSITION_PERIODS
-   dt)``, ``M_ii`` the model's joint inertia). The part of the task torque that pushes
-   the joint into the limit is scaled by ``d_i / ρ_i`` (zero at the limit). On a
-   *redundant* arm (nv > task rows) the spring acts through the null space of the task,
-   ``N^T τ_p`` with ``N = I − J⁺J``, while every joint is in the outer half of its zone;
-   it is blended into the full ``τ_p`` as the deepest joint crosses into the inner half
-   (``d < ρ/2``), where the joint limit wins over the task.
-2. **Speed limits: a brake.** Above ``VELOCITY_MARGIN · velocity_i`` the task torque that
-   accelerates the joint further is scaled down linearly (to zero at the limit) and a
-   brake ``−M_ii (|q̇_i| − VELOCITY_MARGIN v_i) sign(q̇_i) / (VELOCITY_PERIODS dt)`` is
-   added. The task command is not rescaled: the brake acts on the joints that are fast.
+      \\dot q_{i}^{max} = \\min\\left(v_i, \\frac{u_i - q_i}{T_p}\\right), \\qquad
+      \\dot q_{i}^{min} = \\max\\left(-v_i, \\frac{l_i - q_i}{T_p}\\right),
+
+   (``v_i`` the URDF velocity, ``l_i, u_i`` the position limits, ``T_p`` =
+   ``POSITION_TIME_PERIODS · dt``: a joint approaches its limit no faster than
+   exponentially and is pushed back from beyond it) and its acceleration is kept
+   within ``(q̇^{min/max} − q̇) / T_v`` (``T_v = VELOCITY_PERIODS · dt``). The model's
+   forward dynamics gives the acceleration ``q̈₀ = FD(q, q̇, τ)``; where it leaves the
+   window it is clipped and the torque recomputed by inverse dynamics,
+   ``τ = RNEA(q, q̇, clip(q̈₀))`` (exact on the model: only the clipped joints'
+   accelerations change). The task command itself is not rescaled: the joints that
+   would go too fast are braked.
 3. **Effort: saturation.** ``τ = clip(τ, −effort, effort)``; the controller hands the
    clipped share to the PID's anti-windup (as for motor voltages).
 
 Each stage that acts on a joint sets a bit in that joint's activity code of the step:
-:data:`EFFORT` (1), :data:`VELOCITY` (2), :data:`POSITION` (4) (``Result.limit_activity``).
-A limit missing from the URDF (effort or velocity ≤ 0, a continuous joint) is not applied.
+:data:`EFFORT` (1, torque clipped), :data:`VELOCITY` (2, acceleration clamped by the
+speed limit), :data:`POSITION` (4, by a position limit or the null-space term)
+(``Result.limit_activity``). A limit missing from the URDF (effort or velocity ≤ 0, a
+continuous joint) is not applied.
 """
 
 from __future__ import annotations
@@ -42,17 +51,17 @@ import numpy as np
 import pinocchio as pin
 
 EFFORT, VELOCITY, POSITION = 1, 2, 4
-"""Bits of a joint's limit-activity code: torque clipped, speed braked, position term."""
+"""Bits of a joint's limit-activity code: torque clipped, speed braked, position limit."""
 POSITION_ZONE = 0.1
-"""Width of the repulsive zone as a share of the joint's range."""
+"""Width of the null-space repulsive zone as a share of the joint's range."""
 POSITION_ZONE_MAX = 0.2
 """Largest zone width [rad or m]."""
 POSITION_PERIODS = 10.0
-"""``ω = 1 / (POSITION_PERIODS · dt)`` [rad/s] of the repulsive spring."""
-VELOCITY_MARGIN = 0.9
-"""Share of the velocity limit from which the brake acts."""
-VELOCITY_PERIODS = 4.0
-"""Time constant of the brake in control periods."""
+"""``ω = 1 / (POSITION_PERIODS · dt)`` [rad/s] of the null-space spring."""
+POSITION_TIME_PERIODS = 20.0
+"""``T_p`` in control periods: the time constant of the approach to a position limit."""
+VELOCITY_PERIODS = 2.0
+"""``T_v`` in control periods: how fast the clamp brings a speed back into its window."""
 
 
 def dof_limits(arm: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -159,7 +168,7 @@ class LimitShaper:
     Parameters
     ----------
     arm :
-        The model arm (joint inertias ``M_ii`` from its CRBA).
+        The model arm (forward and inverse dynamics, joint inertias).
     limits :
         The limits; default :meth:`JointLimits.from_arm`.
     """
@@ -178,100 +187,135 @@ class LimitShaper:
         self._lo, self._hi = lo[self._pos_v], hi[self._pos_v]
         self._lo_in, self._hi_in = self._lo + self._zone, self._hi - self._zone
         self._vel = limits.velocity
-        self._vel_on = bool(np.isfinite(self._vel).any())
-        self._vel_brake = VELOCITY_MARGIN * self._vel
+        self._neg_vel = -limits.velocity
+        self._lo_all = np.where(bounded, lo, -np.inf)
+        self._hi_all = np.where(bounded, hi, np.inf)
+        self._q_all = np.array(  # q index of each DOF (a continuous joint's cos: unbounded)
+            [_q_index(arm.model, i) for i in range(arm.nv)], dtype=int
+        )
         self._eff = limits.effort
         self._eff_on = bool(np.isfinite(self._eff).any())
+        self._on = bool(self._pos_v.size or np.isfinite(self._vel).any())
         self.redundant = arm.nv > arm.task_dim
         self.codes = np.zeros(arm.nv, dtype=np.int8)
+        self._data = arm.model.createData()
 
-    def shape(
-        self, q: np.ndarray, v: np.ndarray, tau_task: np.ndarray, tau: np.ndarray, J: Any, dt: float
-    ) -> np.ndarray:
-        """The limited torque; ``tau`` = ``tau_task`` + the other terms (modified in place).
+    def shape(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, J: Any, dt: float) -> np.ndarray:
+        """Stages 1 and 2 (module docstring) on ``tau``; :meth:`clip` applies stage 3.
 
-        Position and speed stages first (they change ``tau``); :meth:`clip` then applies
-        the effort limit. :attr:`codes` holds this step's activity bits per joint.
+        Returns the new torque (``tau`` itself when no limit acts). :attr:`codes` holds
+        this step's activity bits per joint.
         """
         codes = self.codes
         codes[:] = 0
-        theta = q[self._pos_q]
-        near = (theta < self._lo_in) | (theta > self._hi_in)
-        fast = np.abs(v) > self._vel_brake if self._vel_on else None
-        if not near.any() and (fast is None or not fast.any()):
+        if not self._on:
             return tau
-        M = pin.crba(self.arm.model, self.arm.data, q)
-        m_diag = np.diag(M).copy()
-        if fast is not None and fast.any():
-            self._brake(v, tau_task, tau, m_diag, fast, dt)
-        if near.any():
-            self._repel(theta, v, tau_task, tau, m_diag, near, J, dt)
-        return tau
+        model, data = self.arm.model, self._data
+        theta = q[self._q_all]  # joint angles (±inf bounds where a joint has none)
+        if self.redundant and J is not None and self._pos_v.size:
+            near = (theta[self._pos_v] < self._lo_in) | (theta[self._pos_v] > self._hi_in)
+            if near.any():
+                tau = tau + self._null_space_spring(q, theta[self._pos_v], v, near, J, dt)
+        inv_tp = 1.0 / (POSITION_TIME_PERIODS * dt)
+        v_max = np.minimum(self._vel, (self._hi_all - theta) * inv_tp)
+        v_min = np.maximum(self._neg_vel, (self._lo_all - theta) * inv_tp)
+        t_v = VELOCITY_PERIODS * dt
+        a = pin.aba(model, data, q, v, tau)
+        reach = v + t_v * a  # the speed the acceleration would reach in T_v
+        if not ((reach > v_max) | (reach < v_min)).any():  # the common case: one ABA
+            return tau
+        a_hi, a_lo = (v_max - v) / t_v, (v_min - v) / t_v
+        clamped, hit = self._clamp(q, v, tau, np.array(a), a_lo, a_hi)
+        by_position = (v_max < self._vel) | (v_min > self._neg_vel)
+        codes[hit & by_position] |= POSITION
+        codes[hit & ~by_position] |= VELOCITY
+        return np.array(pin.rnea(model, data, q, v, clamped))
 
-    def _brake(
+    def _clamp(
         self,
+        q: np.ndarray,
         v: np.ndarray,
-        tau_task: np.ndarray,
         tau: np.ndarray,
-        m_diag: np.ndarray,
-        fast: np.ndarray,
-        dt: float,
-    ) -> None:
-        """Speed stage: scale the accelerating task torque, add the brake (docstring)."""
-        i = np.flatnonzero(fast)
-        speed, sign = np.abs(v[i]), np.sign(v[i])
-        limit, start = self._vel[i], self._vel_brake[i]
-        push = tau_task[i] * sign > 0  # task torque accelerates the joint further
-        keep = np.clip((limit - speed) / (limit - start), 0.0, 1.0)
-        tau[i] -= np.where(push, (1.0 - keep) * tau_task[i], 0.0)
-        tau[i] -= m_diag[i] * (speed - start) * sign / (VELOCITY_PERIODS * dt)
-        self.codes[i] |= VELOCITY
+        a: np.ndarray,
+        a_lo: np.ndarray,
+        a_hi: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Accelerations with the joints outside their window held at its edge.
 
-    def _repel(
+        The joint furthest outside its window (relative to the window's width) is held
+        at the edge, as if braked; the other (free) joints move under their own commanded
+        torques, ``M_FF q̈_F = τ_F − h_F − M_FC q̈_C`` (``h = RNEA(q, q̇, 0)``); repeated
+        while a free joint is outside its window (at most nv times).
+        """
+        model, data = self.arm.model, self._data
+        held = np.zeros(self.arm.nv, dtype=bool)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = np.array(pin.rnea(model, data, q, v, np.zeros(self.arm.nv)))
+        scale = np.maximum(a_hi - a_lo, 1e-12)
+        for _ in range(self.arm.nv):
+            excess = np.where(held, 0.0, np.maximum(a - a_hi, a_lo - a) / scale)
+            worst = int(np.argmax(excess))
+            if excess[worst] <= 0.0:
+                break
+            held[worst] = True  # the joint furthest outside its window is braked first
+            a[worst] = min(max(a[worst], a_lo[worst]), a_hi[worst])
+            free = ~held
+            if not free.any():
+                break
+            rhs = tau[free] - h[free] - M[np.ix_(free, held)] @ a[held]
+            a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+        return np.clip(a, a_lo, a_hi), held
+
+    def _null_space_spring(
         self,
+        q: np.ndarray,
         theta: np.ndarray,
         v: np.ndarray,
-        tau_task: np.ndarray,
-        tau: np.ndarray,
-        m_diag: np.ndarray,
         near: np.ndarray,
-        J: Any,
+        J: np.ndarray,
         dt: float,
-    ) -> None:
-        """Position stage: gate the task torque into the limit, add the spring (docstring)."""
+    ) -> np.ndarray:
+        """``Nᵀ τ_p``: the repulsive spring of stage 1 through the task's null space."""
         k = np.flatnonzero(near)
         i = self._pos_v[k]
         low = theta[k] < self._lo_in[k]
-        away = np.where(low, 1.0, -1.0)  # direction of the push back
-        zone = self._zone[k]
+        away = np.where(low, 1.0, -1.0)
         d = np.where(low, theta[k] - self._lo[k], self._hi[k] - theta[k])
-        depth = np.clip(zone - d, 0.0, None)
-        toward = np.maximum(-away * v[i], 0.0)  # speed towards the limit
+        depth = np.clip(self._zone[k] - d, 0.0, None)
         omega = 1.0 / (POSITION_PERIODS * dt)
+        m_diag = np.diag(pin.crba(self.arm.model, self._data, q))
         spring = np.zeros(self.arm.nv)
-        spring[i] = away * m_diag[i] * (omega * omega * depth - 2.0 * omega * toward)
-        pushing = tau_task[i] * away < 0.0
-        gate = np.clip(d / zone, 0.0, 1.0)
-        tau[i] -= np.where(pushing, (1.0 - gate) * tau_task[i], 0.0)
-        if self.redundant and J is not None:
-            inner = float(np.max(np.clip(1.0 - 2.0 * d / zone, 0.0, 1.0)))  # 0 outer, 1 at limit
-            projected = spring - J.T @ (np.linalg.pinv(J.T) @ spring)  # Nᵀ τ_p, N = I − J⁺J
-            spring = projected + inner * (spring - projected)
-        tau += spring
+        spring[i] = m_diag[i] * (away * omega * omega * depth - 2.0 * omega * v[i])
         self.codes[i] |= POSITION
+        return spring - J.T @ (np.linalg.pinv(J.T) @ spring)  # Nᵀ τ_p, N = I − J⁺J
 
-    def clip(self, tau: np.ndarray) -> tuple[np.ndarray, float]:
-        """``clip(τ, ±effort)`` in place; the smallest delivered/commanded ratio (≤ 1)."""
+    def clip(self, tau: np.ndarray, bias: Any = 0.0) -> tuple[np.ndarray, float]:
+        """Effort saturation in place; the delivered share ``s`` (≤ 1) of ``τ − bias``.
+
+        The torque beyond ``bias`` (the controller's ``g(q) − D q̇``) is scaled by the
+        largest ``s ≤ 1`` that keeps every joint within ``±effort``,
+        ``τ = bias + s (τ − bias)``, so the joints' accelerations keep their direction
+        (an independent clip per joint would turn the arm's motion); whatever is still
+        beyond ``effort`` (``|bias| > effort``) is then clipped per joint.
+        """
         if not self._eff_on:
             return tau, 1.0
+        eff = self._eff
         mag = np.abs(tau)
-        over = mag > self._eff
+        over = mag > eff
         if not over.any():
             return tau, 1.0
-        ratio = float(np.min(self._eff[over] / mag[over]))
-        np.clip(tau, -self._eff, self._eff, out=tau)
+        b = np.broadcast_to(np.asarray(bias, dtype=float), tau.shape)
+        d = tau - b
+        with np.errstate(divide="ignore", invalid="ignore"):
+            room = np.where(d > 0, (eff - b) / d, np.where(d < 0, (-eff - b) / d, np.inf))
+        s = float(np.clip(np.min(room[over]), 0.0, 1.0))
+        new = b + s * d
+        np.clip(new, -eff, eff, out=new)
         self.codes[over] |= EFFORT
-        return tau, ratio
+        tau[:] = new
+        return tau, s
 
 
 def _q_index(model: pin.Model, iv: int) -> int:
@@ -286,10 +330,10 @@ __all__ = [
     "EFFORT",
     "POSITION",
     "POSITION_PERIODS",
+    "POSITION_TIME_PERIODS",
     "POSITION_ZONE",
     "POSITION_ZONE_MAX",
     "VELOCITY",
-    "VELOCITY_MARGIN",
     "VELOCITY_PERIODS",
     "JointLimits",
     "LimitShaper",

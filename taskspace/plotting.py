@@ -54,8 +54,9 @@ def plot_result(result: Result, path: str | Path | None = None) -> Figure:
     ax.plot(t, result.error_norm)
     ax.set_ylabel("‖e‖ task error")
     ax = axes[1, 0]
-    ax.plot(t, result.q, label=[f"q{k}" for k in range(result.q.shape[1])])
-    ax.set_ylabel("joint angle [rad]")
+    angles = result.angles()  # continuous joints as θ, not (cos θ, sin θ)
+    ax.plot(t, angles, label=joint_labels(result, angles.shape[1]))
+    ax.set_ylabel("joint angle [rad]" if result.q.shape == angles.shape else "joint angle θ [rad]")
     ax.legend(fontsize="small")
     ax = axes[1, 1]
     if np.isfinite(result.voltage).any():
@@ -86,6 +87,16 @@ def plot_result(result: Result, path: str | Path | None = None) -> Figure:
     return fig
 
 
+def joint_labels(result: Result, nv: int) -> list[str]:
+    """``"<joint name> [unit]"`` per degree of freedom (``meta["labels"]``), else ``q0 …``."""
+    labels = result.meta.get("labels")
+    labels = labels if isinstance(labels, dict) else {}
+    names, units = labels.get("v"), labels.get("v_units")
+    if isinstance(names, list) and isinstance(units, list) and len(names) == len(units) == nv:
+        return [f"{n} [{u}]" for n, u in zip(names, units, strict=True)]
+    return [f"q{k}" for k in range(nv)]
+
+
 def unwrap_rotation_vectors(r: np.ndarray) -> np.ndarray:
     """Rotation vectors (N, 3) made continuous in time, for plotting.
 
@@ -105,4 +116,4 @@ def unwrap_rotation_vectors(r: np.ndarray) -> np.ndarray:
     return out
 
 
-__all__ = ["plot_result", "unwrap_rotation_vectors"]
+__all__ = ["joint_labels", "plot_result", "unwrap_rotation_vectors"]

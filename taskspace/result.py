@@ -28,6 +28,7 @@ _ARRAYS = (
     "manipulability",
     "x_measured",
 )
+_OPTIONAL = ("limit_activity",)  # saved, and read when present (files before issue 12 lack it)
 
 
 @dataclass
@@ -59,7 +60,16 @@ class Result:
     x_measured :
         Task position the controller saw (camera), NaN on dropouts (K+1, task_dim).
     meta :
-        Run description (dt, substeps, integrator, arm name, …), JSON-serializable.
+        Run description (dt, substeps, integrator, arm name, URDF ``limits``,
+        ``joint_layout``, where the run ``stopped``, the largest condition number of J
+        ``max_condition``, …), JSON-serializable.
+    limit_activity :
+        Per control step and joint (K+1, nv), the bits of :mod:`taskspace.limits` the
+        controller set: 1 torque clipped at ``effort``, 2 speed braked, 4 pushed away
+        from a position limit (0: no limit acted; all 0 without controller limits).
+
+    :attr:`status` is the verdict on the run (:mod:`taskspace.verdict`): ``"ok"`` only
+    when it tracked within the documented tolerances.
     """
 
     t: np.ndarray
@@ -75,6 +85,7 @@ class Result:
     manipulability: np.ndarray
     x_measured: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
+    limit_activity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = len(self.t)
@@ -83,6 +94,35 @@ class Result:
             if arr.shape[:1] != (n,):
                 raise DimensionError(f"Result.{name} must have {n} rows (len(t)), got {arr.shape}")
             setattr(self, name, arr)
+        act = self.limit_activity
+        nv = self.v.shape[1] if self.v.ndim == 2 else 0
+        act = np.zeros((n, nv)) if act is None else np.asarray(act, dtype=float)
+        if act.shape != (n, nv):
+            raise DimensionError(
+                f"Result.limit_activity must have shape ({n}, {nv}) (len(t), nv), got {act.shape}"
+            )
+        self.limit_activity = act
+
+    @property
+    def status(self) -> str:
+        """The verdict: ``"ok"`` (tracked), ``"not converged"``, ``"diverged"``,
+        ``"singular"``, ``"limit violated"``, ``"overspeed"`` or ``"saturated"``
+        (definitions and tolerances in :mod:`taskspace.verdict`)."""
+        return self.verdict().status
+
+    def verdict(self) -> Any:
+        """:class:`taskspace.verdict.Verdict`: the status, the numbers behind it and,
+        for a failed run, the likely cause."""
+        from .verdict import verdict
+
+        return verdict(self)
+
+    def angles(self) -> np.ndarray:
+        """Joint angles (K+1, nv) [rad, m]: ``q`` with each continuous joint's
+        ``(cos θ, sin θ)`` as ``θ`` (:mod:`taskspace.joints`); ``q`` itself when nq = nv."""
+        from .verdict import angles_of
+
+        return angles_of(self)
 
     def __len__(self) -> int:
         return len(self.t)
@@ -113,7 +153,8 @@ class Result:
     def truncated(self, n: int) -> Result:
         """The first ``n`` samples."""
         kw: dict[str, Any] = {name: getattr(self, name)[:n] for name in _ARRAYS}
-        return Result(**kw, meta=dict(self.meta))
+        assert self.limit_activity is not None
+        return Result(**kw, meta=dict(self.meta), limit_activity=self.limit_activity[:n])
 
     # ------------------------------------------------------------------ files
     def save(self, path: str | Path) -> Path:
@@ -131,7 +172,7 @@ class Result:
         path = Path(path)
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
-        return result_files.write_npz(self, path, _ARRAYS)
+        return result_files.write_npz(self, path, (*_ARRAYS, *_OPTIONAL))
 
     @classmethod
     def load(cls, path: str | Path, *, max_bytes: int = result_files.MAX_BYTES) -> Result:
@@ -148,7 +189,7 @@ class Result:
             or claims more memory than ``max_bytes``.
         """
         path = Path(path)
-        kw, meta = result_files.load_arrays(path, _ARRAYS, max_bytes)
+        kw, meta = result_files.load_arrays(path, _ARRAYS, max_bytes, optional=_OPTIONAL)
         try:
             return cls(**kw, meta=meta)
         except DimensionError as err:

@@ -126,7 +126,22 @@ def columns(result: Result, arrays: tuple[str, ...]) -> dict[str, np.ndarray]:
         else:
             for k, label in enumerate(labels[name]):
                 cols[label] = arr[:, k]
+        if name == "q" and result.q.shape[1] != result.v.shape[1]:
+            cols.update(_angle_columns(result))  # continuous joints: θ next to (cos θ, sin θ)
     return cols
+
+
+def _angle_columns(result: Result) -> dict[str, np.ndarray]:
+    """``angle.<joint> [rad]`` columns (:meth:`Result.angles`) of an arm with nq ≠ nv."""
+    theta = result.angles()
+    labels = result.meta.get("labels")
+    labels = labels if isinstance(labels, dict) else {}
+    names, units = labels.get("v"), labels.get("v_units")
+    nv = theta.shape[1]
+    if not (isinstance(names, list) and isinstance(units, list) and len(names) == len(units) == nv):
+        names, units = [str(k) for k in range(nv)], ["rad"] * nv
+    pairs = zip(names, units, strict=True)
+    return {f"angle.{n} [{u}]": theta[:, k] for k, (n, u) in enumerate(pairs)}
 
 
 def write_csv(result: Result, path: Path, arrays: tuple[str, ...]) -> Path:
@@ -209,9 +224,11 @@ def _member_bytes(zf: zipfile.ZipFile, member: zipfile.ZipInfo, path: Path) -> i
 
 
 def load_arrays(
-    path: Path, arrays: tuple[str, ...], max_bytes: int = MAX_BYTES
+    path: Path, arrays: tuple[str, ...], max_bytes: int = MAX_BYTES, optional: tuple[str, ...] = ()
 ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-    """The series and the ``meta`` dict of a ``.npz`` written by :func:`write_npz`."""
+    """The series and the ``meta`` dict of a ``.npz`` written by :func:`write_npz`.
+
+    ``optional`` series are read when the file has them (older files may not)."""
     _refuse_non_zip(path)
     try:
         with zipfile.ZipFile(path) as zf:
@@ -222,6 +239,8 @@ def load_arrays(
                     f"{str(path)!r} is not a taskspace Result file: missing {missing[0]!r}"
                     + (f" (and {len(missing) - 1} more)" if len(missing) > 1 else "")
                 )
+            present = [n for n in optional if f"{n}.npy" in members]
+            arrays = (*arrays, *present)
             wanted = [*arrays, *(["meta"] if "meta.npy" in members else [])]
             total = sum(_member_bytes(zf, members[f"{n}.npy"], path) for n in wanted)
             if total > max_bytes:

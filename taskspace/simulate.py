@@ -29,7 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._bounds import MAX_SAMPLES, allocate, check_run_size, sample_references
-from ._run_report import warn_about_run
+from ._run_report import condition_meta, run_meta, warn_about_run
 from ._validation import positive
 from .controller_base import Controller, Measurement
 from .errors import (
@@ -197,7 +197,12 @@ def simulate(
             integrator=integrator,
         ),
     }
+    meta.update(run_meta(plant, run.raised, run.failure))
     result = log.result(last + 1, meta)
+    result.meta.update(condition_meta(log.kinematics.condition[: len(result)], dt))
+    activity = getattr(controller, "limit_activity", None)
+    if callable(activity):
+        result.limit_activity = np.asarray(activity(len(result)), dtype=float)
     warn_about_run(
         result,
         None if plant.motor_arrays is None else plant.motor_arrays.max_voltage,
@@ -302,6 +307,8 @@ class _TaskKinematics:
         index = arm.rows.index
         self.index, self.square = index, m == nv
         self.det_j, self.manipulability = np.full(n, np.nan), np.full(n, np.nan)
+        self.condition = np.full(n, np.nan)  # σ_max/σ_min of J (of its nonzero part if m > nv)
+        self.wide = m > nv
         self.frame_jacobians = J6 = np.empty((size, 6, nv))
         rows_of = J6[:, :, 0] if nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
         self.start = 0
@@ -339,8 +346,14 @@ class _TaskKinematics:
         Js = self.frame_jacobians[: end - start][:, self.index]
         if self.square:
             self.det_j[start:end] = np.linalg.det(Js)
-        gram = np.linalg.det(Js @ Js.transpose(0, 2, 1))
+        JJt = Js @ Js.transpose(0, 2, 1)
+        gram = np.linalg.det(JJt)
         self.manipulability[start:end] = np.sqrt(np.maximum(gram, 0.0))
+        small = Js.transpose(0, 2, 1) @ Js if self.wide else JJt
+        lam = np.linalg.eigvalsh(small)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            kappa = np.sqrt(lam[:, -1] / np.maximum(lam[:, 0], 0.0))
+        self.condition[start:end] = np.where(np.isfinite(kappa), kappa, np.inf)
 
     def finish(self, n: int) -> None:
         """Compute the measures of the samples ``start … n-1`` (the last block)."""

@@ -13,6 +13,7 @@ import pytest
 import taskspace as ts
 from taskspace.cli import main
 from taskspace.cli.identify import read_samples_csv
+from taskspace.verdict import STATUSES
 
 
 def run(*argv: str) -> int:
@@ -180,7 +181,9 @@ def test_compare(tmp_path, elsewhere, capsys):
     )
     rows = list(csv.reader((out / "compare.csv").open()))
     assert rows[0][0] == "mapping" and [r[0] for r in rows[1:]] == ["inverse", "transpose"]
-    assert rows[1][-1].startswith("refused") and rows[2][-1] == "ok"
+    assert rows[0][-2:] == ["status", "message"]
+    assert rows[1][-2].startswith("refused") and rows[2][-2] in STATUSES, rows[2]
+    assert rows[2][-1]  # the numbers behind the status
     assert "| transpose |" in (out / "compare.md").read_text()
 
 
@@ -336,7 +339,8 @@ def test_bad_csv_exit_2(tmp_path, capsys):
 def test_runtime_failures_exit_1(tmp_path, capsys):
     out = str(tmp_path / "o")
     # a simulation that diverges (absurd gain) is a failure of the run, not of the command line
-    assert run("simulate", "--two-link", "--kp", "1e9", "--duration", "0.3", "--out", out) == 1
+    argv = ["simulate", "--two-link", "--kp", "1e9", "--duration", "0.3", "--no-limits"]
+    assert run(*argv, "--out", out) == 1
     assert "diverged" in _one_line_error(capsys)
     # q2 = 0 in every sample: only l1 + l2 is seen (eq. 11-12)
     q = np.column_stack([np.linspace(0.0, 1.0, 8), np.zeros(8)])
@@ -477,6 +481,7 @@ def test_auto_joint_damping_is_stable_at_dt():
 
 def test_divergence_hint_names_cli_options(tmp_path, capsys):
     argv = ["simulate", "--example", "so101", "--joint-damping", "1", "--duration", "0.1"]
+    argv.append("--no-limits")  # the limits' brake keeps this run from blowing up
     assert run(*argv, "--quiet", "--out", str(tmp_path)) == 1
     err = _one_line_error(capsys)
     assert "diverged" in err and "--dt" in err and "--joint-damping" in err
@@ -499,7 +504,7 @@ def test_compare_two_link_starts_near_not_at_the_singularity(tmp_path):
     argv = ["compare", "--two-link", "--mapping", "inverse", "--duration", "0.5", "--quiet"]
     assert run(*argv, "--out", str(tmp_path)) == 0
     row = next(csv.DictReader((tmp_path / "compare.csv").open()))
-    assert row["status"] == "ok"  # J⁻¹ used to stop at t = 0 (neutral q2 = 0)
+    assert row["status"] not in ("singular", "diverged"), row  # J⁻¹ used to stop at t = 0
     assert 0 < float(row["min_manipulability"]) < 0.5
 
 
@@ -729,7 +734,7 @@ def test_compare_defaults_do_not_diverge_on_light_arms(robot, tmp_path):
     )
     rows = list(csv.DictReader((tmp_path / "compare.csv").open()))
     assert [r["mapping"] for r in rows] == ["pinv", "dls", "transpose"]
-    assert all(r["status"] == "ok" for r in rows)
+    assert all(r["status"] not in ("diverged", "singular") for r in rows), rows
 
 
 def test_joint_damping_stays_below_a_tenth_of_the_task_damping():
@@ -854,7 +859,7 @@ def test_compare_marks_rows_whose_error_cannot_converge(tmp_path, capsys):
     assert len(rows) == 3  # pinv, dls, transpose (J⁻¹ needs a square J)
     for row in rows:
         assert float(row["final_error"]) > 0.1 * float(row["peak_error"])
-        assert row["status"].startswith("not converged") and "6×2" in row["status"]
+        assert row["status"] == "not converged" and "6×2" in row["message"]
 
 
 def test_compare_with_every_mapping_refused_exits_1(tmp_path, capsys):

@@ -30,8 +30,11 @@ def test_panda_position_rows(panda):
     assert "inverse" not in panda.results
     for name in ("pinv", "dls", "transpose"):
         r = rows[name]
-        assert r.status == "ok", r.status
-        for field in COLUMNS[1:-1]:
+        # out and back in 1 s is faster than panda's 2.175 rad/s: the controller brakes
+        assert r.status in ("ok", "limited"), r.message
+        if r.status == "limited":
+            assert "panda_joint" in r.message and "% of the run" in r.message
+        for field in COLUMNS[1:-2]:
             assert math.isfinite(getattr(r, field)), (name, field)
         assert 0.0 < r.rms_error <= r.peak_error < 0.2
         assert r.us_per_step > 0.0
@@ -73,11 +76,23 @@ def test_ur5_pose_all_four_run():
     comp = compare_mappings("ur5", "pose", duration=0.5)
     assert comp.task == "pose (6×6)"
     for r in comp.rows:
-        assert r.status == "ok", (r.mapping, r.status)
+        assert r.status in ("ok", "limited", "saturated", "not converged"), (r.mapping, r.message)
+        assert r.status != "ok" or r.final_error < 0.05 * max(r.peak_error, 0.02), r.message
         assert math.isfinite(r.peak_error)
     md = comp.to_markdown()
     for name in MAPPINGS:
         assert f"| {name} |" in md
+
+
+def test_without_limits_the_fast_path_breaks_them(panda):
+    """The same run with limits=False: panda's limits are exceeded, and it is not ok."""
+    free = compare_mappings("panda", "position", ("dls",), duration=1.0, limits=False)
+    row = free.rows[0]
+    limited = {r.mapping: r for r in panda.rows}["dls"]
+    assert row.peak_joint_speed > 1.1 * 2.175 > limited.peak_joint_speed / 1.1
+    assert row.status in ("overspeed", "limit violated"), row.message  # either is first
+    assert "limit" in row.message and row.mapping in free.results
+    assert free.results["dls"].verdict().details["limits"]["speed_ratio"].max() > 1.1
 
 
 def test_link_errors_change_the_outcome():

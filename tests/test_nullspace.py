@@ -48,7 +48,8 @@ def test_dynamic_posture_leaves_the_task_acceleration_unchanged(
         ref = ts.Reference(x + 0.01, np.zeros(3), np.zeros(3))
         accel = []
         for null in (None, posture):
-            ctrl = ts.TaskSpaceController(panda, pid, mapping=mapping, nullspace=null)
+            # limits=False: the invariant is the posture's; the limits' brake may act on q̈
+            ctrl = ts.TaskSpaceController(panda, pid, mapping, nullspace=null, limits=False)
             ctrl.reset(ts.Plant(panda))
             tau = ctrl.step(ts.Measurement(0.0, q, v, x), ref, 1e-3)
             accel.append(panda.forward_dynamics(q, v, tau))
@@ -84,7 +85,8 @@ def test_kinematic_posture_moves_no_task_coordinate(panda: ts.Arm) -> None:
     ref = ts.Reference(x + 0.01, np.zeros(3), np.zeros(3))
     taus = []
     for null in (None, ts.Posture(Q0 + 0.3, 30.0, 4.0)):
-        ctrl = ts.TaskSpaceController(panda, ts.PID(50.0, 0.0, 5.0), mapping="dls", nullspace=null)
+        pid = ts.PID(50.0, 0.0, 5.0)  # limits=False: the posture torque alone
+        ctrl = ts.TaskSpaceController(panda, pid, "dls", nullspace=null, limits=False)
         assert null is None or ctrl._null_kind == "kinematic"
         ctrl.reset(ts.Plant(panda))
         taus.append(ctrl.step(ts.Measurement(0.0, q, v, x), ref, 1e-3))

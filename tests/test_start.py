@@ -119,3 +119,49 @@ def test_compare_on_continuous_joints_does_not_crash() -> None:
     comp = compare_mappings(arm, mappings=["pinv", "transpose"], duration=0.2)
     for row in comp.rows:
         assert np.isfinite(row.peak_error) and np.isfinite(row.peak_joint_speed), row
+
+
+def test_continuous_joint_run_in_angles(tmp_path: Path) -> None:
+    """CSV and plot show θ with joint names; Result.angles() is atan2 of the (cos, sin) pair."""
+    import csv
+
+    arm = ts.Arm.from_example("double_pendulum_continuous", task="xy")
+    q0 = arm.q_from_angles([2.5, -0.4])  # past π/2: cos < 0
+    ctrl = ts.TaskSpaceController(arm, ts.gains.suggest(arm, "transpose", dt=1e-3))
+    res = ts.simulate(ts.Plant(arm), ctrl, arm.task_position(q0), 0.05, 1e-3, q0=q0)
+    theta = res.angles()
+    assert theta.shape == (len(res), 2)
+    np.testing.assert_allclose(theta[:, 0], np.arctan2(res.q[:, 1], res.q[:, 0]))
+    np.testing.assert_allclose(theta[0], [2.5, -0.4], atol=1e-12)
+    header = next(csv.reader(res.to_csv(tmp_path / "run.csv").open()))
+    assert "angle.joint1 [rad]" in header and "angle.joint2 [rad]" in header
+    fig = res.plot()
+    labels = [t.get_text() for t in fig.axes[2].get_legend().get_texts()]
+    assert labels == ["joint1 [rad]", "joint2 [rad]"]
+
+
+@pytest.mark.slow
+def test_compare_and_sweep_on_gen3_and_iiwa_urdf_files() -> None:
+    """Continuous joints (Gen3, nq = 11) and a URDF file without a preset start (iiwa14)."""
+    from taskspace.studies.sweep import sweep
+    from taskspace.verdict import STATUSES
+
+    for path, ee in ((GEN3, "gen3_end_effector_link"), (IIWA, None)):
+        arm = _load(path, ee=ee)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            comp = compare_mappings(arm, mappings=["dls"], duration=3.0)
+        assert conditioning(arm, comp.q0) > 0.05  # not the singular straight-up neutral
+        for row in comp.rows:
+            assert row.status in STATUSES and row.status != "diverged", row
+            assert row.final_error < 0.05, row
+        specs = [
+            RunSpec(arm=str(path), ee=ee, mapping="dls", duration=0.5, link_error=e)
+            for e in (0.0, 0.02)
+        ]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            res = sweep(specs, scheduler="serial", out=None)
+        for row in res.rows:
+            assert row["status"] in STATUSES and not row["diverged"], row
+            assert row["max_error"] < 0.05, row

@@ -23,6 +23,7 @@ from taskspace.cli.sweep import add_sweep_parser, run_sweep_command
 from taskspace.errors import ParameterError, SimulationWarning
 from taskspace.studies.sweep import load_rows, sweep, sweep_grid
 from taskspace.studies.sweep_run import RunSpec, length_scales, run_spec
+from taskspace.verdict import STATUSES
 
 PAPER_GAINS = (2000.0, 10000.0, 100.0)
 TIMING = ("wall_time", "sim_rate")
@@ -115,7 +116,8 @@ def test_link_errors_scale_the_true_arm_and_start_it_off_the_path() -> None:
         dl[0] * math.cos(q1) + dl[1] * math.cos(q1 + q2),
         dl[0] * math.sin(q1) + dl[1] * math.sin(q1 + q2),
     )
-    assert row["status"] == "ok" and row["samples"] == 201
+    assert not row["diverged"] and row["samples"] == 201
+    assert row["status"] in STATUSES and row["message"]  # 0.2 s of the path: a verdict with numbers
     assert row["max_error"] >= offset - 1e-12
     exact = run_spec(RunSpec(duration=0.2, gains=PAPER_GAINS))
     assert exact["max_error"] < offset  # ε = 0: no start offset, only tracking error
@@ -417,7 +419,7 @@ def test_table_plot_and_cli(tmp_path: Path) -> None:
     )
     assert run_sweep_command(args) == 0
     res = ts.SweepResult.load(tmp_path / "sweep.jsonl")
-    assert len(res) == 8 and all(r["status"] == "ok" for r in res)
+    assert len(res) == 8 and all(r["status"] in STATUSES and not r["diverged"] for r in res)
     assert (tmp_path / "sweep.png").stat().st_size > 0
     table = res.table(value="rms_error")
     assert "inverse" in table and "transpose" in table and "median rms_error" in table

@@ -208,6 +208,15 @@ JOINT_DAMPING_HELP = (
 )
 
 
+def add_limits_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--no-limits",
+        action="store_true",
+        help="let the controller ignore the URDF's effort, velocity and position limits "
+        "(default: it respects them; see TaskSpaceController(limits=...))",
+    )
+
+
 def add_joint_damping_option(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--joint-damping", type=float, default=None, metavar="D", help=JOINT_DAMPING_HELP

@@ -18,6 +18,7 @@ from ._common import (
     HelpFormatter,
     Renamed,
     add_joint_damping_option,
+    add_limits_option,
     add_motors_option,
     add_output_options,
     add_placement_std_option,
@@ -73,6 +74,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
     add_motors_option(p)
     add_joint_damping_option(p)
+    add_limits_option(p)
     add_output_options(p, "compare")
     p.set_defaults(func=run)
     return p
@@ -108,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
     print(comp.to_markdown())
     print(f"wrote {md}\nwrote {path}")
     if all(row.status.startswith("refused") for row in comp.rows):
-        reasons = "; ".join(f"{row.mapping} {row.status}" for row in comp.rows)
+        reasons = "; ".join(f"{row.mapping} {row.status} {row.message}" for row in comp.rows)
         reasons = cli_syntax(reasons)
         return fail(1, f"no mapping ran: {reasons}")
     return 0
@@ -128,4 +130,5 @@ def _compare(args: argparse.Namespace, arm: Any, mappings: Sequence[str]) -> Any
         motors=args.motors == "on",
         joint_damping=args.joint_damping,
         progress=show_progress(args),
+        limits=not args.no_limits,
     )

@@ -17,6 +17,7 @@ from ._common import (
     TRAJECTORY_CHOICES,
     HelpFormatter,
     add_joint_damping_option,
+    add_limits_option,
     add_motors_option,
     add_output_options,
     add_placement_std_option,
@@ -98,6 +99,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--kd", type=float, help="override K_D (N·s/m with transpose, N·m·s/rad otherwise)"
     )
     add_joint_damping_option(p)
+    add_limits_option(p)
     p.add_argument(
         "--meshcat", action="store_true", help="show the run live in meshcat (prints the URL)"
     )
@@ -136,7 +138,9 @@ def run(args: argparse.Namespace) -> int:
         if args.joint_damping is None
         else args.joint_damping
     )
-    ctrl = TaskSpaceController(arm, pid, mapping=args.mapping, gravity=True, joint_damping=damping)
+    ctrl = TaskSpaceController(
+        arm, pid, mapping=args.mapping, joint_damping=damping, limits=not args.no_limits
+    )
     x0 = true_arm.task_position(q0)
     traj = default_trajectory(args.trajectory, arm, x0, args.size, args.duration, q0)
     warn_unreachable(arm, traj, args.duration)
@@ -169,6 +173,8 @@ def run(args: argparse.Namespace) -> int:
         f"peak error {res.max_error():.4g}, RMS error {res.rms_error():.4g}, "
         f"final error {res.error_norm[-1]:.4g} (task units: m, rad)"
     )
+    verdict = res.verdict()
+    print(f"status: {verdict.status} — {verdict.message}")
     for f in files:
         print(f"wrote {f}")
     return 0

@@ -297,10 +297,8 @@ def run_sweep_command(args: argparse.Namespace) -> int:
         by.insert(1, "gains")
     print(res.table(by, args.value))
     status = [r.get("status") for r in res.rows]
-    print(
-        f"{len(status)} runs: {status.count('ok')} ok, {status.count('diverged')} diverged, "
-        f"{status.count('failed')} failed"
-    )
+    counts = {k: status.count(k) for k in dict.fromkeys(["ok", "diverged", "failed", *status])}
+    print(f"{len(status)} runs: " + ", ".join(f"{v} {k}" for k, v in counts.items()))
     print(f"wrote {rows_path.resolve()}")
     failed = [r for r in res.rows if r.get("status") == "failed"]
     if failed and len(failed) == len(res.rows):

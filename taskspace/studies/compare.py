@@ -69,6 +69,7 @@ COLUMNS: tuple[str, ...] = (
     "min_manipulability",
     "us_per_step",
     "status",
+    "message",
 )
 """Fields of :class:`CompareRow`."""
 
@@ -86,7 +87,8 @@ class CompareRow(NamedTuple):
     peak_joint_speed: float  #: max |q̇_i| over joints and time [rad/s]
     min_manipulability: float  #: min_k sqrt(det(J Jᵀ)) of the true arm
     us_per_step: float  #: median wall-clock time of controller.step [µs]
-    status: str  #: "ok" or what went wrong
+    status: str  #: Result.status of the run (taskspace.verdict), or "refused: …"
+    message: str = ""  #: the numbers behind the status and, if it failed, the likely cause
 
 
 class Comparison(NamedTuple):
@@ -105,10 +107,13 @@ class Comparison(NamedTuple):
             "| mapping | KP | KI | KD | peak ‖e‖ | RMS ‖e‖ | final ‖e‖ | peak \\|q̇\\| [rad/s] "
             "| min manipulability | controller [µs/step] | status |"
         )
-        lines = [f"Arm {self.arm}, task {self.task}", "", head, "|" + "---|" * len(COLUMNS)]
+        lines = [f"Arm {self.arm}, task {self.task}", "", head, "|" + "---|" * (len(COLUMNS) - 1)]
         for r in self.rows:
-            cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in r]
+            cells = [f"{v:.4g}" if isinstance(v, float) else str(v) for v in r[:-1]]
             lines.append("| " + " | ".join(cells) + " |")
+        notes = [f"- {r.mapping}: {r.message}" for r in self.rows if r.message]
+        if notes:
+            lines += ["", *notes]
         return "\n".join(lines) + "\n"
 
 
@@ -125,6 +130,11 @@ class _TimedController(Controller):
         self.inner.reset(plant)
         self.output = self.inner.output
         self.times.clear()
+
+    def limit_activity(self, n: int) -> np.ndarray | None:
+        """The inner controller's per-step limit codes (``Result.limit_activity``)."""
+        inner = getattr(self.inner, "limit_activity", None)
+        return inner(n) if callable(inner) else None
 
     def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
         self.last_t = meas.t
@@ -234,6 +244,7 @@ def compare_mappings(
     joint_damping: float | None = None,
     singular_fraction: float = 0.1,
     progress: bool | Callable[[str], None] = False,
+    limits: bool = True,
 ) -> Comparison:
     """Run every mapping on one scenario (module docstring) and tabulate the outcome.
 
@@ -272,6 +283,13 @@ def compare_mappings(
         How near the singularity the default path goes (see :func:`near_singular_configuration`).
     progress :
         ``True`` for a tqdm bar over the mappings, or a callable receiving one line per run.
+    limits :
+        The controllers respect the URDF's effort, velocity and position limits
+        (``TaskSpaceController(limits=...)``, :mod:`taskspace.limits`).
+
+    Each row's ``status`` is the run's :attr:`Result.status <taskspace.Result.status>`
+    (:mod:`taskspace.verdict`: ``"ok"`` only when it tracked) and ``message`` the numbers
+    behind it.
     """
     model = Arm.from_example(arm, task=task) if isinstance(arm, str) else arm
     if not mappings:
@@ -292,7 +310,17 @@ def compare_mappings(
     with progress_reporter(progress, len(mappings), "compare") as report:
         for name in mappings:
             row, res = _run(
-                model, true_arm, name, traj, start, n * dt, dt, drive, bandwidth, joint_damping
+                model,
+                true_arm,
+                name,
+                traj,
+                start,
+                n * dt,
+                dt,
+                drive,
+                bandwidth,
+                joint_damping,
+                limits,
             )
             rows.append(row)
             if res is not None:
@@ -308,10 +336,10 @@ def _task_label(arm: Arm) -> str:
 
 
 def _failed(
-    name: str, status: str, gains: tuple[float, float, float] = (np.nan,) * 3
+    name: str, status: str, gains: tuple[float, float, float] = (np.nan,) * 3, message: str = ""
 ) -> CompareRow:
     nan = float("nan")
-    return CompareRow(name, *gains, nan, nan, nan, nan, nan, nan, status)
+    return CompareRow(name, *gains, nan, nan, nan, nan, nan, nan, status, message)
 
 
 def _run(
@@ -325,6 +353,7 @@ def _run(
     motors: list[DCMotor] | None,
     bandwidth: float,
     joint_damping: float | None,
+    limits: bool = True,
 ) -> tuple[CompareRow, Result | None]:
     try:
         pid = suggest(model, name, motors=motors, dt=dt, bandwidth=bandwidth)
@@ -335,23 +364,27 @@ def _run(
     if joint_damping is None:  # per mapping: it depends on this mapping's gains
         joint_damping = suggested_joint_damping(model, dt, q0, motors=motors, pid=pid, mapping=name)
     ctrl = _TimedController(
-        TaskSpaceController(model, pid, mapping=name, gravity=True, joint_damping=joint_damping)
+        TaskSpaceController(
+            model, pid, mapping=name, gravity=True, joint_damping=joint_damping, limits=limits
+        )
     )
     plant = Plant(true_arm, motors=motors)
-    status = "ok"
+    res: Result | None
     try:
         res = simulate(plant, ctrl, traj, duration=duration, dt=dt, q0=q0)
-    except SimulationError as err:
-        if err.result is None or len(err.result) < 2:
-            return _failed(name, f"diverged: {err}", gains), None
-        res, status = err.result, f"diverged at t = {err.time:.3g} s"
-    except (SingularJacobianError, MappingError) as err:
-        msg = f"stopped at t = {ctrl.last_t:.3g} s: {type(err).__name__}: {err}"
-        return _failed(name, msg, gains), None
+    except (SimulationError, SingularJacobianError, MappingError) as err:
+        res = getattr(err, "result", None)
+        if res is None or len(res) < 2:
+            status = "diverged" if isinstance(err, SimulationError) else "singular"
+            msg = f"stopped at t = {ctrl.last_t:.3g} s: {type(err).__name__}: {err}"
+            return _failed(name, status, gains, msg), None
     us = 1e6 * float(np.median(ctrl.times)) if ctrl.times else float("nan")
+    verdict = res.verdict()
+    status, message = verdict.status, verdict.message
     m, n = model.task_dim, model.nv
-    if status == "ok" and m > n and res.error_norm[-1] > 0.1 * res.max_error():
-        status = f"not converged: J is {m}×{n}, at most {n} of {m} task directions controlled"
+    if m > n and status in ("ok", "not converged") and res.error_norm[-1] > 0.1 * res.max_error():
+        status = "not converged"  # the rows J cannot move keep their error
+        message += f"; J is {m}×{n}: at most {n} of {m} task directions are controlled"
     row = CompareRow(
         name,
         kp,
@@ -364,6 +397,7 @@ def _run(
         float(np.min(res.manipulability)),
         us,
         status,
+        message,
     )
     return row, res
 

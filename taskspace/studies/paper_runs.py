@@ -227,7 +227,11 @@ def make_controller(model: Arm, spec: RunSpec) -> tuple[Controller, TaskSpaceCon
     case, reading = CASE_BY_KEY[spec.case], READING_BY_KEY[spec.reading]
     pid = PID(case.kp, case.ki, case.kd)
     motors = [DCMotor.paper_default()] * 2  # the plant's own: the motor model is exact
-    ctrl = TaskSpaceController(model, pid, case.mapping, gravity=reading.gravity, motors=motors)
+    # the paper's controller knows no joint limits (the two-link URDF's effort/velocity are
+    # placeholders; the motors' voltage rails are the paper's limit): limits=False
+    ctrl = TaskSpaceController(
+        model, pid, case.mapping, gravity=reading.gravity, motors=motors, limits=False
+    )
     return (VoltageIsU(ctrl) if reading.voltage == "u" else ctrl), ctrl
 
 

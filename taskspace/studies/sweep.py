@@ -420,9 +420,8 @@ class SweepResult:
         return iter(self.rows)
 
     def __repr__(self) -> str:
-        counts = {
-            s: sum(r.get("status") == s for r in self.rows) for s in ("ok", "diverged", "failed")
-        }
+        seen = [r.get("status") for r in self.rows]
+        counts = {s: seen.count(s) for s in dict.fromkeys(["ok", "diverged", "failed", *seen])}
         return (
             f"SweepResult({len(self)} runs, "
             + ", ".join(f"{v} {k}" for k, v in counts.items())
@@ -454,7 +453,7 @@ class SweepResult:
             groups, key=lambda k: tuple((v is None, str(v) if isinstance(v, str) else v) for v in k)
         ):
             rs = groups[key]
-            good = [r[value] for r in rs if r.get("status") == "ok" and r.get(value) is not None]
+            good = [r[value] for r in rs if not _bad(r) and r.get(value) is not None]
             q = np.percentile(good, [50, 10, 90]) if good else [math.nan] * 3
             out.append(
                 {
@@ -463,7 +462,7 @@ class SweepResult:
                     "median": float(q[0]),
                     "p10": float(q[1]),
                     "p90": float(q[2]),
-                    "bad": sum(r.get("status") != "ok" for r in rs) / len(rs),
+                    "bad": sum(_bad(r) for r in rs) / len(rs),
                 }
             )
         return out
@@ -510,6 +509,11 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return "nan" if math.isnan(v) else f"{v:.4g}"
     return str(v)
+
+
+def _bad(row: dict[str, Any]) -> bool:
+    """A run that diverged or failed (other statuses still give a number)."""
+    return row.get("status") in ("diverged", "failed")
 
 
 __all__ = [

@@ -250,9 +250,11 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
     Returns
     -------
     dict
-        The resolved spec fields plus ``run_id``, ``status`` (``"ok"``, ``"diverged"`` —
-        the simulator stopped on NaN/Inf or the peak error exceeds ``diverge_error`` —
-        or ``"failed"``: the controller could not run, e.g. J⁻¹ of a rectangular J),
+        The resolved spec fields plus ``run_id``, ``status`` (the run's
+        :attr:`Result.status <taskspace.Result.status>`, :mod:`taskspace.verdict`:
+        ``"ok"`` only when it tracked; ``"diverged"`` also when the peak error exceeds
+        ``diverge_error``; or ``"failed"``: the controller could not run, e.g. J⁻¹ of a
+        rectangular J), ``message`` (the numbers behind the status),
         ``diverged`` (bool), ``diverge_time`` [s] (where the simulator stopped: NaN/Inf
         state, or a controller error mid-run such as J⁻¹ at a singularity),
         ``max_error`` / ``rms_error`` / ``final_error`` [m] (true task error, eq. 16),
@@ -288,12 +290,16 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
     else:
         row.update(_summary(res, row.pop("_vmax")))
         peak = row["max_error"]
-        diverged = diverge_time is not None or peak is None or peak > spec.diverge_error
+        verdict = res.verdict()
+        status = verdict.status
+        if peak is None or peak > spec.diverge_error:
+            status = "diverged"
+        diverged = diverge_time is not None or status == "diverged"
         row.update(
-            status="diverged" if diverged else "ok",
+            status=status,
             diverged=diverged,
             diverge_time=diverge_time,
-            message=message,
+            message=message if message is not None else verdict.message,
         )
     wall = time.perf_counter() - t_start
     simulated = 0.0 if res is None or len(res) == 0 else float(res.t[-1])
