@@ -31,7 +31,8 @@ def _run(arm: ts.Arm, limits: bool, mapping: str = "transpose", duration: float 
     target = arm.task_position(np.array([1.2, 0.9]))  # outside the ±0.3 rad box
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        res = ts.simulate(ts.Plant(arm), ctrl, target, duration, 1e-3, q0=np.array([0.1, 0.2]))
+        plant = ts.Plant(arm, stops=False)  # the controller alone keeps the limits
+        res = ts.simulate(plant, ctrl, target, duration, 1e-3, q0=np.array([0.1, 0.2]))
     return res, [w for w in caught if issubclass(w.category, ts.LimitWarning)]
 
 
