@@ -5,7 +5,8 @@ Run: ``python benchmarks/limits.py``. For each arm and mapping the same
 issue 12) and ``limits=True`` in two states, all in the same run, interleaved, best of
 several repeats:
 
-* ``idle``: a configuration inside the limits, slow: the limits only check (one ABA);
+* ``idle``: a configuration inside the limits, slow, a 1 mm error: the limits only check
+  (one ABA and a few vector operations);
 * ``active``: a joint at 99 % of its speed limit, accelerated, next to a position limit:
   the acceleration clamp (CRBA, RNEA, a solve) and the effort clip act.
 """
@@ -57,10 +58,12 @@ def bench(arm: ts.Arm, mapping: str) -> dict[str, float]:
     cases = {}
     for state, (q, v) in _states(arm).items():
         x = arm.task_position(q)
-        ref = Reference(x + 0.05, np.zeros(arm.task_dim), np.zeros(arm.task_dim))
+        step = 0.05 if state == "active" else 0.001  # idle: no torque near effort
+        ref = Reference(x + step, np.zeros(arm.task_dim), np.zeros(arm.task_dim))
         meas = Measurement(0.0, q, v, x)
         for limits in (False, True):
-            ctrl = ts.TaskSpaceController(arm, ts.PID(pid.kp, pid.ki, pid.kd), mapping, limits=limits)
+            gains = ts.PID(pid.kp, pid.ki, pid.kd)
+            ctrl = ts.TaskSpaceController(arm, gains, mapping, limits=limits)
             ctrl.reset(plant)
             cases[(state, limits)] = lambda c=ctrl, m=meas, r=ref: c.step(m, r, 1e-3)
     best = dict.fromkeys(cases, float("inf"))
@@ -76,7 +79,9 @@ def bench(arm: ts.Arm, mapping: str) -> dict[str, float]:
 
 
 def main() -> int:
-    print("| arm | mapping | step, no limits [µs] | limits idle [µs] | ratio | limits active [µs] | ratio |")
+    print(
+        "| arm | mapping | no limits [µs] | limits idle [µs] | ratio | limits active [µs] | ratio |"
+    )
     print("|---|---|---|---|---|---|---|")
     for arm in _arms():
         for mapping in ("transpose", "dls"):
