@@ -482,9 +482,12 @@ def test_auto_joint_damping_is_stable_at_dt():
 def test_divergence_hint_names_cli_options(tmp_path, capsys):
     argv = ["simulate", "--example", "so101", "--joint-damping", "1", "--duration", "0.1"]
     argv.append("--no-limits")  # the limits' brake keeps this run from blowing up
-    assert run(*argv, "--quiet", "--out", str(tmp_path)) == 1
-    err = _one_line_error(capsys)
-    assert "diverged" in err and "--dt" in err and "--joint-damping" in err
+    assert run(*argv, "--quiet", "--out", str(tmp_path)) == 1  # bounded by the stops, still failed
+    warning, err = capsys.readouterr().err.splitlines()  # the limits it broke, then the error
+    assert warning.startswith("taskspace: warning: joint limits:") and "Traceback" not in err
+    assert err.startswith("taskspace: error: the run diverged")
+    assert "--dt" in err and "--joint-damping" in err
+    assert (tmp_path / "simulate.npz").is_file()  # nothing is lost
 
 
 @pytest.mark.parametrize("option", ["--duration", "--dt"])

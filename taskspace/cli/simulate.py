@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ControlWarning
+from ..errors import ControlWarning, SimulationError
 from ._arm import add_arm_options, load_arm
 from ._common import (
     MAPPING_CHOICES,
@@ -177,6 +177,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"status: {verdict.status} — {verdict.message}")
     for f in files:
         print(f"wrote {f}")
+    if verdict.status == "diverged":  # the files are kept; the exit status says it failed
+        raise SimulationError(f"the run {verdict.message} (its files were written)")
     return 0
 
 
