@@ -175,6 +175,6 @@ def test_mapping_names_are_one_list_used_by_the_cli_and_compare() -> None:
     assert all(ts.make_mapping(n).name == n for n in MAPPING_NAMES)  # each name builds
     assert MAPPINGS == tuple(n for n in MAPPING_NAMES if n != "osc")  # the paper's
     sub = next(a for a in build_parser()._actions if a.dest == "command")
-    for command, dest in (("simulate", "mapping"), ("compare", "mappings"), ("sweep", "mapping")):
+    for command, dest in (("simulate", "mapping"), ("compare", "mapping"), ("sweep", "mapping")):
         action = next(a for a in sub.choices[command]._actions if a.dest == dest)
         assert tuple(action.choices) == MAPPING_NAMES, command

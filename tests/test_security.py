@@ -23,6 +23,7 @@ holds a symbolic link pointing outside.
 from __future__ import annotations
 
 import inspect
+import os
 import select
 import socket
 from collections.abc import Iterator
@@ -201,6 +202,8 @@ def _commands(out: Path, data: Path) -> dict[str, list[str]]:
             "0.0",
             "--quiet",
             "--save-results",
+            "--workers",  # in this process: a pool's sockets would live under the patched TMPDIR
+            "1",
         ],
         "simulate": ["simulate", "--two-link", *o, "--duration", "0.05", "--motors", "--quiet"],
         "identify": ["identify", "--two-link", "--csv", str(data), *o],
@@ -227,7 +230,11 @@ def test_every_file_a_command_writes_is_under_out(
     after = _snapshot(tmp_path)
     changed = {p for p in after if before.get(p) != after[p]}
     assert changed, "the command wrote nothing"
-    outside = sorted(str(p) for p in changed if not p.is_relative_to(out))
+    # the one documented exception: matplotlib's font cache in the CLI's private temp folder
+    mpl_cache = tmp / f"taskspace-matplotlib-{os.getuid()}"
+    outside = sorted(
+        str(p) for p in changed if not p.is_relative_to(out) and not p.is_relative_to(mpl_cache)
+    )
     assert outside == []
     assert set(before) <= set(after)  # nothing deleted
 
