@@ -1,8 +1,8 @@
 """Cost of the controller's joint limits per step, as a ratio to the step without them.
 
 Run: ``python benchmarks/limits.py``. For each arm and mapping the same
-``TaskSpaceController.step`` is timed with ``limits=False`` (the step as it was before
-issue 12) and ``limits=True`` in two states, all in the same run, interleaved, best of
+``TaskSpaceController.step`` is timed with ``limits=False`` (the step as it was before the
+controller had limits) and ``limits=True`` in two states, all in the same run, interleaved, best of
 several repeats:
 
 * ``idle``: a configuration inside the limits, slow, a 1 mm error: the limits only check

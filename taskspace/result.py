@@ -28,7 +28,7 @@ _ARRAYS = (
     "manipulability",
     "x_measured",
 )
-_OPTIONAL = ("limit_activity",)  # saved, and read when present (files before issue 12 lack it)
+_OPTIONAL = ("limit_activity",)  # saved, and read when present (older files lack it)
 
 
 @dataclass

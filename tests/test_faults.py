@@ -43,11 +43,15 @@ def _run(
     motors: bool = False,
     pid: ts.PID | None = None,
     stops: bool = True,
+    limits: bool = False,
     **kw: Any,
 ) -> ts.Result:
+    """One run of the two-link arm. The controller's joint limits are off by default: the
+    faults injected here (absurd gains, rails) are the simulator's to detect and report, and
+    the limits' effort clip and brake would mask them (tests/test_limits.py covers those)."""
     plant = ts.Plant(ARM, [MOTOR] * 2 if motors else None, stops=stops)
     pid = pid or ts.PID(400.0, 0.0, 40.0)
-    ctrl = ts.TaskSpaceController(ARM, pid, mapping=mapping)
+    ctrl = ts.TaskSpaceController(ARM, pid, mapping=mapping, limits=limits)
     return ts.simulate(plant, ctrl, target, duration, 1e-3, q0, **kw)
 
 
