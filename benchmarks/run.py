@@ -1,24 +1,33 @@
-"""Every benchmark in one table: taskspace, raw Pinocchio in the same run, and roboticstoolbox.
+"""The closed-loop benchmark: taskspace next to a lean hand loop, a C++ floor and rtb.
 
-For each measure the table gives the taskspace figure with its goal, the raw-Pinocchio
-reference measured in the same process (cases interleaved, so load bursts hit all alike),
-their time ratio, and — when roboticstoolbox-python is installed (``pip install
-'taskspace[bench]'``) — the same measure in roboticstoolbox on the same URDF files
-(example-robot-data's, and the two-link URDF taskspace writes) with how many times slower
-it is. Figures are medians over repeats.
+One table, for the cases of ``cases.py`` (two-link arm, Panda position task, UR5 6-D pose
+task at 1 kHz on ideal torque drives; the PMDC paper case on motors at 10 kHz physics):
 
-Measures and their references (the setups are the other scripts', imported from them):
+* *taskspace Python*: ``ts.simulate`` with the built-in ``TaskSpaceController``
+  (``limits=False``, as the references; ``loop="python"`` where ``simulate`` has a
+  ``loop`` option);
+* *taskspace compiled*: the same with ``loop="compiled"``, when the compiled extension is
+  importable (otherwise the row is skipped and the reason printed);
+* *taskspace Python, limits on*: the default controller (joint-limit shaping on);
+* *lean hand loop*: ``lean.py`` (Pinocchio and numpy, constants hoisted, references
+  pre-sampled, one Jacobian pass per step; the same scheme, substeps, task, PID, gravity
+  term and logging);
+* *C++ floor*: ``floor.cpp``, the same loop in C++ on the same model (passed with
+  Pinocchio's text serialization), compiled with g++ against the pin wheel's headers and
+  ``libpinocchio_default`` (skipped, with the reason, where that is not possible);
+* *roboticstoolbox*: ideal-drive cases in roboticstoolbox-python where it is installed
+  (``pip install 'taskspace[bench]'``), over a shorter run (it is much slower).
 
-* Jacobian, gravity g(q), RNEA per call [µs] — ``arm.py`` (the Pinocchio calls the wrapper makes);
-* controller step per mapping [µs] — ``control.py`` (raw: frame J with FK + g(q));
-* closed loop 10 s at 1 kHz, Jᵀ PD + g(q), ideal torques, 1 kHz physics (two-link, UR5,
-  Panda) [× real time] — raw: ``simulate.py``'s ``hand_written`` loop (same law, same
-  midpoint scheme, same logged series); roboticstoolbox: the same loop and scheme written
-  with ``fkine``/``jacob0``/``gravload``/``accel`` (a shorter run: it is much slower);
-* the PMDC paper case (two-link on motors, Jᵀ PID + g(q), 10 kHz physics) [× real time];
-* identification [ms] — ``identify.py`` (raw: numpy lstsq / one Pinocchio FK pass).
+Every run returns its trajectory; the lean loop's and the C++ floor's must agree with
+taskspace's (``max |Δq| ≤ 1e-8 rad``, the commands to ``1e-6`` of their peak) or the
+benchmark stops: a reference cannot silently do less work. Timings: wall clock and CPU
+time of this process, medians over ``--repeat`` rounds in which every loop of a case runs
+once (interleaved, so a load burst hits all alike); ratios are medians of the per-round
+ratios. Verdicts are computed from the figures (``verdicts.py``): a goal is met when both
+clocks meet it.
 
-    python benchmarks/run.py [--quick] [--repeat 5] [--duration 10] [--clock cpu|wall] [--no-rtb]
+    python benchmarks/run.py [--quick] [--repeat 5] [--duration 10] [--no-cpp] [--no-rtb]
+                             [--write-docs docs/scaling.md]
 """
 
 # ruff: noqa: E402  (the BLAS thread count must be set before numpy is imported)
@@ -26,428 +35,156 @@ from __future__ import annotations
 
 import os
 
-# One BLAS thread unless the caller says otherwise (set before numpy loads OpenBLAS): on the
-# 2-core machine OpenBLAS's own threads made the 300-pose Panda fit 3× slower in wall time
-# (192 vs 66 ms) and inflate CPU time by spinning; one thread also makes CPU time = wall time.
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-    os.environ.setdefault(_var, "1")
+    os.environ.setdefault(_var, "1")  # one BLAS thread: CPU time = wall time when idle
 
 import argparse
 import datetime
-import functools
-import importlib.util
+import inspect
 import math
 import platform
-import re
 import statistics
 import sys
-import tempfile
 import time
-import warnings
 from collections.abc import Callable
 from pathlib import Path
-from types import ModuleType
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 import taskspace as ts
-from taskspace.simulate import default_substeps
-from taskspace.trajectories import paper_two_link
 
 HERE = Path(__file__).resolve().parent
-HOME = {
-    "ur5": np.array([0.0, -1.2, 1.5, -1.9, -1.5708, 0.0]),
-    "panda": np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]),
-}
-"""Well-conditioned start poses (the neutral poses of these arms are singular)."""
+sys.path.insert(0, str(HERE))  # the folder is not a package
 
-Case = tuple[str, Callable[[], object]]
+import cases as bench_cases  # type: ignore[import-not-found]
+import floor as bench_floor  # type: ignore[import-not-found]
+import lean as bench_lean  # type: ignore[import-not-found]
+import rtb as bench_rtb  # type: ignore[import-not-found]
+from verdicts import median_ratio, verdict  # type: ignore[import-not-found]
 
-
-def _script(name: str) -> ModuleType:
-    """Import ``benchmarks/<name>.py`` (the folder is not a package)."""
-    spec = importlib.util.spec_from_file_location(f"bench_{name}", HERE / f"{name}.py")
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
-    return module
-
-
-bench_arm = _script("arm")
-bench_control = _script("control")
-bench_identify = _script("identify")
-bench_simulate = _script("simulate")
+Case = bench_cases.Case
+Runner = Callable[[float], dict[str, np.ndarray]]
+LEAN_GOAL, CPP_GOAL = 1.5, 2.0
+"""taskspace ≥ 1.5× as fast as the lean hand loop; its time ≤ 2× the C++ floor's."""
+Q_TOL, U_TOL = 1e-8, 1e-6
+"""Agreement with taskspace: max |Δq| [rad] and max |Δu| / max |u|."""
+PY, COMPILED, LIMITS = "taskspace Python", "taskspace compiled", "taskspace Python, limits on"
+LEAN, CPP, RTB = "lean hand loop", "C++ floor", "roboticstoolbox"
+TASKSPACE = (PY, COMPILED, LIMITS)
 
 
-class Row(NamedTuple):
-    """One line of the table.
+class Timing(NamedTuple):
+    """Per-round times [s] of one loop of one case, and its simulated duration [s]."""
 
-    ``unit`` "µs"/"ms" (a time: lower is better) or "×RT" (simulated s per s: higher is
-    better). ``rtb`` is NaN when roboticstoolbox has no such measure and None when it is
-    not installed.
-    """
+    wall: list[float]
+    cpu: list[float]
+    duration: float
 
-    measure: str
-    unit: str
-    ts: float
-    raw: float
-    rtb: float | None = math.nan
-    goal: tuple[str, bool] | None = None  # (text, met) for the taskspace figure
-    rtb_goal: tuple[str, bool] | None = None  # (text, met) for the rtb/ts ratio
+    def rate(self, clock: str) -> float:
+        """Median simulated seconds per second on ``clock`` ("wall" or "cpu")."""
+        times = self.wall if clock == "wall" else self.cpu
+        return self.duration / statistics.median(times) if times else math.nan
 
 
-# ----------------------------------------------------------------------------- timing
-CLOCK: Callable[[], float] = time.process_time
-"""CPU time of this process by default (other processes on a shared machine do not
-inflate it; one thread runs, so it equals wall time on an idle machine); ``--clock wall``."""
+def _series(res: ts.Result | dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``q`` and the command ``u`` (voltages on motors, else torques) of a run."""
+    if isinstance(res, ts.Result):
+        u = res.voltage if not np.isnan(res.voltage).all() else res.torque
+        return {"q": res.q, "u": u}
+    return {"q": res["q"], "u": res["u"]}
 
 
-def interleaved_us(cases: list[Case], number: int, repeat: int) -> dict[str, float]:
-    """Median per-call time [µs] of each case over ``repeat`` interleaved rounds of ``number``.
-
-    Same signature as ``control.best_us`` (which takes the best, not the median).
-    """
-    times: dict[str, list[float]] = {label: [] for label, _ in cases}
-    for _ in range(repeat):
-        for label, fn in cases:
-            t0 = CLOCK()
-            for _ in range(number):
-                fn()
-            times[label].append((CLOCK() - t0) / number * 1e6)
-    return {label: statistics.median(t) for label, t in times.items()}
+def loop_option() -> bool:
+    """Does ``ts.simulate`` take a ``loop=`` option (python / compiled)?"""
+    return "loop" in inspect.signature(ts.simulate).parameters
 
 
-def median_s(repeat: int, *fns: Callable[[], object]) -> list[float]:
-    """Median time [s] of each function over ``repeat`` interleaved rounds (after a warm-up)."""
-    for fn in fns:
-        fn()
-    times: list[list[float]] = [[] for _ in fns]
-    for _ in range(repeat):
-        for j, fn in enumerate(fns):
-            t0 = CLOCK()
-            fn()
-            times[j].append(CLOCK() - t0)
-    return [statistics.median(t) for t in times]
-
-
-def calibrated_us(fn: Callable[[], object], repeat: int, budget: float = 0.05) -> float:
-    """Median µs per call of a slow function, ``number`` chosen to take about ``budget`` s."""
-    t0 = CLOCK()
-    fn()
-    once = max(CLOCK() - t0, 1e-6)
-    return interleaved_us([("", fn)], max(1, int(budget / once)), repeat)[""]
-
-
-# ----------------------------------------------------------------------------- robots
-def arms() -> dict[str, tuple[ts.Arm, np.ndarray]]:
-    """The benchmark arms and a well-conditioned configuration of each."""
-    return {
-        "two_link": (ts.Arm.two_link(), paper_two_link().start_q()),
-        "ur5": (ts.Arm.from_example("ur5"), HOME["ur5"].copy()),
-        "panda": (ts.Arm.from_example("panda"), HOME["panda"].copy()),
-    }
-
-
-def load_rtb(arm_set: dict[str, tuple[ts.Arm, np.ndarray]]) -> dict[str, Any] | None:
-    """roboticstoolbox ``Robot`` objects read from the same URDF files; None if not installed.
-
-    Joints taskspace locks (Panda's fingers) are made fixed so both libraries move the
-    same chain; ``package://example-robot-data/`` paths are resolved in the text (rtb's
-    own model classes download their files, which fails offline).
-    """
+def compiled_status() -> str:
+    """Empty if ``loop="compiled"`` runs here, else why not (the row is then skipped)."""
+    if not loop_option():
+        return "ts.simulate has no loop= option in this taskspace version"
+    case = bench_cases.cases()[0]
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            import roboticstoolbox as rtb
-            from roboticstoolbox.models.URDF.URDFRobot import URDF_read
-    except ImportError:
-        return None
-    from taskspace.description.examples import example_urdf
-    from taskspace.description.two_link import two_link_urdf
-
-    robots = {}
-    tmp = Path(tempfile.mkdtemp(prefix="bench_rtb_"))
-    for name, (arm, _) in arm_set.items():
-        if name == "two_link":
-            path, share = tmp / "two_link.urdf", ""
-            path.write_text(two_link_urdf(1.0, 0.5, 2.0, 1.0))
-        else:
-            path, _, pkg = example_urdf(name)
-            share = pkg[0]
-        locked = [j for j in _moving_joints(path.read_text()) if j not in arm.joint_names]
-        patch = functools.partial(_patch_urdf, locked=locked, share=share)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            links, robot_name, _ = URDF_read(str(path), patch=patch)
-        robot = rtb.Robot(links, name=robot_name)
-        robot.gravity = arm.model.gravity.linear.copy()
-        robots[name] = robot
-    return robots
+        bench_cases.taskspace_run(case, 2 * case.dt, loop="compiled")
+    except Exception as err:  # the reason goes into the printed notes
+        return f"loop='compiled' failed here: {type(err).__name__}: {err}"
+    return ""
 
 
-def _moving_joints(urdf: str) -> list[str]:
-    return re.findall(r'<joint\s+name="([^"]+)"\s+type="(?:revolute|prismatic|continuous)"', urdf)
-
-
-def _patch_urdf(text: str, locked: list[str], share: str) -> str:
-    for name in locked:
-        text = re.sub(rf'(<joint\s+name="{re.escape(name)}"\s+type=)"\w+"', r'\1"fixed"', text)
-    if share:
-        text = text.replace("package://example-robot-data/", f"{share}/example-robot-data/")
-    return text
-
-
-# ----------------------------------------------------------------------------- measures
-KINEMATICS_GOAL = 1.5
-"""Wrapper goal (arm issue): a taskspace call costs ≤ 1.5× the raw Pinocchio calls."""
-
-
-def kinematics_rows(
-    arm_set: dict[str, tuple[ts.Arm, np.ndarray]],
-    robots: dict[str, Any] | None,
-    number: int,
-    repeat: int,
-) -> list[Row]:
-    """Jacobian, g(q) and RNEA per call (raw: the Pinocchio calls of ``arm.py``)."""
-    rows = []
-    for name, (arm, q) in arm_set.items():
-        raw, wrapped = bench_arm.raw_calls(arm, q), bench_arm.wrapped_calls(arm, q)
-        v, a = bench_arm._velocity_acceleration(arm)
-        rtb_calls: dict[str, Callable[[], object]] = {}
-        if robots is not None:
-            r, ee = robots[name], arm.ee
-            rtb_calls = {
-                "jacobian": lambda r=r, ee=ee, q=q: r.jacob0(q, end=ee),
-                "gravity": lambda r=r, q=q: r.gravload(q),
-                "rnea": lambda r=r, q=q, v=v, a=a: r.rne(q, v, a),
-            }
-        for call in ("jacobian", "gravity", "rnea"):
-            t = interleaved_us([("ts", wrapped[call]), ("raw", raw[call])], number, repeat)
-            t_rtb = None if robots is None else calibrated_us(rtb_calls[call], repeat)
-            goal = (f"≤ {KINEMATICS_GOAL:g}× raw", t["ts"] <= KINEMATICS_GOAL * t["raw"])
-            rows.append(Row(f"{call} {name}", "µs", t["ts"], t["raw"], t_rtb, goal))
-    return rows
-
-
-STEP_GOAL_US = 6.0
-"""Goal: Panda Jᵀ controller step ≤ 6 µs."""
-
-
-def controller_rows(
-    arm_set: dict[str, tuple[ts.Arm, np.ndarray]],
-    robots: dict[str, Any] | None,
-    number: int,
-    repeat: int,
-) -> list[Row]:
-    """µs per ``TaskSpaceController.step`` per mapping (``control.py``'s setup and raw loop).
-
-    roboticstoolbox is timed on the Jᵀ step it needs: fkine, jacob0, gravload and the
-    same PD arithmetic.
-    """
-    bench_control.best_us = functools.partial(interleaved_us, number=number, repeat=repeat)
-    rows = []
-    for name, (arm, _) in arm_set.items():
-        measured = bench_control.bench_arm(arm)
-        raw = measured[bench_control.RAW]
-        for label, us in measured.items():
-            if not label.startswith("controller step: "):
-                continue
-            mapping = label.removeprefix("controller step: ")
-            goal = None
-            if (name, mapping) == ("panda", "transpose"):
-                goal = (f"≤ {STEP_GOAL_US:g} µs", us <= STEP_GOAL_US)
-            t_rtb: float | None = math.nan  # roboticstoolbox is timed on Jᵀ only
-            if mapping == "transpose":
-                t_rtb = (
-                    None if robots is None else calibrated_us(_rtb_step(robots[name], arm), repeat)
-                )
-            rows.append(Row(f"step {mapping} {name}", "µs", us, raw, t_rtb, goal))
-    return rows
-
-
-def _rtb_step(robot: Any, arm: ts.Arm) -> Callable[[], np.ndarray]:
-    """One Jᵀ PD + g(q) step in roboticstoolbox (same gains as control.py)."""
-    rng = np.random.default_rng(0)
-    q = arm.random_configuration(rng)
-    v = rng.normal(size=arm.nv) * 0.1
-    rows, ee = list(arm.task_rows), arm.ee
-    x_des = arm.task_position(q) + 0.01
-
-    def step() -> np.ndarray:
-        J = robot.jacob0(q, end=ee)[rows]
-        x = robot.fkine(q, end=ee).t[rows]
-        return J.T @ (100.0 * (x_des - x) - 10.0 * (J @ v)) + robot.gravload(q)
-
-    return step
-
-
-RT_GOALS = {"two_link": 150.0, "panda": 80.0}
-"""Goals [× real time] of the 1 kHz closed loops (none stated for UR5)."""
-PAPER_GOAL, RTB_GOAL = 60.0, 20.0
-"""Goals: PMDC paper case ≥ 60× real time; ≥ 20× faster than roboticstoolbox."""
-
-
-class Loop(NamedTuple):
-    """One closed loop: plant, trajectory, start and gains of the Jᵀ PD (+ integral)."""
-
-    plant: ts.Plant
-    traj: ts.Trajectory
-    q0: np.ndarray
-    kp: float
-    ki: float
-    kd: float
-    damping: float
-    substeps: int
-
-
-def ideal_loop(name: str, arm: ts.Arm, q0: np.ndarray) -> Loop:
-    """Ideal torque drive, 1 kHz physics; PD gains of ``gains.suggest`` (no integral).
-
-    Two-link: the paper's path; UR5, Panda: a 10 cm circle starting at x(q0). The
-    redundant Panda gets D = 2 N·m·s/rad of joint damping for its self-motion.
-    """
-    pid = ts.gains.suggest(arm, "transpose")
-    kp, kd = float(np.max(pid.kp)), float(np.max(pid.kd))
-    if name == "two_link":
-        traj: ts.Trajectory = paper_two_link()
-    else:
-        x0 = arm.task_position(q0)
-        traj = ts.trajectories.Circle(center=x0 - np.array([0.1, 0, 0]), radius=0.1, period=2.0)
-    damping = 2.0 if arm.nv > arm.task_dim else 0.0
-    return Loop(ts.Plant(arm), traj, q0, kp, 0.0, kd, damping, 1)
-
-
-def paper_loop(arm: ts.Arm, q0: np.ndarray) -> Loop:
-    """The PMDC paper case: paper motors, PID (2000, 10000, 100), default 10 kHz physics."""
-    plant = ts.Plant(arm, [ts.DCMotor.paper_default()] * arm.nv)
-    substeps = default_substeps(plant, 1e-3)
-    return Loop(plant, paper_two_link(), q0, 2000.0, 10000.0, 100.0, 0.0, substeps)
-
-
-def library_run(loop: Loop, duration: float) -> ts.Result:
-    """The loop through ``ts.simulate`` and ``ts.TaskSpaceController`` (Jᵀ, g(q))."""
-    pid = ts.PID(loop.kp, loop.ki, loop.kd)
-    arm = loop.plant.arm
-    ctrl = ts.TaskSpaceController(arm, pid, "transpose", joint_damping=loop.damping)
-    return ts.simulate(loop.plant, ctrl, loop.traj, duration, q0=loop.q0, substeps=loop.substeps)
-
-
-def raw_run(loop: Loop, duration: float) -> dict[str, np.ndarray]:
-    """``simulate.py``'s hand-written Pinocchio loop (PD: it has no integral term)."""
-    return bench_simulate.hand_written(
-        loop.plant, loop.traj, loop.q0, duration, 1e-3, loop.substeps, loop.kp, loop.kd,
-        loop.damping,
-    )  # fmt: skip
-
-
-def rtb_run(robot: Any, loop: Loop, duration: float) -> np.ndarray:
-    """The ideal-torque loop in roboticstoolbox, same law and midpoint scheme as the others.
-
-    τ = Jᵀ(kp e + kd ė) + g(q) - D q̇; per step q_m = q + h/2 q̇, q̇_m = q̇ + h/2 q̈_prev,
-    q̈ = accel(q_m, q̇_m, τ), q̇⁺ = q̇ + h q̈, q⁺ = q + h/2 (q̇ + q̇⁺). Returns q per sample.
-    """
-    arm = loop.plant.arm
-    rows, ee, h = list(arm.task_rows), arm.ee, 1e-3
-    n = round(duration / h)
-    q, v = loop.q0.copy(), np.zeros(arm.nv)
-    a_prev = robot.accel(q, v, np.zeros(arm.nv))
-    out = np.zeros((n + 1, arm.nq))
-    for k in range(n + 1):
-        ref = loop.traj.sample(k * h)
-        J = robot.jacob0(q, end=ee)[rows]
-        x = robot.fkine(q, end=ee).t[rows]
-        tau = J.T @ (loop.kp * (ref.x - x) + loop.kd * (ref.xd - J @ v))
-        tau = tau + robot.gravload(q) - loop.damping * v
-        out[k] = q
-        if k == n:
-            break
-        a = robot.accel(q + 0.5 * h * v, v + 0.5 * h * a_prev, tau)
-        v_new = v + h * a
-        q, v, a_prev = q + 0.5 * h * (v + v_new), v_new, a
+def runners(case: Case, floor: object, rtb: object) -> dict[str, tuple[Runner, float]]:
+    """The loops of one case: label -> (run for a duration, duration scale)."""
+    py = {"loop": "python"} if loop_option() else {}
+    out: dict[str, tuple[Runner, float]] = {
+        PY: (lambda d: _series(bench_cases.taskspace_run(case, d, **py)), 1.0),
+    }
+    if COMPILED_REASON == "":
+        out[COMPILED] = (
+            lambda d: _series(bench_cases.taskspace_run(case, d, loop="compiled")),
+            1.0,
+        )
+    out[LIMITS] = (lambda d: _series(bench_cases.taskspace_run(case, d, True, **py)), 1.0)
+    out[LEAN] = (lambda d: _series(bench_lean.lean_run(case, d)), 1.0)
+    if isinstance(floor, bench_floor.Floor):
+        out[CPP] = (lambda d: _series(floor.run(case, d)), 1.0)
+    if rtb is not None and bench_rtb.supports(case):
+        out[RTB] = (lambda d: _series(bench_rtb.run(rtb, case, d)), RTB_SCALE)
     return out
 
 
-def _closed_loop_row(
-    name: str,
-    loop: Loop,
-    robots: dict[str, Any] | None,
-    duration: float,
-    rtb_duration: float,
-    repeat: int,
-    notes: list[str],
-) -> Row:
-    """One ideal-torque loop: taskspace, the raw loop and roboticstoolbox; checks to ``notes``."""
-    t_ts, t_raw = median_s(
-        repeat, lambda: library_run(loop, duration), lambda: raw_run(loop, duration)
-    )
-    rt = duration / t_ts
-    gap = np.max(np.abs(library_run(loop, duration).q - raw_run(loop, duration)["q"]))
-    note = f"closed loop {name}: max |q_taskspace - q_raw| = {gap:.1e} rad"
-    rt_rtb: float | None = None
-    rtb_goal = None
-    if robots is not None:
-        robot = robots[name]
-        (t_rtb,) = median_s(max(1, repeat // 2), lambda: rtb_run(robot, loop, rtb_duration))
-        rt_rtb = rtb_duration / t_rtb
-        rtb_goal = (f"≥ {RTB_GOAL:g}× faster", rt >= RTB_GOAL * rt_rtb)
-        check = min(rtb_duration, 0.1)
-        q_gap = np.max(np.abs(library_run(loop, check).q - rtb_run(robot, loop, check)))
-        note += f", max |q_taskspace - q_rtb| = {q_gap:.1e} rad over {check:g} s"
-    notes.append(note)
-    goal = None if name not in RT_GOALS else (f"≥ {RT_GOALS[name]:g}×", rt >= RT_GOALS[name])
-    return Row(
-        f"closed loop {duration:g} s {name}", "×RT", rt, duration / t_raw, rt_rtb, goal, rtb_goal
-    )
+COMPILED_REASON = "not checked yet"
+RTB_SCALE = 0.05
+"""roboticstoolbox runs this fraction of the duration (it is ~100× slower)."""
 
 
-def closed_loop_rows(
-    arm_set: dict[str, tuple[ts.Arm, np.ndarray]],
-    robots: dict[str, Any] | None,
-    duration: float,
-    rtb_duration: float,
-    repeat: int,
-    notes: list[str],
-) -> list[Row]:
-    """The three 1 kHz loops, then the PMDC paper case; checks go into ``notes``."""
-    rows = []
-    for name, (arm, q0) in arm_set.items():
-        loop = ideal_loop(name, arm, q0)
-        rows.append(_closed_loop_row(name, loop, robots, duration, rtb_duration, repeat, notes))
-    two, q0 = arm_set["two_link"]
-    paper = paper_loop(two, q0)
-    t_ts, t_raw = median_s(
-        repeat, lambda: library_run(paper, duration), lambda: raw_run(paper, duration)
-    )
-    rt = duration / t_ts
-    goal = (f"≥ {PAPER_GOAL:g}×", rt >= PAPER_GOAL)
-    label = f"PMDC paper case {duration:g} s"
-    rows.append(Row(label, "×RT", rt, duration / t_raw, math.nan, goal))
-    return rows
+def time_case(
+    loops: dict[str, tuple[Runner, float]], duration: float, repeat: int
+) -> tuple[dict[str, Timing], dict[str, dict[str, np.ndarray]]]:
+    """Interleaved rounds: every loop once per round; timings and the last outputs."""
+    outs: dict[str, dict[str, np.ndarray]] = {}
+    timings = {
+        label: Timing([], [], max(duration * scale, 1e-3)) for label, (_, scale) in loops.items()
+    }
+    for label, (fn, _) in loops.items():  # warm-up (imports, caches)
+        fn(min(timings[label].duration, 0.05))
+    for _ in range(repeat):
+        for label, (fn, _) in loops.items():
+            d = round(timings[label].duration, 3)
+            w0, c0 = time.perf_counter(), time.process_time()
+            outs[label] = fn(d)
+            timings[label].wall.append(time.perf_counter() - w0)
+            timings[label].cpu.append(time.process_time() - c0)
+    return timings, outs
 
 
-def identification_rows(panda: ts.Arm, repeat: int) -> list[Row]:
-    """Planar eq. (9)-(10) fit of 1e5 samples; Panda kinematic fit from 300 poses."""
-    rows = []
-    cases = [
-        ("identify planar 1e5 samples", bench_identify.planar_case(), bench_identify.PLANAR_GOAL_S),
-        (
-            "identify panda 300 poses",
-            bench_identify.kinematics_case(panda),
-            bench_identify.KINEMATICS_GOAL_S,
-        ),
-    ]
-    for label, case, goal_s in cases:
-        t_fit, t_raw = median_s(repeat, case.fit, case.raw)
-        goal = (f"≤ {goal_s * 1e3:g} ms", t_fit <= goal_s)
-        rows.append(Row(label, "ms", t_fit * 1e3, t_raw * 1e3, math.nan, goal))
-    return rows
+def agreement(outs: dict[str, dict[str, np.ndarray]], notes: list[str], name: str) -> None:
+    """Check every loop against taskspace Python; too large a gap stops the benchmark."""
+    ref = outs[PY]
+    parts = []
+    for label, out in outs.items():
+        if label == PY:
+            continue
+        n = len(out["q"])
+        dq = float(np.max(np.abs(out["q"] - ref["q"][:n])))
+        du = float(
+            np.max(np.abs(out["u"] - ref["u"][:n])) / max(np.max(np.abs(ref["u"][:n])), 1e-300)
+        )
+        parts.append(f"{label} |Δq| {dq:.1e} rad, |Δu|/max|u| {du:.1e}")
+        if label != RTB and not (dq <= Q_TOL and du <= U_TOL):
+            raise AssertionError(
+                f"{name}: the {label} run does not agree with taskspace's (max |Δq| = {dq:.3g} "
+                f"rad, max |Δu| / max |u| = {du:.3g}; tolerances {Q_TOL:g}, {U_TOL:g}): "
+                f"the loops do not do the same work"
+            )
+    notes.append(f"{name}: " + "; ".join(parts))
 
 
 # ----------------------------------------------------------------------------- table
-HEAD = ("measure", "unit", "taskspace", "goal", "raw pin", "ts/raw", "rtb", "rtb/ts", "rtb goal")
+HEAD = (
+    "case", "loop", "×RT wall", "×RT CPU", "speed vs lean wall / CPU", "time vs C++ wall / CPU",
+    "goal ×RT", "goal vs lean", "goal vs C++",
+)  # fmt: skip
 
 
 def _num(v: float) -> str:
@@ -456,56 +193,67 @@ def _num(v: float) -> str:
     return f"{v:.3g}" if abs(v) < 1000 else f"{v:.0f}"
 
 
-def _goal(goal: tuple[str, bool] | None) -> str:
-    return "" if goal is None else f"{goal[0]} {'met' if goal[1] else 'MISSED'}"
+def _ratio(timings: dict[str, Timing], num: str, den: str, clock: str) -> float:
+    """Median per-round ratio of the times per simulated second of ``num`` over ``den``."""
+    if num not in timings or den not in timings:
+        return math.nan
+    a, b = timings[num], timings[den]
+    ta = [t / a.duration for t in (a.wall if clock == "wall" else a.cpu)]
+    tb = [t / b.duration for t in (b.wall if clock == "wall" else b.cpu)]
+    return median_ratio(ta, tb)
 
 
-def cells(r: Row) -> tuple[str, ...]:
-    """The row's text cells; ratios are of times (×RT figures are inverted first)."""
-    rate = r.unit == "×RT"
-    ratio = r.raw / r.ts if rate else r.ts / r.raw
-    if r.rtb is None:
-        rtb, slower = "not installed", "—"
-    else:
-        rtb, slower = _num(r.rtb), _num(r.ts / r.rtb if rate else r.rtb / r.ts)
-    return (
-        r.measure,
-        r.unit,
-        _num(r.ts),
-        _goal(r.goal),
-        _num(r.raw),
-        _num(ratio),
-        rtb,
-        slower,
-        _goal(r.rtb_goal),
-    )
+def case_rows(case: Case, timings: dict[str, Timing]) -> list[tuple[str, ...]]:
+    """The table rows of one case (verdicts on the taskspace rows)."""
+    rows = []
+    for label, t in timings.items():
+        rw, rc = t.rate("wall"), t.rate("cpu")
+        lean_w, lean_c = (1 / _ratio(timings, label, LEAN, c) for c in ("wall", "cpu"))
+        cpp_w, cpp_c = (_ratio(timings, label, CPP, c) for c in ("wall", "cpu"))
+        goals = ("", "", "")
+        if label in TASKSPACE:
+            goals = (
+                _goal_cell(f"≥ {case.goal:g}×", verdict(rw, rc, case.goal)),
+                _goal_cell(f"≥ {LEAN_GOAL:g}×", verdict(lean_w, lean_c, LEAN_GOAL)),
+                _goal_cell(f"≤ {CPP_GOAL:g}×", verdict(cpp_w, cpp_c, CPP_GOAL, at_least=False)),
+            )
+        rows.append(
+            (case.label, label, _num(rw), _num(rc), f"{_num(lean_w)} / {_num(lean_c)}",
+             f"{_num(cpp_w)} / {_num(cpp_c)}", *goals)
+        )  # fmt: skip
+    return rows
 
 
-def table(rows: list[Row]) -> str:
+def _goal_cell(text: str, judged: str) -> str:
+    return "" if not judged else f"{text} {judged}"
+
+
+def table(rows: list[tuple[str, ...]]) -> str:
     """The rows as an aligned Markdown table (text columns left, numbers right)."""
-    lines = [HEAD, *(cells(r) for r in rows)]
+    lines = [HEAD, *rows]
     widths = [max(len(line[i]) for line in lines) for i in range(len(HEAD))]
-    left = {0, 1, 3, 8}
+    left = {0, 1, 6, 7, 8}
 
     def fmt(line: tuple[str, ...]) -> str:
-        padded = (
+        cells = (
             c.ljust(w) if i in left else c.rjust(w)
             for i, (c, w) in enumerate(zip(line, widths, strict=True))
         )
-        return "| " + " | ".join(padded) + " |"
+        return "| " + " | ".join(cells) + " |"
 
     rule = (
         "|"
         + "|".join(
-            ":" + "-" * (w + 1) if i in left else "-" * (w + 1) + ":" for i, w in enumerate(widths)
+            (":" + "-" * (w + 1)) if i in left else ("-" * (w + 1) + ":")
+            for i, w in enumerate(widths)
         )
         + "|"
     )
-    return "\n".join([fmt(HEAD), rule, *(fmt(line) for line in lines[1:])])
+    return "\n".join([fmt(HEAD), rule, *(fmt(r) for r in rows)])
 
 
 def machine() -> str:
-    """CPU model, core count, load average, date (UTC) and library versions."""
+    """CPU model, cores, load average, nice level, date (UTC), versions."""
     cpu = platform.processor() or platform.machine()
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -515,59 +263,99 @@ def machine() -> str:
     except OSError:
         pass
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    threads = os.environ.get("OPENBLAS_NUM_THREADS", "default")
-    return f"{now}; {cpu}, {os.cpu_count()} cores, load average {load:.1f}, BLAS threads {threads}"
+    load = " / ".join(f"{x:.1f}" for x in os.getloadavg()) if hasattr(os, "getloadavg") else "?"
+    nice = os.nice(0) if hasattr(os, "nice") else 0
+    return (
+        f"{now}; {cpu}, {os.cpu_count()} cores, load average (1/5/15 min) {load}, nice {nice}; "
+        f"Python {platform.python_version()}, taskspace {ts.__version__}, pinocchio "
+        f"{pin.__version__}, numpy {np.__version__}"
+    )
+
+
+LEGEND = (
+    "×RT: simulated seconds per second (wall clock, CPU time of this process), medians of "
+    "{repeat} interleaved rounds of {duration:g} s runs (roboticstoolbox: {rtb:g} s).\n"
+    "speed vs lean: how many times faster than the lean hand loop (> 1: faster); time vs C++: "
+    "time over the C++ floor's (1 = as fast); both medians of the per-round ratios.\n"
+    "Goals (the taskspace rows): ≥ the case's real-time factor, ≥ {lean:g}× the lean loop's "
+    "speed, ≤ {cpp:g}× the C++ floor's time; met = met on both clocks."
+)
+START, END = "<!-- run.py table: start -->", "<!-- run.py table: end -->"
+
+
+def write_docs(path: Path, text: str) -> None:
+    """Replace the block between :data:`START` and :data:`END` in ``path`` by ``text``."""
+    doc = path.read_text()
+    if START not in doc or END not in doc:
+        raise SystemExit(f"{path} has no '{START}' … '{END}' block to replace")
+    head, rest = doc.split(START, 1)
+    _, tail = rest.split(END, 1)
+    path.write_text(f"{head}{START}\n{text}\n{END}{tail}")
+
+
+def measure_all(
+    args: argparse.Namespace, floor: object, rtb: object
+) -> tuple[list[tuple[str, ...]], list[str]]:
+    """Time every case; the table rows and the notes (agreement, skips)."""
+    rows: list[tuple[str, ...]] = []
+    notes: list[str] = []
+    for case in bench_cases.cases():
+        loops = runners(case, floor, rtb)
+        timings, outs = time_case(loops, args.duration, args.repeat)
+        agreement(outs, notes, case.label)
+        rows += case_rows(case, timings)
+        print(f"  {case.label} done", file=sys.stderr, flush=True)
+    return rows, notes
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="a smoke run: 0.2 s loops, 1 repeat")
-    parser.add_argument("--repeat", type=int, default=5, help="repeats per measure (median)")
-    parser.add_argument("--duration", type=float, default=10.0, help="closed-loop time [s]")
-    parser.add_argument(
-        "--rtb-duration", type=float, default=0.5, help="roboticstoolbox closed-loop time [s]"
-    )
+    parser.add_argument("--quick", action="store_true", help="a smoke run: 0.1 s runs, 1 round")
+    parser.add_argument("--repeat", type=int, default=5, help="interleaved rounds (median)")
+    parser.add_argument("--duration", type=float, default=10.0, help="simulated time per run [s]")
+    parser.add_argument("--no-cpp", action="store_true", help="skip the C++ floor")
     parser.add_argument("--no-rtb", action="store_true", help="skip roboticstoolbox")
-    parser.add_argument(
-        "--clock",
-        choices=["cpu", "wall"],
-        default="cpu",
-        help="CPU time of this process (default; robust on a shared machine) or wall time",
-    )
+    parser.add_argument("--write-docs", type=Path, help="also write the table into this file")
     args = parser.parse_args(argv)
-    global CLOCK
-    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
-    repeat, number = (1, 50) if args.quick else (args.repeat, 2000)
-    duration, rtb_duration = (0.2, 0.02) if args.quick else (args.duration, args.rtb_duration)
-    arm_set = arms()
-    robots = None if args.no_rtb else load_rtb(arm_set)
-    rtb_version = "not installed"
-    if robots is not None:
-        from importlib.metadata import version
-
-        rtb_version = version("roboticstoolbox-python")
-    print(machine())
-    print(
-        f"taskspace {ts.__version__}, pinocchio {pin.__version__}, numpy {np.__version__}, "
-        f"roboticstoolbox {rtb_version}; medians of {repeat} repeats, {args.clock} clock",
-        flush=True,
+    if args.quick:
+        args.repeat, args.duration = 1, 0.1
+    global COMPILED_REASON
+    COMPILED_REASON = compiled_status()
+    floor = "skipped (--no-cpp)" if args.no_cpp else bench_floor.build()
+    rtb = None if args.no_rtb else bench_rtb.load()
+    before = machine()
+    print(before, flush=True)
+    rows, notes = measure_all(args, floor, rtb)
+    load_after = " / ".join(f"{x:.1f}" for x in os.getloadavg())
+    skips = []
+    if COMPILED_REASON:
+        skips.append(f"{COMPILED}: skipped, {COMPILED_REASON}")
+    if not isinstance(floor, bench_floor.Floor):
+        skips.append(f"{CPP}: {floor}")
+    if rtb is None:
+        skips.append(f"{RTB}: {'skipped (--no-rtb)' if args.no_rtb else bench_rtb.MISSING}")
+    legend = LEGEND.format(
+        repeat=args.repeat,
+        duration=args.duration,
+        rtb=args.duration * RTB_SCALE,
+        lean=LEAN_GOAL,
+        cpp=CPP_GOAL,
     )
-    notes: list[str] = []
-    rows = kinematics_rows(arm_set, robots, number, repeat)
-    rows += controller_rows(arm_set, robots, number, repeat)
-    rows += closed_loop_rows(arm_set, robots, duration, rtb_duration, repeat, notes)
-    rows += identification_rows(arm_set["panda"][0], repeat)
-    print(table(rows))
-    print(
-        "ts/raw: taskspace time / raw-Pinocchio time (1 = no overhead); rtb/ts: how many times "
-        "slower roboticstoolbox is.\n×RT: simulated seconds per second. Closed loops: Jᵀ PD + "
-        "g(q), 1 kHz control and physics, ideal torques; PMDC: Jᵀ PID + g(q) on motors, 10 kHz "
-        "physics (raw loop: PD).\nraw closed loop = simulate.py's hand_written; raw step = "
-        "frame J (+FK) + g(q); raw identify = numpy lstsq / one FK pass over the poses."
+    text = "\n".join(
+        [
+            f"Measured {before}; load average after the run {load_after}.",
+            "",
+            table(rows),
+            "",
+            *(f"- {line}" for line in legend.splitlines()),
+            *(f"- {s}" for s in skips),
+            "- Agreement with the taskspace Python run (checked, max over the run):",
+            *(f"  - {n}" for n in notes),
+        ]
     )
-    for note in notes:
-        print(note)
+    print(text)
+    if args.write_docs is not None:
+        write_docs(args.write_docs, text)
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@
    a ``distributed.LocalCluster`` (2 worker processes on loopback TCP, started once; its
    start-up time is given apart). Medians of ``--sweep-repeat`` sweeps, interleaved.
 
-Per-call figures are medians of CPU time (``run.py``'s timing: robust on a shared
+Per-call figures are medians of CPU time (``calls.py``'s timing: robust on a shared
 machine); sweep figures are wall-clock (parallelism is the point) and depend on the load.
 
     python benchmarks/scaling.py [--chain 2 4 8 16 32 64] [--sweep 8 32 128 512] [--repeat 5]
@@ -45,7 +45,7 @@ HERE = Path(__file__).resolve().parent
 
 
 sys.path.insert(0, str(HERE))  # the folder is not a package: run.py loads the other scripts
-import run as bench_run
+import calls as bench_run
 
 bench_identify = bench_run.bench_identify
 CHAIN_ARMATURE = 0.05

@@ -1,4 +1,4 @@
-"""benchmarks/run.py --quick prints one well-formed table (structure only: no timing asserts)."""
+"""benchmarks/calls.py --quick prints one well-formed table (structure only: no timing asserts)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-RUN = ROOT / "benchmarks" / "run.py"
+RUN = ROOT / "benchmarks" / "calls.py"
 HEAD = ["measure", "unit", "taskspace", "goal", "raw pin", "ts/raw", "rtb", "rtb/ts", "rtb goal"]
 ARMS = ("two_link", "ur5", "panda")
 SQUARE = ("two_link",)  # J⁻¹ needs a square J: UR5 and Panda have 3 × 6 and 3 × 7
@@ -24,24 +24,18 @@ MEASURES = (
         for m in ("transpose", "inverse", "pinv", "dls")
         if m != "inverse" or arm in SQUARE
     ]
-    + [f"closed loop 0.2 s {arm}" for arm in ARMS]
-    + ["PMDC paper case 0.2 s", "identify planar 1e5 samples", "identify panda 300 poses"]
+    + ["identify planar 1e5 samples", "identify panda 300 poses"]
 )
-RTB_MEASURES = (
-    {m for m in MEASURES if m.split()[0] in ("jacobian", "gravity", "rnea")}
-    | {f"step transpose {arm}" for arm in ARMS}
-    | {f"closed loop 0.2 s {arm}" for arm in ARMS}
-)
+RTB_MEASURES = {m for m in MEASURES if m.split()[0] in ("jacobian", "gravity", "rnea")} | {
+    f"step transpose {arm}" for arm in ARMS
+}
 GOALS = {  # measure -> goal text printed next to its figure
     "step transpose panda": "≤ 6 µs",
-    "closed loop 0.2 s two_link": "≥ 150×",
-    "closed loop 0.2 s panda": "≥ 80×",
-    "PMDC paper case 0.2 s": "≥ 60×",
 }
 
 
 def run_quick(tmp_path: Path, hide_rtb: bool) -> str:
-    """stdout of ``run.py --quick``; ``hide_rtb`` shadows roboticstoolbox by a failing import."""
+    """stdout of ``calls.py --quick``; ``hide_rtb`` shadows roboticstoolbox by a failing import."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     if hide_rtb:
         fake = tmp_path / "roboticstoolbox"
@@ -103,10 +97,7 @@ def check_table(rows: dict[str, dict[str, str]], rtb: bool) -> None:
             rtb_figure = number(row["rtb"])
             expected = ts / rtb_figure if row["unit"] == "×RT" else rtb_figure / ts
             assert slower == pytest.approx(expected, rel=0.02)
-        if name.startswith("closed loop") and rtb:
-            assert row["rtb goal"].startswith("≥ 20× faster")
-        else:
-            assert row["rtb goal"] == ""
+        assert row["rtb goal"] == ""
 
 
 def test_quick_table_without_roboticstoolbox(tmp_path: Path) -> None:
@@ -123,6 +114,3 @@ def test_quick_table_without_roboticstoolbox(tmp_path: Path) -> None:
 def test_quick_table_with_roboticstoolbox(tmp_path: Path) -> None:
     out = run_quick(tmp_path, hide_rtb=False)
     check_table(parse(out), rtb=True)
-    # the same chain in both libraries: the loops agree (checks printed under the table)
-    checks = [line for line in out.splitlines() if line.startswith("closed loop ")]
-    assert len(checks) == len(ARMS) and all("q_rtb" in line for line in checks)

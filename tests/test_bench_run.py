@@ -1,0 +1,147 @@
+"""benchmarks/run.py: verdicts computed from the numbers, the lean loop's equality, the table.
+
+No timing asserts: the verdict function is tested on given numbers, and the quick table
+only for its structure and for verdicts that agree with its own figures.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "benchmarks"
+
+
+def _load(name: str) -> ModuleType:
+    if str(BENCH) not in sys.path:
+        sys.path.insert(0, str(BENCH))
+    spec = importlib.util.spec_from_file_location(f"bench_{name}", BENCH / f"{name}.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+verdicts = _load("verdicts")
+
+
+@pytest.mark.parametrize(
+    ("wall", "cpu", "goal", "at_least", "expected"),
+    [
+        (151.0, 160.0, 150.0, True, "met"),
+        (150.0, 150.0, 150.0, True, "met"),  # the goal itself meets a ≥ goal
+        (149.9, 160.0, 150.0, True, "MISSED (met on CPU time only)"),
+        (160.0, 149.9, 150.0, True, "MISSED (met on wall time only)"),
+        (10.0, 20.0, 150.0, True, "MISSED"),
+        (1.9, 1.5, 2.0, False, "met"),
+        (2.1, 1.5, 2.0, False, "MISSED (met on CPU time only)"),
+        (2.1, 3.0, 2.0, False, "MISSED"),
+        (math.nan, 200.0, 150.0, True, "not measured"),
+        (200.0, 200.0, math.nan, True, ""),  # no goal: no verdict
+    ],
+)
+def test_verdict_from_numbers(
+    wall: float, cpu: float, goal: float, at_least: bool, expected: str
+) -> None:
+    assert verdicts.verdict(wall, cpu, goal, at_least) == expected
+
+
+def test_a_missed_goal_is_never_met() -> None:
+    """Over a grid of figures, "met" exactly when both clocks meet the goal."""
+    grid = [0.0, 1.0, 1.49, 1.5, 1.51, 2.0, 2.01, 150.0, math.inf, math.nan]
+    for wall in grid:
+        for cpu in grid:
+            for at_least, goal in ((True, 1.5), (False, 2.0)):
+                text = verdicts.verdict(wall, cpu, goal, at_least)
+                ok = [x >= goal if at_least else x <= goal for x in (wall, cpu)]
+                both = all(ok) and not (math.isnan(wall) or math.isnan(cpu))
+                assert (text == "met") == both, (wall, cpu, goal, text)
+                assert text.startswith("MISSED") or text in ("met", "not measured")
+
+
+def test_median_ratio_is_per_round() -> None:
+    assert verdicts.median_ratio([1.0, 4.0, 9.0], [1.0, 2.0, 3.0]) == 2.0
+    assert math.isnan(verdicts.median_ratio([], [1.0]))
+    with pytest.raises(ValueError, match="same rounds"):
+        verdicts.median_ratio([1.0, 2.0], [1.0])
+
+
+@pytest.fixture(scope="module")
+def bench_cases() -> ModuleType:
+    return _load("cases")
+
+
+@pytest.mark.parametrize("index", [0, 1, 2, 3])
+def test_lean_loop_does_the_same_work(bench_cases: ModuleType, index: int) -> None:
+    """The lean hand loop reproduces taskspace's run: state, command, log and measures."""
+    lean = _load("lean")
+    case = bench_cases.cases()[index]
+    res = bench_cases.taskspace_run(case, 0.05)
+    out = lean.lean_run(case, 0.05)
+    motors = case.plant.motor_arrays is not None
+    u = res.voltage if motors else res.torque
+    np.testing.assert_allclose(out["q"], res.q, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["v"], res.v, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(out["u"], u, atol=1e-9 * np.abs(u).max(), rtol=0)
+    np.testing.assert_allclose(out["x"], res.x, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["error"], res.error, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["manip"], res.manipulability, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["torque"], res.torque, atol=1e-9 * np.abs(u).max(), rtol=0)
+    if motors:
+        np.testing.assert_allclose(out["i"], res.current, atol=1e-12, rtol=0)
+    assert np.abs(res.q[-1] - res.q[0]).max() > 1e-6  # the arm moved: not a trivial match
+
+
+def test_lean_loop_differs_when_the_work_differs(bench_cases: ModuleType) -> None:
+    """A loop doing other work (halved gains) shows up as a gap far above the tolerance."""
+    lean = _load("lean")
+    case = bench_cases.cases()[1]  # Panda: gravity matters
+    res = bench_cases.taskspace_run(case, 0.05)
+    out = lean.lean_run(case._replace(kp=case.kp * 0.5), 0.05)
+    assert np.abs(out["q"] - res.q).max() > 1e-6
+
+
+def _clear(goal: float, *printed: float) -> bool:
+    """Are the printed (3-digit) figures far enough from the goal to judge them again?"""
+    return all(abs(x - goal) > 0.01 * goal for x in printed)
+
+
+@pytest.mark.slow
+def test_quick_table(tmp_path: Path) -> None:
+    """``run.py --quick`` prints one table whose verdicts follow from its own figures."""
+    env = {**os.environ, "PYTHONWARNINGS": "ignore"}
+    done = subprocess.run(
+        [sys.executable, str(BENCH / "run.py"), "--quick", "--no-rtb"],
+        capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = [line for line in done.stdout.splitlines() if line.startswith("|")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    assert head[:4] == ["case", "loop", "×RT wall", "×RT CPU"]
+    rows = [dict(zip(head, (c.strip() for c in ln.strip("|").split("|")), strict=True))
+            for ln in lines[2:]]  # fmt: skip
+    labels = {r["case"] for r in rows}
+    assert labels == {"two-link, 1 kHz", "Panda position, 1 kHz", "UR5 6-D pose, 1 kHz",
+                      "PMDC paper case"}  # fmt: skip
+    goals = {"two-link, 1 kHz": 150.0, "Panda position, 1 kHz": 80.0, "PMDC paper case": 60.0}
+    for r in rows:
+        if not r["loop"].startswith("taskspace"):
+            assert r["goal ×RT"] == r["goal vs lean"] == ""
+            continue
+        wall, cpu = float(r["×RT wall"]), float(r["×RT CPU"])
+        if r["case"] in goals and _clear(goals[r["case"]], wall, cpu):
+            expected = verdicts.verdict(wall, cpu, goals[r["case"]])
+            assert r["goal ×RT"] == f"≥ {goals[r['case']]:g}× {expected}"
+        lean_w, lean_c = (float(x) for x in r["speed vs lean wall / CPU"].split(" / "))
+        if _clear(1.5, lean_w, lean_c):
+            assert r["goal vs lean"] == f"≥ 1.5× {verdicts.verdict(lean_w, lean_c, 1.5)}"
+    assert "Agreement with the taskspace Python run" in done.stdout
