@@ -40,6 +40,7 @@ from .studies import (  # ts.paper, ts.compare: the paper's study, the mapping c
 from .studies.sweep import RunSpec, SweepResult, sweep, sweep_grid  # ts.sweep is the function
 from .trajectories import Reference, Trajectory
 from .viewer import MeshcatViewer
+from .viewer_base import Viewer
 from .watchdog import Watchdog  # meshcat itself is imported only when a viewer is made
 
 __all__ = [
@@ -70,6 +71,7 @@ __all__ = [
     "TaskSpaceController",
     "Trajectory",
     "Transpose",
+    "Viewer",
     "Watchdog",
     # functions
     "available_examples",

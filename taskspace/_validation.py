@@ -8,14 +8,17 @@ naming the argument instead of a bare numpy or Pinocchio error.
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Sequence
+from typing import SupportsFloat, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ._typing import FloatArray
 from .errors import DimensionError, NonFiniteError, ParameterError, TaskspaceError
 
 
-def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
+def as_vector(name: str, value: ArrayLike, size: int | None = None) -> FloatArray:
     """Return ``value`` as a finite contiguous float64 vector of length ``size``.
 
     Lists, tuples, integer arrays and non-contiguous views are accepted; a
@@ -48,7 +51,7 @@ def as_vector(name: str, value: Any, size: int | None = None) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def as_measurement(name: str, value: Any, expected: str) -> np.ndarray:
+def as_measurement(name: str, value: ArrayLike, expected: str) -> FloatArray:
     """Return a measurement as a float64 array; NaN is allowed (a sensor dropout).
 
     Only the conversion is checked (strings, complex numbers, ragged lists are refused
@@ -59,8 +62,8 @@ def as_measurement(name: str, value: Any, expected: str) -> np.ndarray:
 
 
 def as_matrix(
-    name: str, value: Any, cols: int | None = None, rows: int | None = None
-) -> np.ndarray:
+    name: str, value: ArrayLike, cols: int | None = None, rows: int | None = None
+) -> FloatArray:
     """Return ``value`` as a finite float64 matrix with the given column (and row) count.
 
     A single row (1-D array of length ``cols``) is promoted to shape ``(1, cols)``.
@@ -83,7 +86,7 @@ def as_matrix(
     return np.ascontiguousarray(arr)
 
 
-def real(name: str, value: Any, *, error: type[TaskspaceError] = ParameterError) -> float:
+def real(name: str, value: ArrayLike, *, error: type[TaskspaceError] = ParameterError) -> float:
     """Return ``value`` as a finite float; refuse strings, booleans, complex, masked, NaN, Inf.
 
     ``error`` is the :class:`~taskspace.errors.TaskspaceError` subclass raised (default
@@ -95,7 +98,7 @@ def real(name: str, value: Any, *, error: type[TaskspaceError] = ParameterError)
             f"{_show(value)}"
         )
     try:
-        x = float(value)
+        x = float(cast(SupportsFloat, value))  # anything else is refused just below
     except OverflowError:
         raise error(f"{name} = {_show(value)} is too large for a float (beyond ±1.8e308)") from None
     except (TypeError, ValueError) as err:
@@ -107,7 +110,7 @@ def real(name: str, value: Any, *, error: type[TaskspaceError] = ParameterError)
 
 def positive(
     name: str,
-    value: Any,
+    value: ArrayLike,
     *,
     allow_zero: bool = False,
     error: type[TaskspaceError] = ParameterError,
@@ -130,7 +133,7 @@ def positive(
     return x
 
 
-def float_array(name: str, value: Any, expected: str) -> np.ndarray:
+def float_array(name: str, value: ArrayLike, expected: str) -> FloatArray:
     """``value`` as a float64 array (any shape; NaN kept), refusing what is not numbers.
 
     Refused with a :class:`~taskspace.errors.DimensionError` naming ``name`` and
@@ -169,7 +172,7 @@ def float_array(name: str, value: Any, expected: str) -> np.ndarray:
         ) from err
 
 
-def _not_numbers(value: Any) -> str | None:
+def _not_numbers(value: ArrayLike) -> str | None:
     """What ``value`` is when it is plainly not an array of real numbers, else None."""
     if isinstance(value, np.ma.MaskedArray):
         return (
@@ -189,9 +192,9 @@ def _holds(arr: np.ndarray, types: tuple[type, ...]) -> bool:
     return any(isinstance(x, types) for x in arr.flat)
 
 
-def _holds_in_list(value: list[Any] | tuple[Any, ...], types: tuple[type, ...]) -> bool:
+def _holds_in_list(value: Sequence[object], types: tuple[type, ...]) -> bool:
     """True if a (nested) list holds an instance of ``types`` (mixed lists become floats)."""
-    todo: list[Any] = [value]
+    todo: list[object] = [value]
     while todo:
         item = todo.pop()
         if isinstance(item, types):
@@ -201,7 +204,7 @@ def _holds_in_list(value: list[Any] | tuple[Any, ...], types: tuple[type, ...]) 
     return False
 
 
-def _show(value: Any, size: int = 80) -> str:
+def _show(value: object, size: int = 80) -> str:
     """A short repr for messages (never the whole of a long value; numpy scalars plain)."""
     try:
         text = repr(plain(value))
@@ -210,7 +213,7 @@ def _show(value: Any, size: int = 80) -> str:
     return text if len(text) <= size else text[: size - 3] + "..."
 
 
-def plain(value: Any) -> Any:
+def plain(value: object) -> object:
     """``value`` for an error message: numpy scalars as plain numbers (``0``, not
     ``np.int64(0)``), numpy arrays as lists; anything else as it is."""
     if isinstance(value, np.generic):
@@ -220,7 +223,7 @@ def plain(value: Any) -> Any:
     return value
 
 
-def _complex(value: Any) -> bool:
+def _complex(value: ArrayLike) -> bool:
     """True for complex scalars and arrays (which float64 conversion would silently truncate)."""
     try:
         return isinstance(value, complex) or np.iscomplexobj(value)

@@ -47,6 +47,7 @@ from .result_files import arm_labels
 from .sensors import Sensors, as_sensors
 from .stepper import MOTOR_SUBSTEP, TORQUE_SUBSTEP, check_integrator, default_substeps
 from .trajectories import Reference, Trajectory, as_trajectory
+from .viewer_base import Viewer
 
 VIEWER_PERIOD = 1.0 / 30.0
 """Simulated time [s] between two viewer updates."""
@@ -64,7 +65,7 @@ def simulate(
     *,
     substeps: int | None = None,
     sensors: Sensors | None = None,
-    viewer: Any = None,
+    viewer: Viewer | None = None,
     progress: bool = False,
     integrator: str = "semi-implicit",
     max_samples: int | None = None,
@@ -93,7 +94,8 @@ def simulate(
     sensors :
         Sensor models; ``None`` for exact measurements.
     viewer :
-        Any object with ``update(t, q, x, x_des)``, called every :data:`VIEWER_PERIOD` of
+        A :class:`~taskspace.Viewer`: any object with ``update(t, q, x, x_des)``
+        (e.g. :class:`~taskspace.MeshcatViewer`), called every :data:`VIEWER_PERIOD` of
         simulated time. Its exceptions are caught: one :class:`ViewerWarning`, then the run
         goes on without it.
     progress :
@@ -373,7 +375,7 @@ class _Run:
         stepper: StepperProtocol,
         log: _Log,
         sensors: Sensors | None,
-        viewer: Any,
+        viewer: Viewer | None,
         progress: bool,
     ) -> None:
         self.plant, self.controller, self.traj, self.dt = plant, controller, traj, dt
@@ -408,9 +410,11 @@ class _Run:
         return arr
 
     def _show(self, t: float, k: int) -> None:
-        log = self.log
+        log, viewer = self.log, self.viewer
+        if viewer is None:  # it failed before
+            return
         try:
-            self.viewer.update(t, log.q[k].copy(), log.x[k].copy(), log.x_des[k].copy())
+            viewer.update(t, log.q[k].copy(), log.x[k].copy(), log.x_des[k].copy())
         except Exception as err:
             warnings.warn(
                 f"viewer.update failed at t = {t:.6g} s ({type(err).__name__}: {err}); "

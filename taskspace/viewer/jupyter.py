@@ -19,7 +19,12 @@ import html
 import sys
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from .._typing import FloatArray
 
 
 def in_notebook() -> bool:
@@ -112,7 +117,30 @@ class Playback:
         return f"Playback({state})"
 
 
-def play_frames(viewer: Any, t: Any, q: Any, x_des: Any, speed: float) -> Callable[..., None]:
+class Recording(Protocol):
+    """What :meth:`MeshcatViewer.play <taskspace.MeshcatViewer.play>` replays: a
+    :class:`~taskspace.Result` or any object with sample times ``t`` (N,) [s] and joint
+    configurations ``q`` (N, nq) (``x_des`` (N, task_dim) is used when present)."""
+
+    @property
+    def t(self) -> ArrayLike: ...
+
+    @property
+    def q(self) -> ArrayLike: ...
+
+
+class FrameDrawer(Protocol):
+    """The part of the viewer :func:`play_frames` uses: draw one frame, at most ``fps``/s."""
+
+    fps: float
+    _last_draw: float
+
+    def _draw(self, q: FloatArray, x_des: FloatArray | None) -> None: ...
+
+
+def play_frames(
+    viewer: FrameDrawer, t: FloatArray, q: FloatArray, x_des: FloatArray | None, speed: float
+) -> Callable[[threading.Event], None]:
     """The frame loop of :meth:`MeshcatViewer.play` (wall clock × ``speed``)."""
     import time
 
@@ -134,4 +162,4 @@ def play_frames(viewer: Any, t: Any, q: Any, x_des: Any, speed: float) -> Callab
     return frames
 
 
-__all__ = ["InlineView", "Playback", "in_notebook", "play_frames"]
+__all__ = ["FrameDrawer", "InlineView", "Playback", "Recording", "in_notebook", "play_frames"]

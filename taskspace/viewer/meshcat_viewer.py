@@ -19,23 +19,31 @@ from __future__ import annotations
 
 import contextlib
 import io
+import subprocess
 import threading
 import time
 import warnings
 import weakref
 from collections import deque
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .._validation import as_matrix, as_vector, positive
 from ..errors import ParameterError, ViewerError, ViewerWarning
-from .jupyter import InlineView, Playback, in_notebook, play_frames
+from .jupyter import InlineView, Playback, Recording, in_notebook, play_frames
 from .shapes import ArmShapes, camera_position, load_visual_model
 
 if TYPE_CHECKING:
+    import meshcat
+    from pinocchio.visualize import MeshcatVisualizer
+
     from ..arm import Arm
+
+_T = TypeVar("_T")
 
 TARGET_COLOR = 0xE53935
 """Colour of the target marker (red)."""
@@ -45,7 +53,7 @@ PATH_COLOR = 0x43A047
 """Colour of the desired path (green)."""
 
 
-def _kill(proc: Any) -> None:
+def _kill(proc: subprocess.Popen[bytes] | None) -> None:
     """Stop a server subprocess (finaliser; safe to call twice)."""
     if proc is not None and proc.poll() is None:
         proc.kill()
@@ -116,7 +124,7 @@ class MeshcatViewer:
         self._last_draw = -np.inf
         self._target: np.ndarray | None = None  # world point [m] of the visible marker
         self._dead: str | None = None
-        self._proc: Any = None
+        self._proc: subprocess.Popen[bytes] | None = None
         self._root = f"taskspace/{name or getattr(arm, 'name', 'arm')}"
         self._lock = threading.RLock()  # meshcat requests from a background playback too
         self._playback: Playback | None = None
@@ -160,7 +168,7 @@ class MeshcatViewer:
         return str(self._window.web_url)
 
     @property
-    def meshcat(self) -> Any:
+    def meshcat(self) -> meshcat.Visualizer:
         """The underlying ``meshcat.Visualizer`` (advanced use: add your own objects)."""
         return self._vis
 
@@ -169,14 +177,15 @@ class MeshcatViewer:
         """False once the viewer was closed or its server stopped answering."""
         return self._dead is None
 
-    def _call(self, what: str, fn: Any, *args: Any) -> Any:
+    def _call(self, what: str, fn: Callable[..., _T], *args: object) -> _T:
         """Run one meshcat request; turn any failure into ViewerError and mark the viewer dead."""
         if self._dead is not None:
             raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
         if self._proc is not None and self._proc.poll() is not None:
             self._dead = f"its server process exited (code {self._proc.returncode})"
             raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
-        quiet: Any = (  # meshcat prints; a background playback must not swap sys.stdout
+        # meshcat prints; a background playback must not swap sys.stdout
+        quiet: contextlib.AbstractContextManager[object] = (
             contextlib.redirect_stdout(io.StringIO())
             if threading.current_thread() is threading.main_thread()
             else contextlib.nullcontext()
@@ -197,7 +206,7 @@ class MeshcatViewer:
         geom = None if shapes == "simple" else load_visual_model(self.arm, shapes == "meshes")
         if geom is None and shapes == "meshes":
             raise ViewerError(f"arm {self._root!r} has no visual geometry (try shapes='auto')")
-        self._pin_viz: Any = None
+        self._pin_viz: MeshcatVisualizer | None = None
         self._shapes: ArmShapes | None = None
         self._call("clearing the scene", self._vis[self._root].delete)
         if geom is not None:
@@ -221,7 +230,7 @@ class MeshcatViewer:
         self.set_camera(camera_position(self.arm.model, self.arm.ee_id, self._data))
         self.display(self.arm.neutral())
 
-    def set_camera(self, position: Any) -> None:
+    def set_camera(self, position: ArrayLike) -> None:
         """Place the camera at ``position`` [m] (world frame, z up), looking at the world origin.
 
         meshcat 0.3.2's orbit controls always aim at the world origin (moving
@@ -232,7 +241,7 @@ class MeshcatViewer:
         node = self._vis["/Cameras/default/rotated/<object>"]
         self._call("moving the camera", node.set_property, "position", [p[0], p[2], -p[1]])
 
-    def display(self, q: Any) -> None:
+    def display(self, q: ArrayLike) -> None:
         """Show the arm at joint configuration ``q`` (nq,) [rad or m]."""
         q = self.arm.check_q(q)
         pin.forwardKinematics(self.arm.model, self._data, q)
@@ -254,7 +263,7 @@ class MeshcatViewer:
                 p[int(row)] = x[k]
         return p
 
-    def set_target(self, x_des: Any | None) -> None:
+    def set_target(self, x_des: ArrayLike | None) -> None:
         """Show the target marker at task position ``x_des`` (task_dim,), or hide it (None)."""
         node = self._vis[f"{self._root}/target"]
         if x_des is None:
@@ -283,7 +292,7 @@ class MeshcatViewer:
         line = mg.Line(geometry, mg.LineBasicMaterial(color=color, linewidth=2.0))
         self._call(f"drawing the {key}", node.set_object, line)
 
-    def set_path(self, points: Any) -> None:
+    def set_path(self, points: ArrayLike) -> None:
         """Draw the desired path through ``points``: (N, task_dim) task positions or (N, 3) [m].
 
         Task rows that are not positions (orientation rows, missing axes of an
@@ -305,7 +314,7 @@ class MeshcatViewer:
         self._trail.clear()
         self._line("trail", np.zeros((0, 3)), TRAIL_COLOR)
 
-    def _draw(self, q: Any, x_des: Any | None) -> None:
+    def _draw(self, q: ArrayLike, x_des: ArrayLike | None) -> None:
         self.display(q)
         self._trail.append(self._ee_point())
         self._line("trail", np.array(self._trail), TRAIL_COLOR)
@@ -313,7 +322,9 @@ class MeshcatViewer:
             self.set_target(x_des)
         self._last_draw = time.perf_counter()
 
-    def update(self, t: float, q: Any, x: Any = None, x_des: Any = None) -> bool:
+    def update(
+        self, t: float, q: ArrayLike, x: ArrayLike | None = None, x_des: ArrayLike | None = None
+    ) -> bool:
         """Live hook called by ``simulate`` at every control step; draws at most ``fps`` times/s.
 
         Parameters
@@ -346,7 +357,12 @@ class MeshcatViewer:
         return True
 
     def play(
-        self, result: Any, speed: float = 1.0, *, path: bool = True, block: bool | None = None
+        self,
+        result: Recording,
+        speed: float = 1.0,
+        *,
+        path: bool = True,
+        block: bool | None = None,
     ) -> Playback:
         """Replay a simulation result at ``speed`` × real time.
 

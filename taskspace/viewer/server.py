@@ -26,7 +26,7 @@ import sys
 import tempfile
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import tornado.ioloop
 import tornado.web
@@ -34,15 +34,23 @@ import zmq
 from meshcat.servers import zmqserver
 from meshcat.visualizer import ViewerWindow
 
+if TYPE_CHECKING:
+    from tornado.httpserver import HTTPServer
+    from tornado.routing import _RuleList
+
 
 class _BoundApplication(tornado.web.Application):
     """A tornado application whose ``listen`` binds to one address only."""
 
-    def __init__(self, handlers: Any, address: str) -> None:
+    def __init__(self, handlers: _RuleList, address: str) -> None:
         super().__init__(handlers)
         self._address = address
 
-    def listen(self, port: int, address: str | None = None, **kwargs: Any) -> Any:  # type: ignore[override]
+    def listen(  # type: ignore[override]
+        self, port: int, address: str | None = None, **kwargs: Any
+    ) -> HTTPServer:
+        """Listen on ``port`` of the bound address (``address`` is ignored; ``kwargs`` go to
+        tornado's ``listen`` as they are)."""
         return super().listen(port, address=self._address, **kwargs)
 
 

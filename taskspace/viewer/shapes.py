@@ -11,12 +11,17 @@ from __future__ import annotations
 
 import warnings
 from pathlib import PurePath
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from ..errors import ViewerWarning
+
+if TYPE_CHECKING:
+    import meshcat
+
+    from ..arm import Arm
 
 LINK_COLOR = 0xF59E0B
 """Colour of the simple-shape links (amber)."""
@@ -29,7 +34,7 @@ def _has_mesh_file(geom: pin.GeometryModel) -> bool:
     return any(PurePath(obj.meshPath).suffix for obj in geom.geometryObjects)
 
 
-def load_visual_model(arm: Any, primitives: bool = False) -> pin.GeometryModel | None:
+def load_visual_model(arm: Arm, primitives: bool = False) -> pin.GeometryModel | None:
     """The arm's visual geometry: ``arm.visual_model``, else built from ``arm.source_urdf``.
 
     Returns None (simple shapes will be drawn) when the arm has no visual
@@ -99,7 +104,7 @@ class ArmShapes:
         """Sum of the link lengths [m] (at least 0.1 m): the scale of the drawing."""
         self.radius = 0.02 * self.reach
 
-    def load(self, node: Any) -> None:
+    def load(self, node: meshcat.Visualizer) -> None:
         """Create the meshcat objects under ``node`` (a ``meshcat.Visualizer``)."""
         import meshcat.geometry as mg
 
