@@ -27,35 +27,35 @@ finished and resumes. A truncated last line (killed mid-write) is ignored.
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import multiprocessing
-import multiprocessing.context
-import os
 import warnings
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed, wait
+from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .._run_report import SATURATION_WARNING_TIME
-from ..errors import ParameterError, SimulationError, SimulationWarning, TaskspaceWarning
+from ..errors import ParameterError, SimulationError, SimulationWarning
+from .sweep_exec import (
+    CONNECT_TIMEOUT,
+    DRAIN_TIMEOUT,
+    Row,
+    RowWriter,
+    Runner,
+    Scheduler,
+    execute,
+    load_rows,
+)
 from .sweep_run import RunSpec, run_spec
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
+    from tqdm import tqdm
 
 DEFAULT_OUT = Path("out") / "sweep.jsonl"
 """Default results file (relative to the working directory)."""
-
-DRAIN_TIMEOUT = 600.0
-"""Longest wait [s], after an interrupt, for the runs in flight to finish and be kept."""
-
-Runner = Callable[[RunSpec], dict[str, Any]]
 
 
 # ----------------------------------------------------------------------------- specs
@@ -85,7 +85,7 @@ def _axis(name: str, value: Any) -> list[Any]:
     return [value]
 
 
-def as_specs(specs: Iterable[RunSpec | dict[str, Any]]) -> list[RunSpec]:
+def as_specs(specs: Iterable[RunSpec | Row]) -> list[RunSpec]:
     """RunSpecs from RunSpecs or dicts (e.g. rows of an earlier sweep)."""
     out = []
     for s in specs:
@@ -100,84 +100,12 @@ def as_specs(specs: Iterable[RunSpec | dict[str, Any]]) -> list[RunSpec]:
     return out
 
 
-# ----------------------------------------------------------------------------- files
-def load_rows(path: str | Path) -> dict[str, dict[str, Any]]:
-    """Rows of a results file by ``run_id`` (later lines win; a broken last line is skipped)."""
-    path = Path(path)
-    rows: dict[str, dict[str, Any]] = {}
-    if not path.exists():
-        return rows
-    lines = path.read_text().splitlines()
-    for k, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-            rows[str(row["run_id"])] = row
-        except (json.JSONDecodeError, KeyError, TypeError):
-            if k != len(lines) - 1:
-                warnings.warn(
-                    f"{path}:{k + 1}: not a sweep row, skipped", TaskspaceWarning, stacklevel=2
-                )
-    return rows
-
-
-class _Writer:
-    """Appends one JSON line per finished run and flushes it at once."""
-
-    def __init__(self, path: Path | None, truncate: bool) -> None:
-        self.file = None
-        if path is not None:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            if not truncate and path.exists():
-                _drop_cut_line(path)
-            self.file = path.open("w" if truncate else "a", encoding="utf-8")
-
-    def write(self, row: dict[str, Any]) -> None:
-        if self.file is not None:
-            self.file.write(json.dumps(row, allow_nan=False, default=_json_default) + "\n")
-            self.file.flush()
-
-    def close(self) -> None:
-        if self.file is not None:
-            os.fsync(self.file.fileno())
-            self.file.close()
-
-
-def _drop_cut_line(path: Path, block: int = 1 << 16) -> None:
-    """Truncate a last line without its newline (a write cut by a kill)."""
-    with path.open("rb+") as f:
-        end = f.seek(0, os.SEEK_END)
-        pos = end
-        while pos > 0:
-            start = max(0, pos - block)
-            f.seek(start)
-            chunk = f.read(pos - start)
-            k = chunk.rfind(b"\n")
-            if k >= 0:
-                cut = start + k + 1
-                break
-            pos = start
-        else:
-            cut = 0
-        if cut != end:
-            f.truncate(cut)
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"{type(x).__name__} is not JSON serializable")
-
-
 # ----------------------------------------------------------------------------- running
 def sweep(
-    specs: Iterable[RunSpec | dict[str, Any]],
+    specs: Iterable[RunSpec | Row],
     *,
     out: str | Path | None = DEFAULT_OUT,
-    scheduler: Any = None,
+    scheduler: Scheduler = None,
     workers: int | None = None,
     resume: bool = True,
     progress: bool = True,
@@ -219,13 +147,13 @@ def sweep(
     done = load_rows(path) if path is not None and resume else {}
     rows = {rid: done[rid] for rid in order if rid in done}
     todo = [by_id[rid] for rid in order if rid not in rows]
-    writer = _Writer(path, truncate=not resume)
+    writer = RowWriter(path, truncate=not resume)
     bar = _bar(progress, len(order), len(rows))
     try:
         with warnings.catch_warnings():
             if scheduler == "serial":  # one summary below instead of a warning per run
                 warnings.simplefilter("ignore", SimulationWarning)
-            for spec, row in _execute(todo, runner, scheduler, workers):
+            for spec, row in execute(todo, runner, scheduler, workers):
                 row = {**row, "run_id": spec.run_id}
                 rows[spec.run_id] = row
                 writer.write(row)
@@ -248,7 +176,11 @@ def sweep(
     return result
 
 
-def _warn_saturation(rows: list[dict[str, Any]]) -> None:
+class WorkerDiedError(SimulationError):
+    """A local sweep worker process died; the finished rows are kept in ``out``."""
+
+
+def _warn_saturation(rows: list[Row]) -> None:
     """One :class:`SimulationWarning` for the runs whose motor voltage sat at its limit.
 
     Counted like :func:`taskspace.simulate`'s per-run warning (which the sweep's runs do
@@ -272,129 +204,12 @@ def _warn_saturation(rows: list[dict[str, Any]]) -> None:
         )
 
 
-def _bar(progress: bool, total: int, initial: int) -> Any:
+def _bar(progress: bool, total: int, initial: int) -> tqdm | None:
     if not progress:
         return None
     from tqdm.auto import tqdm
 
     return tqdm(total=total, initial=initial, unit="run", desc="sweep")
-
-
-def _execute(
-    todo: list[RunSpec], runner: Runner, scheduler: Any, workers: int | None
-) -> Iterator[tuple[RunSpec, dict[str, Any]]]:
-    """Yield ``(spec, row)`` as runs finish; on an error, first yield those already done."""
-    if not todo:
-        return
-    if scheduler == "serial":
-        for spec in todo:
-            yield spec, runner(spec)
-        return
-    with _executor(scheduler, workers, len(todo)) as executor:
-        futures: dict[Future[dict[str, Any]], RunSpec] = {
-            executor.submit(runner, spec): spec for spec in todo
-        }
-        seen: set[Future[dict[str, Any]]] = set()
-        try:
-            for fut in as_completed(futures):
-                seen.add(fut)
-                yield futures[fut], fut.result()
-        except GeneratorExit:
-            raise
-        except BaseException:
-            # stop what has not started, let the runs in flight finish, keep every result
-            rest = [fut for fut in futures if fut not in seen]
-            for fut in rest:
-                fut.cancel()
-            wait(rest, timeout=DRAIN_TIMEOUT)
-            for fut in rest:
-                if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    yield futures[fut], fut.result()
-            raise
-        finally:
-            for fut in futures:
-                fut.cancel()
-
-
-class WorkerDiedError(SimulationError):
-    """A local sweep worker process died; the finished rows are kept in ``out``."""
-
-
-@contextmanager
-def _executor(scheduler: Any, workers: int | None, n_runs: int) -> Iterator[Executor]:
-    if scheduler is None or scheduler == "processes":
-        n = workers if workers is not None else (os.cpu_count() or 1)
-        if n < 1:
-            raise ParameterError(f"workers must be >= 1, got {workers!r}")
-        pool = ProcessPoolExecutor(
-            max_workers=min(n, n_runs), mp_context=_process_context(), initializer=_quiet_worker
-        )
-        ok = False
-        try:
-            yield pool
-            ok = True
-        finally:
-            pool.shutdown(wait=ok, cancel_futures=True)
-    elif isinstance(scheduler, str):
-        client = _dask_client(scheduler)
-        try:
-            yield client.get_executor(pure=False)
-        finally:
-            client.close()
-    elif callable(getattr(scheduler, "get_executor", None)):  # a distributed.Client
-        yield scheduler.get_executor(pure=False)
-    elif isinstance(scheduler, Executor):
-        yield scheduler
-    else:
-        raise ParameterError(
-            f"scheduler must be None, 'processes', 'serial', a Dask address 'tcp://HOST:PORT', "
-            f"a distributed.Client or a concurrent.futures.Executor, got {scheduler!r}"
-        )
-
-
-def _process_context() -> multiprocessing.context.BaseContext:
-    """Workers started by a fork server (Unix) or spawned, never forked from this process.
-
-    Forking a process that runs threads (the pool's own manager thread, Dask, a GUI) can
-    copy a held lock into the child and deadlock it (seen with Python 3.12 when a worker
-    died and the pool restarted); the fork server is a clean single-threaded process.
-    """
-    methods = multiprocessing.get_all_start_methods()
-    ctx = multiprocessing.get_context("forkserver" if "forkserver" in methods else "spawn")
-    if ctx.get_start_method() == "forkserver":
-        ctx.set_forkserver_preload(["taskspace.studies.sweep_run"])  # imported once, not per worker
-    return ctx
-
-
-def _quiet_worker() -> None:
-    """Process-pool initializer: no per-run SimulationWarning (the sweep sums them up)."""
-    warnings.simplefilter("ignore", SimulationWarning)
-
-
-def _dask_client(address: str) -> Any:
-    if "://" not in address:
-        raise ParameterError(
-            f"scheduler {address!r} is not 'processes', 'serial' nor a Dask scheduler address "
-            f"like 'tcp://127.0.0.1:8786'"
-        )
-    try:
-        from distributed import Client
-    except ImportError as err:
-        raise ParameterError(
-            "a Dask scheduler needs the 'distributed' package: pip install 'taskspace[sweep]'"
-        ) from err
-    try:
-        return Client(address, timeout=CONNECT_TIMEOUT)
-    except OSError as err:  # nothing listening there, or not a Dask scheduler
-        raise ParameterError(
-            f"cannot reach a Dask scheduler at {address!r} within {CONNECT_TIMEOUT:g} s ({err}); "
-            "start one (`dask scheduler`, then `dask worker ADDRESS`) or use the scheduler "
-            "'processes'"
-        ) from None
-
-
-CONNECT_TIMEOUT = 5.0
-"""Seconds to wait for a Dask scheduler to answer before giving up."""
 
 
 # ----------------------------------------------------------------------------- results
@@ -409,14 +224,14 @@ class SweepResult:
         The results file, or None.
     """
 
-    def __init__(self, rows: Sequence[dict[str, Any]], path: Path | None = None) -> None:
+    def __init__(self, rows: Sequence[Row], path: Path | None = None) -> None:
         self.rows = list(rows)
         self.path = path
 
     def __len__(self) -> int:
         return len(self.rows)
 
-    def __iter__(self) -> Iterator[dict[str, Any]]:
+    def __iter__(self) -> Iterator[Row]:
         return iter(self.rows)
 
     def __repr__(self) -> str:
@@ -439,13 +254,13 @@ class SweepResult:
 
     def aggregate(
         self, by: Sequence[str] = ("mapping", "noise", "link_error"), value: str = "max_error"
-    ) -> list[dict[str, Any]]:
+    ) -> list[Row]:
         """Rows grouped by equal ``by`` fields: n, median / p10 / p90 of ``value``, bad share.
 
         ``bad`` is the fraction of runs that diverged or failed; percentiles are over the
         runs that did neither.
         """
-        groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
+        groups: dict[tuple[object, ...], list[Row]] = {}
         for r in self.rows:
             groups.setdefault(tuple(_hashable(r.get(k)) for k in by), []).append(r)
         out = []
@@ -501,25 +316,28 @@ class SweepResult:
         return plot_sweep(self, path, value)
 
 
-def _hashable(v: Any) -> Any:
+def _hashable(v: object) -> object:
     return tuple(v) if isinstance(v, list) else v
 
 
-def _fmt(v: Any) -> str:
+def _fmt(v: object) -> str:
     if isinstance(v, float):
         return "nan" if math.isnan(v) else f"{v:.4g}"
     return str(v)
 
 
-def _bad(row: dict[str, Any]) -> bool:
+def _bad(row: Row) -> bool:
     """A run that diverged or failed (other statuses still give a number)."""
     return row.get("status") in ("diverged", "failed")
 
 
 __all__ = [
+    "CONNECT_TIMEOUT",
     "DEFAULT_OUT",
+    "DRAIN_TIMEOUT",
     "RunSpec",
     "SweepResult",
+    "WorkerDiedError",
     "as_specs",
     "load_rows",
     "run_spec",
