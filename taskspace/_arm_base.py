@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from . import joints as _joints
 from ._validation import as_vector
-from .description.load import resolve_frame
+from .description.reduce import resolve_frame
 from .tasks import TaskRows, task_rows
 
 _F64 = np.dtype(np.float64)

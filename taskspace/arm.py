@@ -25,8 +25,10 @@ from ._arm_variants import ArmVariants
 from ._validation import as_vector
 from .description.checks import check_moving_mass
 from .description.examples import EXAMPLES, example_urdf
-from .description.load import default_package_dirs, load_urdf, reduce_model, resolve_frame
+from .description.load import load_urdf
 from .description.mjcf import load_mjcf, looks_like_xacro, xacro_source
+from .description.read import default_package_dirs
+from .description.reduce import reduce_model, resolve_frame
 from .description.two_link import GRAVITY as TWO_LINK_GRAVITY
 from .description.two_link import two_link_urdf
 from .errors import UrdfError

@@ -40,10 +40,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .._validation import as_matrix, as_vector
 from ..errors import DimensionError, ParameterError
-from . import dh_frames
+from . import dh_arm
 from .dh_frames import rot as _rot
 from .dh_frames import trans as _trans
 
@@ -91,24 +92,24 @@ class DH:
 
     def __init__(
         self,
-        a: Any,
-        alpha: Any,
-        d: Any,
-        theta: Any = None,
-        beta: Any = None,
+        a: ArrayLike,
+        alpha: ArrayLike,
+        d: ArrayLike,
+        theta: ArrayLike | None = None,
+        beta: ArrayLike | None = None,
         *,
         joint_types: str | Sequence[str] = "revolute",
         convention: str = "standard",
-        base: Any = None,
-        tool: Any = None,
+        base: ArrayLike | None = None,
+        tool: ArrayLike | None = None,
         joint_names: Sequence[str] | None = None,
         ee: str = "tool",
         inertias: Sequence[pin.Inertia] | None = None,
-        lower: Any = None,
-        upper: Any = None,
-        effort: Any = None,
-        velocity: Any = None,
-        gravity: Any = (0.0, 0.0, -9.81),
+        lower: ArrayLike | None = None,
+        upper: ArrayLike | None = None,
+        effort: ArrayLike | None = None,
+        velocity: ArrayLike | None = None,
+        gravity: ArrayLike = (0.0, 0.0, -9.81),
         name: str = "dh_arm",
     ) -> None:
         self.a = as_vector("a", a)
@@ -154,7 +155,7 @@ class DH:
         return int(self.a.size)
 
     @classmethod
-    def planar(cls, lengths: Any, base: Any = None, **kwargs: Any) -> DH:
+    def planar(cls, lengths: ArrayLike, base: ArrayLike | None = None, **kwargs: Any) -> DH:
         """A planar revolute chain in the x-y plane (axes along z): a_i = L_i, α = d = θ = 0.
 
         ``DH.planar([l1, l2])`` is the paper's two-link arm, eq. (6).
@@ -177,7 +178,7 @@ class DH:
         )
         return f"DH({self.convention}, n={self.n})\n{rows}"
 
-    def replace(self, **rows: Any) -> DH:
+    def replace(self, **rows: ArrayLike) -> DH:
         """A copy with some of ``a, alpha, d, theta, beta, base, tool`` replaced.
 
         Everything else (names, types, limits, inertias, source) is carried over.
@@ -213,7 +214,7 @@ class DH:
         X = _trans(2, qi) if self.joint_types[i] == "prismatic" else _rot(2, qi)
         return A @ X @ B
 
-    def forward_kinematics(self, q: Any) -> np.ndarray:
+    def forward_kinematics(self, q: ArrayLike) -> np.ndarray:
         """End-effector pose T(q) = base · Π ⁱ⁻¹T_i(q_i) · tool (4 × 4), eq. (1).
 
         ``q`` holds one joint variable per joint [rad or m] (for continuous
@@ -227,49 +228,20 @@ class DH:
 
     # ------------------------------------------------------------ to / from Arm
     def to_model(self) -> tuple[pin.Model, int]:
-        """The Pinocchio model of the table and the id of its end-effector frame."""
-        model = pin.Model()
-        model.name = self.name
-        model.gravity.linear = self.gravity
-        parent_frame = 0
-        prev_B = self.base
-        jid = 0
-        for i in range(self.n):
-            A, B = self._split(i)
-            jtype = self.joint_types[i]
-            joint = {
-                "revolute": pin.JointModelRZ,
-                "continuous": pin.JointModelRUBZ,
-                "prismatic": pin.JointModelPZ,
-            }[jtype]()
-            nq = 2 if jtype == "continuous" else 1
-            lo = np.full(nq, -1.01) if nq == 2 else self.lower[i : i + 1]
-            hi = np.full(nq, 1.01) if nq == 2 else self.upper[i : i + 1]
-            jid = model.addJoint(
-                jid,
-                joint,
-                pin.SE3(prev_B @ A),
-                self.joint_names[i],
-                self.effort[i : i + 1],
-                self.velocity[i : i + 1],
-                lo,
-                hi,
-            )
-            inertia = self.inertias[i] if self.inertias is not None else self._default_inertia(B)
-            model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
-            parent_frame = model.addBodyFrame(f"link{i + 1}", jid, pin.SE3.Identity(), parent_frame)
-            prev_B = B
-        ee_id = model.addFrame(
-            pin.Frame(self.ee, jid, parent_frame, pin.SE3(prev_B @ self.tool), pin.OP_FRAME)
-        )
-        return model, ee_id
+        """The Pinocchio model of the table and the id of its end-effector frame.
 
-    @staticmethod
-    def _default_inertia(B: np.ndarray) -> pin.Inertia:
-        return pin.Inertia(1.0, B[:3, 3] / 2.0, np.eye(3) * 1e-3)
+        Joint i is placed at ``B_{i-1} · A_i`` of :meth:`_split` (``B_0`` = base), moves
+        about (or along) its z axis and carries ``inertias[i]`` (default: 1 kg,
+        isotropic 1e-3 kg·m², at the middle of the link); the end effector is
+        ``B_n · tool``.
+        """
+        return dh_arm.to_model(self)
 
     def to_arm(
-        self, task: str | Sequence[int] = "position", gravity: Any = None, name: str | None = None
+        self,
+        task: str | Sequence[int] = "position",
+        gravity: ArrayLike | None = None,
+        name: str | None = None,
     ) -> Arm:
         """An :class:`~taskspace.Arm` with the same forward kinematics, end effector ``self.ee``.
 
@@ -277,12 +249,7 @@ class DH:
         the D-H frame i (modified); its axis is z. Joint variables are the q of
         :meth:`forward_kinematics`.
         """
-        from ..arm import Arm
-
-        model, _ = self.to_model()
-        if gravity is not None:
-            model.gravity.linear = as_vector("gravity", gravity, 3)
-        return Arm(model, self.ee, task, name=name or self.name)
+        return dh_arm.to_arm(self, task, gravity, name)
 
     def to_urdf(self, path: str | Path) -> Path:
         """Write the table as a URDF file; returns the path.
@@ -296,7 +263,7 @@ class DH:
             return self.source_arm().to_urdf(path)
         return self.to_arm().to_urdf(path)
 
-    def joint_frames(self, q: Any = None) -> list[np.ndarray]:
+    def joint_frames(self, q: ArrayLike | None = None) -> list[np.ndarray]:
         """World poses (4 × 4) of the frames of :meth:`to_arm`'s joints at ``q`` (default 0).
 
         Element i is joint i's frame after its motion (at q = 0: the frame it turns
@@ -321,15 +288,7 @@ class DH:
         axis onto z, so it commutes with the joint motion); its placement is
         F'_{j−1}⁻¹ F'_j at q = 0, and the end effector's F'_n⁻¹ T_ee.
         """
-        if self.source is None:
-            raise ParameterError("DH.source_arm: this table was not made by DH.from_arm")
-        frames = self.joint_frames()
-        world = [F @ K for F, K in zip(frames[:-1], self.source_offsets, strict=True)]
-        placements = [pin.SE3(world[0])]
-        placements += [pin.SE3(np.linalg.solve(world[j - 1], world[j])) for j in range(1, self.n)]
-        return self.source.with_placements(
-            placements, pin.SE3(np.linalg.solve(world[-1], frames[-1]))
-        )
+        return dh_arm.source_arm(self)
 
     @classmethod
     def from_arm(
@@ -354,60 +313,4 @@ class DH:
         """
         if convention not in CONVENTIONS:
             raise ParameterError(f"convention must be 'standard' or 'modified', got {convention!r}")
-        model = arm.model
-        n = model.njoints - 1
-        types = [_joint_type(model, j) for j in range(1, n + 1)]
-        if any(model.parents[j] != j - 1 for j in range(1, n + 1)) or (
-            model.frames[arm.ee_id].parentJoint != n
-        ):
-            raise ParameterError(
-                f"DH.from_arm: {arm.name!r} is not a serial chain ending at {arm.ee!r} "
-                f"(joint parents {list(model.parents)[1:]}); D-H tables describe serial chains"
-            )
-        data = model.createData()
-        points, axes = dh_frames.joint_axes(model, data, types)
-        ee = data.oMf[arm.ee_id].homogeneous.copy()
-        extract = dh_frames.standard if convention == "standard" else dh_frames.modified
-        rows, frames = extract(
-            points, axes, ee[:3, 3], dh_frames.parallel_pairs(axes, parallel_tol)
-        )
-        dh = cls(
-            *rows.T,
-            joint_types=types,
-            convention=convention,
-            base=frames[0],
-            tool=np.linalg.solve(frames[n], ee),
-            joint_names=[model.names[j] for j in range(1, n + 1)],
-            ee=arm.ee,
-            lower=[model.lowerPositionLimit[model.joints[j].idx_q] for j in range(1, n + 1)],
-            upper=[model.upperPositionLimit[model.joints[j].idx_q] for j in range(1, n + 1)],
-            effort=model.effortLimit.copy(),
-            velocity=model.velocityLimit.copy(),
-            gravity=model.gravity.linear.copy(),
-            name=arm.name,
-        )
-        own = dh.joint_frames()
-        dh.inertias = [
-            pin.SE3(np.linalg.solve(own[j - 1], data.oMi[j].homogeneous)).act(model.inertias[j])
-            for j in range(1, n + 1)
-        ]
-        dh.source = arm
-        dh.source_offsets = [
-            np.linalg.solve(own[j - 1], data.oMi[j].homogeneous) for j in range(1, n + 1)
-        ]
-        return dh
-
-
-def _joint_type(model: pin.Model, j: int) -> str:
-    short = model.joints[j].shortname()
-    if model.joints[j].nv == 1:
-        if short.startswith("JointModelRUB") or short == "JointModelRevoluteUnboundedUnaligned":
-            return "continuous"
-        if short.startswith("JointModelR"):
-            return "revolute"
-        if short.startswith("JointModelP"):
-            return "prismatic"
-    raise ParameterError(
-        f"DH.from_arm: joint {model.names[j]!r} is a {short}; D-H tables need 1-DOF revolute, "
-        "continuous or prismatic joints"
-    )
+        return dh_arm.from_arm(cls, arm, convention, parallel_tol)

@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from .._validation import as_matrix, as_vector
 from ..errors import FrameNotFoundError, ParameterError
-from .load import suggest_names
+from .reduce import suggest_names
 
 
 def _scales(
