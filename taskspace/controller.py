@@ -378,7 +378,16 @@ class TaskSpaceController(Controller):
         pid, Jv = self.pid, self._Jv
         e, e_dot = pid.error, pid.error_rate
         if self._pose:
-            e[:] = arm.task_difference(ref.x, x)
+            xd = ref.x
+            if (  # fast path: the checks of task_difference on a finite float64 vector
+                xd.__class__ is np.ndarray
+                and xd.dtype is _F64
+                and xd.shape == self._x_shape
+                and _isfinite(sum(xd.tolist()))
+            ):
+                arm.rows.difference(xd, x, out=e)
+            else:
+                e[:] = arm.task_difference(xd, x)  # converts, or says what is wrong
         else:
             np.subtract(ref.x, x, out=e)
         np.dot(J, v, out=Jv)
@@ -398,7 +407,7 @@ class TaskSpaceController(Controller):
             g = pin.computeGeneralizedGravity(model, data, q)
             tau += g
             if shaper is not None:
-                bias = g.copy()
+                bias = g  # Pinocchio returns a new array: nothing else writes into it
         if self._damped:
             damping = self.joint_damping * v
             if self._osc and self._dyn is not None:  # self-motion only: no task acceleration
@@ -476,10 +485,8 @@ class TaskSpaceController(Controller):
         """One control period: joint torques [N·m] or motor voltages [V], shape (nv,)."""
         tau = self.joint_torque(meas.q, meas.v, meas.x, ref, dt)
         shaper = self._shaper
-        if shaper is not None:
-            codes = shaper.codes
-            if codes.any():
-                self._events.append((self._k, codes.copy()))
+        if shaper is not None and shaper.acted:
+            self._events.append((self._k, shaper.codes.copy()))
         self._k += 1
         motors = self._motor_arrays
         if motors is None:

@@ -198,38 +198,74 @@ class LimitShaper:
         self._on = bool(self._pos_v.size or np.isfinite(self._vel).any())
         self.redundant = arm.nv > arm.task_dim
         self.codes = np.zeros(arm.nv, dtype=np.int8)
+        self.acted = False
+        """True when :attr:`codes` has a bit set this step (a Python bool: no array test)."""
         self._data = arm.model.createData()
+        # the same bounds as Python floats for the per-step test (one float per DOF)
+        self._q_list = self._q_all.tolist()
+        self._vel_list = self._vel.tolist()
+        self._lo_list, self._hi_list = self._lo_all.tolist(), self._hi_all.tolist()
+        self._pos_list = self._pos_v.tolist()
+        self._lo_in_list, self._hi_in_list = self._lo_in.tolist(), self._hi_in.tolist()
+        self._eff_list = self._eff.tolist()
 
     def shape(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, J: Any, dt: float) -> np.ndarray:
         """Stages 1 and 2 (module docstring) on ``tau``; :meth:`clip` applies stage 3.
 
         Returns the new torque (``tau`` itself when no limit acts). :attr:`codes` holds
-        this step's activity bits per joint.
+        this step's activity bits per joint. The tests whether a stage acts run on Python
+        floats (the same IEEE operations as the array forms, a fraction of their cost);
+        a stage that acts runs on arrays.
         """
-        codes = self.codes
-        codes[:] = 0
+        if self.acted:
+            self.codes[:] = 0
+            self.acted = False
         if not self._on:
             return tau
-        model, data = self.arm.model, self._data
-        theta = q[self._q_all]  # joint angles (±inf bounds where a joint has none)
-        if self.redundant and J is not None and self._pos_v.size:
-            near = (theta[self._pos_v] < self._lo_in) | (theta[self._pos_v] > self._hi_in)
-            if near.any():
-                tau = tau + self._null_space_spring(q, theta[self._pos_v], v, near, J, dt)
+        ql = q.tolist()
+        theta = [ql[i] for i in self._q_list]  # joint angles (±inf bounds where there are none)
+        if self.redundant and J is not None and self._pos_list:
+            lo_in, hi_in = self._lo_in_list, self._hi_in_list
+            for k, i in enumerate(self._pos_list):
+                if theta[i] < lo_in[k] or theta[i] > hi_in[k]:
+                    th = np.array(theta)[self._pos_v]
+                    near = (th < self._lo_in) | (th > self._hi_in)
+                    tau = tau + self._null_space_spring(q, th, v, near, J, dt)
+                    break
+        inv_tp = 1.0 / (POSITION_TIME_PERIODS * dt)
+        t_v = VELOCITY_PERIODS * dt
+        a = pin.aba(self.arm.model, self._data, q, v, tau).tolist()
+        vl, vel, lo, hi = v.tolist(), self._vel_list, self._lo_list, self._hi_list
+        for i, th in enumerate(theta):
+            reach = vl[i] + t_v * a[i]  # the speed the acceleration would reach in T_v
+            if reach > min(vel[i], (hi[i] - th) * inv_tp) or reach < max(
+                -vel[i], (lo[i] - th) * inv_tp
+            ):
+                return self._brake(q, v, tau, np.array(a), np.array(theta), dt)
+        return tau  # the common case: one ABA
+
+    def _brake(
+        self,
+        q: np.ndarray,
+        v: np.ndarray,
+        tau: np.ndarray,
+        a: np.ndarray,
+        theta: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """Stage 2 when an acceleration ``a = FD(q, q̇, τ)`` leaves its window: clamp, RNEA."""
         inv_tp = 1.0 / (POSITION_TIME_PERIODS * dt)
         v_max = np.minimum(self._vel, (self._hi_all - theta) * inv_tp)
         v_min = np.maximum(self._neg_vel, (self._lo_all - theta) * inv_tp)
         t_v = VELOCITY_PERIODS * dt
-        a = pin.aba(model, data, q, v, tau)
-        reach = v + t_v * a  # the speed the acceleration would reach in T_v
-        if not ((reach > v_max) | (reach < v_min)).any():  # the common case: one ABA
-            return tau
         a_hi, a_lo = (v_max - v) / t_v, (v_min - v) / t_v
-        clamped, hit = self._clamp(q, v, tau, np.array(a), a_lo, a_hi)
+        clamped, hit = self._clamp(q, v, tau, a, a_lo, a_hi)
         by_position = (v_max < self._vel) | (v_min > self._neg_vel)
+        codes = self.codes
         codes[hit & by_position] |= POSITION
         codes[hit & ~by_position] |= VELOCITY
-        return np.array(pin.rnea(model, data, q, v, clamped))
+        self.acted = True
+        return np.array(pin.rnea(self.arm.model, self._data, q, v, clamped))
 
     def _clamp(
         self,
@@ -248,23 +284,25 @@ class LimitShaper:
         while a free joint is outside its window (at most nv times).
         """
         model, data = self.arm.model, self._data
-        held = np.zeros(self.arm.nv, dtype=bool)
+        nv = self.arm.nv
+        held = np.zeros(nv, dtype=bool)
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T
-        h = np.array(pin.rnea(model, data, q, v, np.zeros(self.arm.nv)))
+        h = np.array(pin.rnea(model, data, q, v, np.zeros(nv)))
         scale = np.maximum(a_hi - a_lo, 1e-12)
-        for _ in range(self.arm.nv):
-            excess = np.where(held, 0.0, np.maximum(a - a_hi, a_lo - a) / scale)
-            worst = int(np.argmax(excess))
-            if excess[worst] <= 0.0:
+        lo, hi, sc = a_lo.tolist(), a_hi.tolist(), scale.tolist()
+        for _ in range(nv):
+            worst = _worst(a, lo, hi, sc, held)
+            if worst < 0:
                 break
             held[worst] = True  # the joint furthest outside its window is braked first
             a[worst] = min(max(a[worst], a_lo[worst]), a_hi[worst])
-            free = ~held
-            if not free.any():
+            free = np.flatnonzero(~held)
+            if not free.size:
                 break
-            rhs = tau[free] - h[free] - M[np.ix_(free, held)] @ a[held]
-            a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+            fixed = np.flatnonzero(held)  # M[np.ix_(free, held)] is M[free[:, None], fixed]
+            rhs = tau[free] - h[free] - M[free[:, None], fixed] @ a[fixed]
+            a[free] = np.linalg.solve(M[free[:, None], free], rhs)
         return np.clip(a, a_lo, a_hi), held
 
     def _null_space_spring(
@@ -288,6 +326,7 @@ class LimitShaper:
         spring = np.zeros(self.arm.nv)
         spring[i] = m_diag[i] * (away * omega * omega * depth - 2.0 * omega * v[i])
         self.codes[i] |= POSITION
+        self.acted = True
         return spring - J.T @ (np.linalg.pinv(J.T) @ spring)  # Nᵀ τ_p, N = I − J⁺J
 
     def clip(self, tau: np.ndarray, bias: Any = 0.0) -> tuple[np.ndarray, float]:
@@ -301,11 +340,14 @@ class LimitShaper:
         """
         if not self._eff_on:
             return tau, 1.0
+        for t, e in zip(tau.tolist(), self._eff_list, strict=True):  # the test on floats
+            if abs(t) > e:
+                break
+        else:
+            return tau, 1.0
         eff = self._eff
         mag = np.abs(tau)
         over = mag > eff
-        if not over.any():
-            return tau, 1.0
         b = np.broadcast_to(np.asarray(bias, dtype=float), tau.shape)
         d = tau - b
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -314,8 +356,31 @@ class LimitShaper:
         new = b + s * d
         np.clip(new, -eff, eff, out=new)
         self.codes[over] |= EFFORT
+        self.acted = True
         tau[:] = new
         return tau, s
+
+
+def _worst(
+    a: np.ndarray, lo: list[float], hi: list[float], scale: list[float], held: np.ndarray
+) -> int:
+    """The free joint furthest outside its window ``[lo, hi]`` (relative to ``scale``), or −1.
+
+    ``argmax(where(held, 0, max(a − hi, lo − a) / scale))`` when that maximum is > 0, on
+    Python floats (the same operations); non-finite accelerations take the array form.
+    """
+    al = a.tolist()
+    if not math.isfinite(sum(al)):
+        excess = np.where(held, 0.0, np.maximum(a - hi, lo - a) / scale)
+        worst = int(np.argmax(excess))
+        return -1 if excess[worst] <= 0.0 else worst  # NaN: held, as the array loop did
+    worst, top = -1, 0.0
+    for i, is_held in enumerate(held.tolist()):
+        if not is_held:
+            ex = max(al[i] - hi[i], lo[i] - al[i]) / scale[i]
+            if ex > top:
+                worst, top = i, ex
+    return worst
 
 
 def _q_index(model: pin.Model, iv: int) -> int:

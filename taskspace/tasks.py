@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from .errors import ParameterError
 
@@ -75,6 +76,7 @@ class TaskRows:
     """
 
     __slots__ = (
+        "_orientation",
         "angular",
         "angular_axes",
         "has_angular",
@@ -97,6 +99,32 @@ class TaskRows:
         self.linear_axes = r[self.linear]
         self.angular_axes = r[self.angular] - 3
         self.has_angular = bool(self.angular.size)
+        # the rotation vector of a task with all three angular rows: its last three entries
+        three = self.angular.size == 3
+        self._orientation = slice(self.size - 3, self.size) if three else None
+
+    def difference(
+        self, xa: np.ndarray, xb: np.ndarray, out: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Task error ``xa ⊖ xb`` of two task vectors, shape ``(size,)``.
+
+        Position rows subtract. With all three angular rows the angular part is
+        ``log₃(R_a R_bᵀ)``, ``R = exp₃(θ)`` (θ the last three entries):
+        the world-frame rotation from b to a, whose rate is the Jacobian's ω. With only
+        some angular rows the components subtract, wrapped to (−π, π].
+
+        The kernel of :meth:`~taskspace.Arm.task_difference` without its checks:
+        ``xa`` and ``xb`` must be finite float64 vectors of length :attr:`size`; ``out``
+        (optional, not aliasing them) receives the result.
+        """
+        e = np.subtract(xa, xb, out=out)
+        ang = self._orientation
+        if ang is not None:
+            e[ang] = pin.log3(pin.exp3(xa[ang]) @ pin.exp3(xb[ang]).T)
+        elif self.has_angular:
+            idx = self.angular
+            e[idx] = (e[idx] + np.pi) % (2 * np.pi) - np.pi
+        return e
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, TaskRows) and np.array_equal(self.rows, other.rows)

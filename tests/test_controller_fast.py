@@ -1,0 +1,201 @@
+"""The controller's fast paths give the same bits as the checked / array reference paths.
+
+* the pose error without re-validation (``TaskRows.difference``) against
+  ``Arm.task_difference``, and a closed loop driven through the fast path against the same
+  loop driven through the checked path;
+* the joint-limit tests on Python floats (``LimitShaper.shape`` / ``clip``) against the
+  array form written out here from the module's equations, over states that are idle,
+  braked, near a position limit and effort-clipped.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+import taskspace as ts
+from taskspace.controller_base import Controller, Measurement
+from taskspace.limits import (
+    EFFORT,
+    POSITION,
+    POSITION_TIME_PERIODS,
+    VELOCITY,
+    VELOCITY_PERIODS,
+    JointLimits,
+    LimitShaper,
+)
+from taskspace.start import start_configuration
+from taskspace.trajectories import Reference
+
+
+class _Checked(Controller):
+    """Hands the inner controller its reference as lists: the checked pose-error path."""
+
+    def __init__(self, inner: ts.TaskSpaceController) -> None:
+        self.inner = inner
+
+    def reset(self, plant: object) -> None:
+        self.inner.reset(plant)
+        self.output = self.inner.output
+
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
+        slow = Reference(ref.x.tolist(), ref.xd, ref.xdd)  # type: ignore[arg-type]
+        return self.inner.step(meas, slow, dt)
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_pose_loop_is_bit_identical_to_the_checked_path(arms, name: str) -> None:
+    arm = arms(name, task="pose")
+    q0 = start_configuration(arm)
+    x0 = arm.task_position(q0)
+    target = ts.trajectories.MinJerk(x0, x0 + np.array([0.05, -0.03, 0.04, 0.3, -0.2, 0.25]), 0.15)
+    runs = []
+    for wrap in (False, True):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ctrl = ts.TaskSpaceController(arm, ts.gains.suggest(arm, "transpose", dt=1e-3))
+        c: Controller = _Checked(ctrl) if wrap else ctrl
+        runs.append(ts.simulate(ts.Plant(arm), c, target, 0.2, 1e-3, q0=q0))
+    fast, checked = runs
+    assert np.abs(fast.error).max() > 1e-3  # the loop really tracks a moving pose
+    for field in ("q", "v", "torque", "error", "x"):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(checked, field))
+
+
+def test_pose_difference_equals_task_difference(arms) -> None:
+    arm = arms("ur5", task="pose")
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        xa, xb = arm.task_position(arm.random_configuration(rng)), rng.normal(size=6)
+        xb[3:] *= 3.0 / np.linalg.norm(xb[3:])  # near π: log₃ chooses the branch
+        expected = arm.task_difference(xa, xb)
+        np.testing.assert_array_equal(arm.rows.difference(xa, xb), expected)
+        out = np.empty(6)
+        assert arm.rows.difference(xa, xb, out=out) is out
+        np.testing.assert_array_equal(out, expected)
+        # the error is the world rotation from b to a: exp(e_ω) R_b = R_a
+        Ra = pin.exp3(xa[3:])
+        np.testing.assert_allclose(pin.exp3(expected[3:]) @ pin.exp3(xb[3:]), Ra, atol=1e-12)
+
+
+def test_pose_fast_path_still_rejects_a_bad_reference(arms) -> None:
+    arm = arms("ur5", task="pose")
+    ctrl = ts.TaskSpaceController(arm, ts.PID(10.0), limits=False)
+    ctrl.reset(output="torque")
+    q = start_configuration(arm)
+    x = arm.task_position(q)
+    meas = Measurement(0.0, q, np.zeros(arm.nv), x)
+    bad = x.copy()
+    bad[4] = np.nan
+    with pytest.raises(ts.errors.NonFiniteError, match="xa"):
+        ctrl.step(meas, Reference(bad, np.zeros(6), np.zeros(6)), 1e-3)
+    with pytest.raises(ts.errors.DimensionError):
+        ctrl.step(meas, Reference(x[:5], np.zeros(6), np.zeros(6)), 1e-3)
+
+
+# ----------------------------------------------------------------- limits, array form
+
+
+def _clamp_reference(shaper, q, v, tau, a, a_lo, a_hi):
+    """The acceleration clamp of the module docstring on arrays (np.ix_ sub-blocks)."""
+    model, data = shaper.arm.model, shaper.arm.model.createData()
+    nv = shaper.arm.nv
+    held = np.zeros(nv, dtype=bool)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    h = np.array(pin.rnea(model, data, q, v, np.zeros(nv)))
+    scale = np.maximum(a_hi - a_lo, 1e-12)
+    for _ in range(nv):
+        excess = np.where(held, 0.0, np.maximum(a - a_hi, a_lo - a) / scale)
+        worst = int(np.argmax(excess))
+        if excess[worst] <= 0.0:
+            break
+        held[worst] = True
+        a[worst] = min(max(a[worst], a_lo[worst]), a_hi[worst])
+        free = ~held
+        if not free.any():
+            break
+        rhs = tau[free] - h[free] - M[np.ix_(free, held)] @ a[held]
+        a[free] = np.linalg.solve(M[np.ix_(free, free)], rhs)
+    return np.clip(a, a_lo, a_hi), held
+
+
+def _shape_reference(shaper: LimitShaper, q, v, tau, J, dt):
+    """Stages 1-2 on arrays; returns (tau, codes)."""
+    codes = np.zeros(shaper.arm.nv, dtype=np.int8)
+    model, data = shaper.arm.model, shaper.arm.model.createData()
+    theta = q[shaper._q_all]
+    pos = shaper._pos_v
+    if shaper.redundant and pos.size:
+        near = (theta[pos] < shaper._lo_in) | (theta[pos] > shaper._hi_in)
+        if near.any():
+            tau = tau + shaper._null_space_spring(q, theta[pos], v, near, J, dt)
+            codes |= shaper.codes
+    inv_tp = 1.0 / (POSITION_TIME_PERIODS * dt)
+    vel = shaper.limits.velocity
+    v_max = np.minimum(vel, (shaper._hi_all - theta) * inv_tp)
+    v_min = np.maximum(-vel, (shaper._lo_all - theta) * inv_tp)
+    t_v = VELOCITY_PERIODS * dt
+    a = pin.aba(model, data, q, v, tau)
+    reach = v + t_v * a
+    if not ((reach > v_max) | (reach < v_min)).any():
+        return tau, codes
+    a_hi, a_lo = (v_max - v) / t_v, (v_min - v) / t_v
+    clamped, hit = _clamp_reference(shaper, q, v, tau, np.array(a), a_lo, a_hi)
+    by_position = (v_max < vel) | (v_min > -vel)
+    codes[hit & by_position] |= POSITION
+    codes[hit & ~by_position] |= VELOCITY
+    return np.array(pin.rnea(model, data, q, v, clamped)), codes
+
+
+def _states(arm: ts.Arm, rng: np.random.Generator):
+    """(q, v, tau): idle, near a position limit, at the speed limit, huge torques."""
+    lim = JointLimits.from_arm(arm)
+    vel = np.where(np.isfinite(lim.velocity), lim.velocity, 3.0)
+    g = arm.gravity(start_configuration(arm))
+    for k in range(60):
+        theta = rng.uniform(np.maximum(lim.lower, -3.0), np.minimum(lim.upper, 3.0))
+        v = rng.uniform(-0.05, 0.05, arm.nv) * vel
+        if k % 4 == 1:  # at a position limit and moving into it
+            j = rng.integers(arm.nv)
+            theta[j] = lim.upper[j] - rng.uniform(0.0, 0.05) if np.isfinite(lim.upper[j]) else 0.0
+            v[j] = 0.9 * vel[j]
+        if k % 4 == 2:  # near the speed limit
+            v = rng.uniform(-0.99, 0.99, arm.nv) * vel
+        scale = 300.0 if k % 4 == 3 else 3.0  # k % 4 == 3: beyond the effort limits
+        yield arm.q_from_angles(theta), v, g + rng.normal(scale=scale, size=arm.nv)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_limit_shaper_equals_the_array_form(arms, name: str) -> None:
+    arm = arms(name)
+    shaper = LimitShaper(arm)
+    rng = np.random.default_rng(7)
+    seen = 0
+    for q, v, tau in _states(arm, rng):
+        J = arm.jacobian(q)
+        shaper.codes[:] = 0  # the reference's null-space term writes its bits here
+        expected, codes = _shape_reference(shaper, q, v, tau.copy(), J, 1e-3)
+        got = shaper.shape(q, v, tau.copy(), J, 1e-3)
+        np.testing.assert_array_equal(got, expected)
+        np.testing.assert_array_equal(shaper.codes, codes)
+        assert shaper.acted == bool(codes.any())
+        bias = arm.gravity(q)
+        wanted = expected.copy()
+        clipped, s = shaper.clip(got, bias)
+        eff = shaper.limits.effort
+        over = np.abs(wanted) > eff
+        if over.any():  # τ = bias + s (τ − bias), then per joint within ±effort
+            d = wanted - bias
+            room = np.where(d > 0, (eff - bias) / d, np.where(d < 0, (-eff - bias) / d, np.inf))
+            s_ref = float(np.clip(np.min(room[over]), 0.0, 1.0))
+            assert s == s_ref < 1.0
+            np.testing.assert_array_equal(clipped, np.clip(bias + s_ref * d, -eff, eff))
+            assert (shaper.codes[over] & EFFORT).all() and shaper.acted
+        else:
+            assert s == 1.0 and clipped is got
+        seen |= int(np.bitwise_or.reduce(shaper.codes))
+    assert seen == EFFORT | VELOCITY | POSITION  # every stage was exercised
