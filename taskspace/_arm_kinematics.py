@@ -58,22 +58,15 @@ class ArmKinematics(ArmBase):
         """Task error xa ⊖ xb, shape (task_dim,).
 
         Position rows subtract. When all three angular rows are in the task,
-        the angular part is log₃(R_a R_bᵀ) with R = exp₃(θ): the world-frame
-        rotation from b to a, whose rate is the Jacobian's ω. With only some
-        angular rows the components subtract, wrapped to (-π, π] (exact for a
-        rotation about one fixed axis, e.g. a planar arm's yaw).
+        the angular part is log₃(R_a R_bᵀ) with R = exp₃(θ) (θ in axis order x, y, z,
+        whatever the order of the task rows): the world-frame rotation from b to a,
+        whose rate is the Jacobian's ω. With only some angular rows the components
+        subtract, wrapped to (-π, π] (exact for a rotation about one fixed axis, e.g. a
+        planar arm's yaw).
         """
         xa = as_vector("xa", xa, self.task_dim)
         xb = as_vector("xb", xb, self.task_dim)
-        e = xa - xb
-        if self.rows.angular.size == 3:
-            ang = slice(self.task_dim - 3, self.task_dim)
-            Ra, Rb = pin.exp3(xa[ang]), pin.exp3(xb[ang])
-            e[ang] = pin.log3(Ra @ Rb.T)
-        elif self.rows.has_angular:
-            ang_idx = self.rows.angular
-            e[ang_idx] = (e[ang_idx] + np.pi) % (2 * np.pi) - np.pi
-        return e
+        return self.rows.difference(xa, xb)  # the kernel, shared with the controller
 
     def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
         """The 6×nv frame Jacobian [J_v; J_ω] (eq. 2-3) in LOCAL_WORLD_ALIGNED."""

@@ -99,9 +99,12 @@ class TaskRows:
         self.linear_axes = r[self.linear]
         self.angular_axes = r[self.angular] - 3
         self.has_angular = bool(self.angular.size)
-        # the rotation vector of a task with all three angular rows: its last three entries
-        three = self.angular.size == 3
-        self._orientation = slice(self.size - 3, self.size) if three else None
+        # the three angular rows in axis order x, y, z (a slice when they are the last three)
+        order = self.angular[np.argsort(self.angular_axes)]
+        self._orientation: slice | np.ndarray | None = None
+        if order.size == 3:
+            last = order.tolist() == list(range(self.size - 3, self.size))
+            self._orientation = slice(self.size - 3, self.size) if last else order
 
     def difference(
         self, xa: np.ndarray, xb: np.ndarray, out: np.ndarray | None = None
@@ -109,7 +112,7 @@ class TaskRows:
         """Task error ``xa ⊖ xb`` of two task vectors, shape ``(size,)``.
 
         Position rows subtract. With all three angular rows the angular part is
-        ``log₃(R_a R_bᵀ)``, ``R = exp₃(θ)`` (θ the last three entries):
+        ``log₃(R_a R_bᵀ)``, ``R = exp₃(θ)`` (θ the angular entries in axis order x, y, z):
         the world-frame rotation from b to a, whose rate is the Jacobian's ω. With only
         some angular rows the components subtract, wrapped to (−π, π].
 

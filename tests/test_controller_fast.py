@@ -28,6 +28,7 @@ from taskspace.limits import (
     LimitShaper,
 )
 from taskspace.start import start_configuration
+from taskspace.tasks import TaskRows
 from taskspace.trajectories import Reference
 
 
@@ -79,6 +80,20 @@ def test_pose_difference_equals_task_difference(arms) -> None:
         # the error is the world rotation from b to a: exp(e_ω) R_b = R_a
         Ra = pin.exp3(xa[3:])
         np.testing.assert_allclose(pin.exp3(expected[3:]) @ pin.exp3(xb[3:]), Ra, atol=1e-12)
+
+
+def test_pose_difference_with_permuted_angular_rows() -> None:
+    """Rows [ωz, ωy, ωx] hold the rotation vector permuted: the error is permuted alike."""
+    standard, permuted = TaskRows([0, 1, 2, 3, 4, 5]), TaskRows([0, 1, 2, 5, 4, 3])
+    first = TaskRows([3, 4, 5, 0, 1, 2])  # orientation rows first
+    order, swap = [0, 1, 2, 5, 4, 3], [3, 4, 5, 0, 1, 2]
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        xa, xb = rng.normal(size=6), rng.normal(size=6)
+        e = standard.difference(xa, xb)
+        assert np.abs(e[3:] - (xa - xb)[3:]).max() > 1e-6  # log₃(R_a R_bᵀ), not θ_a − θ_b
+        np.testing.assert_array_equal(permuted.difference(xa[order], xb[order]), e[order])
+        np.testing.assert_array_equal(first.difference(xa[swap], xb[swap]), e[swap])
 
 
 def test_pose_fast_path_still_rejects_a_bad_reference(arms) -> None:
