@@ -12,21 +12,16 @@ every control step; it draws at most ``fps`` frames per wall-clock second and
 returns at once otherwise, so the simulation slows down by a small fraction
 only (one ``time.perf_counter()`` call per skipped step). A viewer that fails
 raises :class:`~taskspace.ViewerError`; ``simulate`` then warns once
-(:class:`~taskspace.ViewerWarning`) and goes on without it.
+(:class:`~taskspace.ViewerWarning`) and goes on without it. The server, the requests and
+the dead-or-alive state are :class:`~taskspace.viewer.session.MeshcatSession`'s.
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
-import subprocess
-import threading
 import time
 import warnings
-import weakref
 from collections import deque
-from collections.abc import Callable
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
@@ -35,15 +30,13 @@ from numpy.typing import ArrayLike
 from .._validation import as_matrix, as_vector, positive
 from ..errors import ParameterError, ViewerError, ViewerWarning
 from .jupyter import InlineView, Playback, Recording, in_notebook, play_frames
+from .session import MeshcatSession
 from .shapes import ArmShapes, camera_position, load_visual_model
 
 if TYPE_CHECKING:
-    import meshcat
     from pinocchio.visualize import MeshcatVisualizer
 
     from ..arm import Arm
-
-_T = TypeVar("_T")
 
 TARGET_COLOR = 0xE53935
 """Colour of the target marker (red)."""
@@ -53,14 +46,7 @@ PATH_COLOR = 0x43A047
 """Colour of the desired path (green)."""
 
 
-def _kill(proc: subprocess.Popen[bytes] | None) -> None:
-    """Stop a server subprocess (finaliser; safe to call twice)."""
-    if proc is not None and proc.poll() is None:
-        proc.kill()
-        proc.wait()
-
-
-class MeshcatViewer:
+class MeshcatViewer(MeshcatSession):
     """Show an arm in meshcat (a browser page at :attr:`url`).
 
     Parameters
@@ -118,18 +104,13 @@ class MeshcatViewer:
             raise ParameterError(f"shapes must be 'auto', 'meshes' or 'simple', got {shapes!r}")
         self.arm = arm
         self.fps = positive("fps", fps)
-        self.timeout = positive("timeout", timeout)
         self._trail: deque[np.ndarray] = deque(maxlen=max(2, int(trail_length)))
         self._data = arm.model.createData()
         self._last_draw = -np.inf
         self._target: np.ndarray | None = None  # world point [m] of the visible marker
-        self._dead: str | None = None
-        self._proc: subprocess.Popen[bytes] | None = None
         self._root = f"taskspace/{name or getattr(arm, 'name', 'arm')}"
-        self._lock = threading.RLock()  # meshcat requests from a background playback too
         self._playback: Playback | None = None
-        self._connect(zmq_url, host, port)
-        self._finalizer = weakref.finalize(self, _kill, self._proc)
+        super().__init__(zmq_url, host, port, timeout)
         try:
             self._load_scene(shapes)
         except ViewerError:
@@ -137,65 +118,6 @@ class MeshcatViewer:
             raise
         if open:
             self._vis.open()
-
-    # -- connection ---------------------------------------------------------------------------
-
-    def _connect(self, zmq_url: str | None, host: str, port: int | None) -> None:
-        import meshcat  # heavy (IPython, PIL): imported only when a viewer is made
-
-        from . import server
-
-        if zmq_url is None:
-            try:
-                self._proc, zmq_url, _ = server.start_server(host, port)
-            except (server.ServerStartError, OSError) as err:
-                raise ViewerError(f"cannot start the meshcat server on {host!r}: {err}") from err
-        try:
-            window = server.Window(zmq_url, timeout=self.timeout)
-        except Exception as err:
-            _kill(self._proc)
-            raise ViewerError(
-                f"no meshcat server answers at {zmq_url!r} within {self.timeout} s; start one "
-                "with `meshcat-server` or pass zmq_url=None to start a private one"
-            ) from err
-        self.zmq_url: str = zmq_url
-        self._window = window
-        self._vis = meshcat.Visualizer(window=window)
-
-    @property
-    def url(self) -> str:
-        """The web page showing the scene, e.g. ``http://127.0.0.1:7000/static/``."""
-        return str(self._window.web_url)
-
-    @property
-    def meshcat(self) -> meshcat.Visualizer:
-        """The underlying ``meshcat.Visualizer`` (advanced use: add your own objects)."""
-        return self._vis
-
-    @property
-    def alive(self) -> bool:
-        """False once the viewer was closed or its server stopped answering."""
-        return self._dead is None
-
-    def _call(self, what: str, fn: Callable[..., _T], *args: object) -> _T:
-        """Run one meshcat request; turn any failure into ViewerError and mark the viewer dead."""
-        if self._dead is not None:
-            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
-        if self._proc is not None and self._proc.poll() is not None:
-            self._dead = f"its server process exited (code {self._proc.returncode})"
-            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
-        # meshcat prints; a background playback must not swap sys.stdout
-        quiet: contextlib.AbstractContextManager[object] = (
-            contextlib.redirect_stdout(io.StringIO())
-            if threading.current_thread() is threading.main_thread()
-            else contextlib.nullcontext()
-        )
-        try:
-            with self._lock, quiet:
-                return fn(*args)
-        except Exception as err:
-            self._dead = f"{what} failed ({type(err).__name__}: {err})"
-            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}") from err
 
     # -- scene --------------------------------------------------------------------------------
 
@@ -349,8 +271,7 @@ class MeshcatViewer:
         ViewerError
             The viewer was closed or its server stopped answering.
         """
-        if self._dead is not None:
-            raise ViewerError(f"the meshcat viewer is not usable: {self._dead}")
+        self._check_alive()
         if time.perf_counter() - self._last_draw < 1.0 / self.fps:
             return False
         self._draw(q, x_des)
@@ -409,14 +330,10 @@ class MeshcatViewer:
         return self.jupyter_cell()._repr_html_()
 
     def close(self) -> None:
-        """Close the connection and stop the private server (idempotent)."""
+        """Stop a playback, close the connection and stop the private server (idempotent)."""
         if self._playback is not None:
             self._playback.stop()
-        if self._dead is None:
-            self._dead = "it was closed"
-        with contextlib.suppress(Exception):
-            self._window.close()
-        self._finalizer()
+        super().close()
 
     def __enter__(self) -> MeshcatViewer:
         return self
