@@ -32,16 +32,17 @@ energy error per unit time is ``O(h²)``; the quadrature above is second order i
 with a much smaller constant (its only approximation is that ``q̇`` is linear over one
 period). Measured on this case (20 s, largest ``|residual| / input`` over 20 checkpoints):
 
-=====================  ==========  ==========  ==========  ==========
-substep h              0.2 ms      0.1 ms      0.05 ms     0.025 ms
-=====================  ==========  ==========  ==========  ==========
-dt = 1 ms              8.7e-7      2.0e-7      6.7e-8      4.0e-8
-dt = 0.5 ms            —           2.2e-7      5.3e-8      1.7e-8
-=====================  ==========  ==========  ==========  ==========
+=====================  ==========  ==========  ==========  ==========  ==========
+substep h              0.5 ms      0.2 ms      0.1 ms      0.05 ms     0.025 ms
+=====================  ==========  ==========  ==========  ==========  ==========
+dt = 1 ms              5.8e-6      8.7e-7      2.0e-7      6.7e-8      4.0e-8
+dt = 0.5 ms            —           —           2.2e-7      5.3e-8      1.7e-8
+=====================  ==========  ==========  ==========  ==========  ==========
 
 so the residual is the integrator's ≈ 2e-7 (h / 0.1 ms)² above a quadrature floor of
-a few 1e-8 that shrinks with ``dt``. The default (``dt = 1 ms``, ``h = 0.1 ms``) gives
-2e-7; ``tests/test_soak.py`` allows 1e-6 (five times that). Leaving out any term of the
+a few 1e-8 that shrinks with ``dt``. The default (``dt = 1 ms``, two substeps of
+``h = 0.5 ms``) gives 6e-6; ``tests/test_soak.py`` runs ``h = 0.1 ms`` (2e-7) and allows
+1e-6 (five times that). Leaving out any term of the
 balance (the rotor's kinetic energy, say) errs by 1e-3 or more. The hour's figures are in
 ``docs/guide/simulation.md`` ("Soak").
 

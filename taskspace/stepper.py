@@ -23,8 +23,14 @@ from .joint_physics import (
 )
 from .motor import MotorArrays
 
-MOTOR_SUBSTEP = 1e-4
-"""Longest default physics substep [s] for voltage-driven plants (>= 10 kHz physics)."""
+MOTOR_SUBSTEP = 5e-4
+"""Longest default physics substep [s] for voltage-driven plants (2 per 1 ms period).
+
+The current is integrated exactly over a substep, so ``L/R`` does not limit ``h``; the
+geared arm's mechanics does, second order in ``h``. ``benchmarks/substeps.py`` (reference
+200 substeps): with 2 substeps of 0.5 ms the paper case (l₂ = 5 m, set 2, Jᵀ + g) has its
+peak tracking error 0.33 % (1 µm) below the converged one, the Panda with paper motors
+0.014 %; 10 substeps (the former default) 0.013 % and 0.0005 %."""
 TORQUE_SUBSTEP = 1e-4
 """Longest default physics substep [s] for torque-driven plants.
 
@@ -42,13 +48,13 @@ class _Drive(Protocol):
 
 
 def default_substeps(plant: _Drive, dt: float) -> int:
-    """Substeps per control period: ``h <= 0.1 ms`` (and ≥ 10 with motors).
+    """Substeps per control period: ``h <= 0.5 ms`` with motors (at least 2), else ``h <= 0.1 ms``.
 
     ``plant`` is anything with ``voltage_driven`` (a :class:`~taskspace.Plant`, a plant of
     :mod:`taskspace.plants`); ``dt`` is the control period [s].
     """
     if plant.voltage_driven:
-        return max(10, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
+        return max(2, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
     return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
 
 

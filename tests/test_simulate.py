@@ -96,12 +96,34 @@ def test_paper_case_peak_error_converges_in_substeps(arm: ts.Arm, motor_plant: t
     )
 
 
+def test_motor_default_substeps_are_converged(arm: ts.Arm, motor_plant: ts.Plant) -> None:
+    """The default (2 substeps per 1 ms) is within 1 % of converged, and O(h²) from it."""
+    peaks = {}
+    for substeps in (None, 4, 40):
+        res = ts.simulate(
+            motor_plant,
+            paper_controller(arm),
+            paper_two_link(),
+            1.0,
+            q0=paper_two_link_start_q(),
+            substeps=substeps,
+        )
+        peaks[res.meta["substeps"]] = res.max_error()
+    assert sorted(peaks) == [2, 4, 40]
+    converged = peaks[40]
+    assert abs(peaks[2] - converged) < 0.01 * converged
+    # second order: halving h (2 -> 4 substeps) shrinks the deviation about 4x
+    ratio = abs(peaks[2] - converged) / abs(peaks[4] - converged)
+    assert 3.0 < ratio < 5.0, ratio
+
+
 def test_default_substeps(arm: ts.Arm, motor_plant: ts.Plant) -> None:
     assert ts.simulate.__module__ == "taskspace.simulate"
     from taskspace.simulate import default_substeps
 
-    assert default_substeps(motor_plant, 1e-3) == 10
-    assert default_substeps(motor_plant, 5e-3) == 50
+    assert default_substeps(motor_plant, 1e-3) == 2  # h <= 0.5 ms: the current is exact
+    assert default_substeps(motor_plant, 5e-3) == 10
+    assert default_substeps(motor_plant, 1e-4) == 2
     assert default_substeps(ts.Plant(arm), 1e-3) == 10  # h <= 0.1 ms: accurate free fall
     assert default_substeps(ts.Plant(arm), 4e-3) == 40
     assert default_substeps(ts.Plant(arm), 1e-4) == 1

@@ -3,8 +3,9 @@
 The full hour is ``python benchmarks/soak.py --hours 1`` (4–5 min on one core, too long
 for the suite; figures in ``docs/guide/simulation.md``, "Soak"). The balance, its
 quadrature and the tolerance are documented in ``benchmarks/soak.py``: the relative
-residual measured there is ~2e-7 for the default substep h = 0.1 ms (the integrator's
-O(h²) energy error; the quadrature floor is a few 1e-8), so 1e-6 leaves a factor of five,
+residual measured there is ~2e-7 for the substep h = 0.1 ms run here (the integrator's
+O(h²) energy error; the quadrature floor is a few 1e-8), so 1e-6 leaves a factor of five
+(the default h = 0.5 ms of a motor plant gives ~6e-6, 25 times more, as O(h²) says),
 while leaving out any single term (e.g. the rotor inertia's kinetic energy, checked
 below) breaks the balance by orders of magnitude.
 """
@@ -23,6 +24,7 @@ import taskspace as ts
 
 TOLERANCE = 1e-6
 SECONDS = 30.0
+SUBSTEPS = 10  # h = 0.1 ms: the tolerance above is for this substep
 
 
 def _soak_module() -> ModuleType:
@@ -40,7 +42,7 @@ soak = _soak_module()
 
 @pytest.fixture(scope="module")
 def run() -> tuple[ts.Plant, ts.Result]:
-    return soak.run(SECONDS)
+    return soak.run(SECONDS, substeps=SUBSTEPS)
 
 
 def test_soak_has_no_nan_and_keeps_tracking(run: tuple[ts.Plant, ts.Result]) -> None:

@@ -162,7 +162,8 @@ def run_paper_study(
         sensitivity runs.
     duration, hold, dt :
         Duration of the desired motion [s], extra time held at its end [s], control
-        period [s] (the physics is integrated in 0.1 ms substeps).
+        period [s] (the physics is integrated in the motor plant's default substeps,
+        :data:`~taskspace.stepper.MOTOR_SUBSTEP`).
     readings :
         Keys of :data:`READINGS` to run (default all four).
     identification_l2 :
