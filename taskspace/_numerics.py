@@ -66,3 +66,21 @@ def _singular_joints(model: pin.Model, q: np.ndarray | None) -> list[str]:
         if model.nvs[j] and not (diagonal[v] > 0).all():
             dead.append(str(model.names[j]))
     return dead
+
+
+_UPPER: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def symmetric_from_upper(M: np.ndarray) -> np.ndarray:
+    """The symmetric matrix whose upper triangle is that of ``M`` (n, n), e.g. CRBA's M(q).
+
+    Bit for bit ``np.triu(M) + np.triu(M, 1).T`` (lower entries mirrored, ``+ 0.0`` turns
+    a −0.0 into 0.0 as that sum does) in two array operations: the mask and a zero matrix
+    are made once per size.
+    """
+    n = M.shape[0]
+    if n not in _UPPER:
+        _UPPER[n] = (np.triu(np.ones((n, n), dtype=bool)), np.zeros((n, n)))
+    upper, zero = _UPPER[n]
+    out = np.where(upper, M, M.T)
+    return np.add(out, zero, out=out)

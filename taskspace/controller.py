@@ -393,8 +393,10 @@ class TaskSpaceController(Controller):
         np.dot(J, v, out=Jv)
         np.subtract(ref.xd, Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
         f = pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
+        g = None
         if self._osc:  # f is a task acceleration: τ = Jᵀ Λ (ẍ_d + f − J̇q̇) + C q̇
-            tau, self._dyn = osc_torque(self.mapping, arm, q, v, J, f + ref.xdd)
+            assert isinstance(self.mapping, OperationalSpace)
+            tau, self._dyn, g = osc_torque(self.mapping, arm, q, v, J, f + ref.xdd)
         else:
             tau = self.mapping.task_to_joint(J, f)
         if self.nullspace is not None:
@@ -404,7 +406,8 @@ class TaskSpaceController(Controller):
         shaper = self._shaper
         bias: Any = 0.0  # g(q) − D q̇: what the effort clip keeps (limits.LimitShaper.clip)
         if self.gravity:
-            g = pin.computeGeneralizedGravity(model, data, q)
+            if g is None:  # (the OSC's Coriolis term already needed it)
+                g = pin.computeGeneralizedGravity(model, data, q)
             tau += g
             if shaper is not None:
                 bias = g  # Pinocchio returns a new array: nothing else writes into it

@@ -50,6 +50,8 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ._numerics import symmetric_from_upper
+
 EFFORT, VELOCITY, POSITION = 1, 2, 4
 """Bits of a joint's limit-activity code: torque clipped, speed braked, position limit."""
 POSITION_ZONE = 0.1
@@ -286,8 +288,7 @@ class LimitShaper:
         model, data = self.arm.model, self._data
         nv = self.arm.nv
         held = np.zeros(nv, dtype=bool)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T
+        M = symmetric_from_upper(pin.crba(model, data, q))
         h = np.array(pin.rnea(model, data, q, v, np.zeros(nv)))
         scale = np.maximum(a_hi - a_lo, 1e-12)
         lo, hi, sc = a_lo.tolist(), a_hi.tolist(), scale.tolist()

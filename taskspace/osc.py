@@ -32,10 +32,17 @@ default ``ε = 1e-5`` (:data:`THRESHOLD`).
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+import math
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
+
+from ._numerics import symmetric_from_upper
+
+if TYPE_CHECKING:
+    from .arm import Arm
+    from .mappings import OperationalSpace
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 THRESHOLD = 1e-5
@@ -60,13 +67,17 @@ def task_inertia(J: np.ndarray, M: np.ndarray, threshold: float = THRESHOLD) -> 
 
 
 def damped_inverse(A: np.ndarray, threshold: float = THRESHOLD) -> np.ndarray:
-    """``A⁻¹`` of the SPD ``A = J M⁻¹ Jᵀ``, damped on its Jacobi scaling (module docstring)."""
-    d = np.sqrt(np.maximum(np.diag(A), 1e-300))
-    dd = np.outer(d, d)
+    """``A⁻¹`` of the SPD ``A = J M⁻¹ Jᵀ``, damped on its Jacobi scaling (module docstring).
+
+    The scaling ``d_i = √max(A_ii, 10⁻³⁰⁰)`` and the damped inverse eigenvalues are taken
+    on Python floats (m of each: the same IEEE operations as their array forms).
+    """
+    d = np.array([math.sqrt(max(a, 1e-300)) for a in A.diagonal().tolist()])
+    dd = np.multiply.outer(d, d)
     s, V = np.linalg.eigh(A / dd)
-    exact = 1.0 / np.maximum(s, threshold)
-    inv = np.where(s >= threshold, exact, np.maximum(s, 0.0) / threshold**2)
-    return (V * inv) @ V.T / dd
+    thr2 = threshold**2
+    inv = [1.0 / max(x, threshold) if x >= threshold else max(x, 0.0) / thr2 for x in s.tolist()]
+    return (V * np.array(inv)) @ V.T / dd
 
 
 class TaskDynamics(NamedTuple):
@@ -78,40 +89,60 @@ class TaskDynamics(NamedTuple):
 
 
 def task_dynamics(
-    arm: Any, q: np.ndarray, J: np.ndarray, threshold: float = THRESHOLD
+    arm: Arm, q: np.ndarray, J: np.ndarray, threshold: float = THRESHOLD
 ) -> TaskDynamics:
     """``M``, ``M⁻¹Jᵀ`` and the damped ``Λ`` at ``q`` (one CRBA, one solve, one m×m eigh)."""
-    M = pin.crba(arm.model, arm.data, q)  # upper triangle filled
-    M = np.triu(M) + np.triu(M, 1).T
+    M = symmetric_from_upper(pin.crba(arm.model, arm.data, q))  # CRBA fills the upper triangle
     MinvJt = np.linalg.solve(M, J.T)
     return TaskDynamics(M, MinvJt, damped_inverse(J @ MinvJt, threshold))
 
 
 def bias_acceleration(
-    model: Any, data: Any, q: np.ndarray, v: np.ndarray, frame: int
+    model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, frame: int
 ) -> np.ndarray:
     """``J̇ q̇`` (6,) of ``frame`` [m/s², rad/s²], LOCAL_WORLD_ALIGNED (module docstring)."""
-    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.forwardKinematics(model, data, q, v, _zeros(model.nv))
     return np.asarray(pin.getFrameClassicalAcceleration(model, data, frame, _LWA).vector)
 
 
+class OscTorque(NamedTuple):
+    """What :func:`osc_torque` computes: the torque, the task dynamics and g(q) if it was needed."""
+
+    tau: np.ndarray  #: Jᵀ Λ (a − J̇ q̇) [+ C q̇ + D_urdf q̇] (n,) [N·m]
+    dyn: TaskDynamics  #: M, M⁻¹Jᵀ, Λ at q
+    g: np.ndarray | None  #: g(q) (n,) [N·m] when ``coriolis`` (to cancel RNEA's gravity), else None
+
+
 def osc_torque(
-    mapping: Any, arm: Any, q: np.ndarray, v: np.ndarray, J: np.ndarray, a: Any
-) -> tuple[np.ndarray, TaskDynamics]:
-    """``τ = Jᵀ Λ (a − J̇ q̇) [+ C q̇]`` for the task rows of ``arm`` (no gravity), and Λ, M."""
+    mapping: OperationalSpace, arm: Arm, q: np.ndarray, v: np.ndarray, J: np.ndarray, a: np.ndarray
+) -> OscTorque:
+    """``τ = Jᵀ Λ (a − J̇ q̇) [+ C q̇]`` for the task rows of ``arm`` (no gravity), and Λ, M, g."""
     model, data = arm.model, arm.data
     dyn = task_dynamics(arm, q, J, mapping.threshold)
-    jdot_v = bias_acceleration(model, data, q, v, arm.ee_id)[arm.task_rows]
+    jdot_v = bias_acceleration(model, data, q, v, arm.ee_id)[arm.rows.index]
     tau = np.dot(dyn.Lam @ (a - jdot_v), J)
+    g = None
     if mapping.coriolis:  # C q̇ and the model's URDF viscous damping: the velocity torques
-        tau += pin.rnea(model, data, q, v, np.zeros(model.nv)) - pin.computeGeneralizedGravity(
-            model, data, q
-        )
+        g = pin.computeGeneralizedGravity(model, data, q)
+        tau += pin.rnea(model, data, q, v, _zeros(model.nv)) - g
         tau += model.damping * v
-    return tau, dyn
+    return OscTorque(tau, dyn, g)
+
+
+def _zeros(n: int) -> np.ndarray:
+    """A read-only zero vector of length ``n`` (made once per size)."""
+    if n not in _ZEROS:
+        z = np.zeros(n)
+        z.flags.writeable = False
+        _ZEROS[n] = z
+    return _ZEROS[n]
+
+
+_ZEROS: dict[int, np.ndarray] = {}
 
 
 __all__ = [
+    "OscTorque",
     "TaskDynamics",
     "bias_acceleration",
     "damped_inverse",

@@ -5,7 +5,9 @@
   loop driven through the checked path;
 * the joint-limit tests on Python floats (``LimitShaper.shape`` / ``clip``) against the
   array form written out here from the module's equations, over states that are idle,
-  braked, near a position limit and effort-clipped.
+  braked, near a position limit and effort-clipped;
+* the OSC's symmetric M and damped Λ, and the SO(3) rates of the pose trajectories,
+  against their array forms.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import pinocchio as pin
 import pytest
 
 import taskspace as ts
+from taskspace._numerics import symmetric_from_upper
 from taskspace.controller_base import Controller, Measurement
 from taskspace.limits import (
     EFFORT,
@@ -27,9 +30,10 @@ from taskspace.limits import (
     JointLimits,
     LimitShaper,
 )
+from taskspace.osc import THRESHOLD, damped_inverse
 from taskspace.start import start_configuration
 from taskspace.tasks import TaskRows
-from taskspace.trajectories import Reference
+from taskspace.trajectories import Reference, so3
 
 
 class _Checked(Controller):
@@ -214,3 +218,75 @@ def test_limit_shaper_equals_the_array_form(arms, name: str) -> None:
             assert s == 1.0 and clipped is got
         seen |= int(np.bitwise_or.reduce(shaper.codes))
     assert seen == EFFORT | VELOCITY | POSITION  # every stage was exercised
+
+
+# ------------------------------------------------------- OSC and SO(3) kernels, array form
+
+
+def test_symmetric_from_upper_equals_the_triu_sum() -> None:
+    rng = np.random.default_rng(11)
+    for n in (1, 2, 6, 7):
+        M = rng.normal(size=(n, n))
+        M[rng.random((n, n)) < 0.3] = -0.0  # signed zeros become 0.0, as in the sum
+        expected = np.triu(M) + np.triu(M, 1).T
+        got = symmetric_from_upper(M)
+        np.testing.assert_array_equal(got, expected)
+        assert not np.signbit(got[got == 0.0]).any()
+        np.testing.assert_array_equal(got, got.T)
+
+
+def test_damped_inverse_equals_the_array_form() -> None:
+    rng = np.random.default_rng(12)
+    for scale in (1.0, 1e-4, 1e-7):  # exact, partly damped, all damped
+        B = rng.normal(size=(6, 6))
+        V = np.linalg.qr(B)[0]
+        A = (V * np.array([1.0, 0.5, 0.2, scale, scale, 1e-9])) @ V.T
+        d = np.sqrt(np.maximum(np.diag(A), 1e-300))
+        dd = np.outer(d, d)
+        s, W = np.linalg.eigh(A / dd)
+        exact = 1.0 / np.maximum(s, THRESHOLD)
+        inv = np.where(s >= THRESHOLD, exact, np.maximum(s, 0.0) / THRESHOLD**2)
+        np.testing.assert_array_equal(damped_inverse(A), (W * inv) @ W.T / dd)
+
+
+def _world_rates_reference(phi, phid, phidd):
+    """ω, ω̇ of R = exp(φ) R₀ with both coefficient forms and np.where (the array form)."""
+    theta = np.linalg.norm(phi, axis=1)
+    small = theta < 0.1
+    t = np.where(small, 1.0, theta)
+    t2 = theta * theta
+    c, s = np.cos(t), np.sin(t)
+    a = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2**3 / 40320.0, (1.0 - c) / t**2)
+    b = np.where(
+        small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2**3 / 362880.0, (t - s) / t**3
+    )
+    da = np.where(
+        small,
+        -1.0 / 12.0 + t2 / 180.0 - t2 * t2 / 6720.0 + t2**3 / 453600.0,
+        (t * s - 2.0 * (1.0 - c)) / t**4,
+    )
+    db = np.where(
+        small,
+        -1.0 / 60.0 + t2 / 1260.0 - t2 * t2 / 60480.0 + t2**3 / 4989600.0,
+        ((1.0 - c) * t - 3.0 * (t - s)) / t**5,
+    )
+    a, b, da, db = (x[:, None] for x in (a, b, da, db))
+    cross = np.cross(phi, phid)
+    omega = phid + a * cross + b * np.cross(phi, cross)
+    rate = np.einsum("ij,ij->i", phi, phid)[:, None]
+    jdot = da * rate * cross + db * rate * np.cross(phi, cross) + b * np.cross(phid, cross)
+    alpha = phidd + a * np.cross(phi, phidd) + b * np.cross(phi, np.cross(phi, phidd)) + jdot
+    return omega, alpha
+
+
+@pytest.mark.parametrize("angles", ["small", "large", "mixed"])
+def test_world_rates_equal_the_array_form(angles: str) -> None:
+    rng = np.random.default_rng(13)
+    phi, phid, phidd = (rng.normal(size=(8, 3)) for _ in range(3))
+    size = {"small": [0.05] * 8, "large": [2.0] * 8, "mixed": [0.05, 2.0] * 4}[angles]
+    phi *= np.array(size)[:, None] / np.linalg.norm(phi, axis=1)[:, None]
+    got, want = so3.world_rates(phi, phid, phidd), _world_rates_reference(phi, phid, phidd)
+    for g, w in zip(got, want, strict=True):
+        np.testing.assert_array_equal(g, w)
+    one = so3.world_rates(phi[:1], phid[:1], phidd[:1])  # one sample, as a controller's loop
+    np.testing.assert_array_equal(one[1], want[1][:1])

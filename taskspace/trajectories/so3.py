@@ -29,26 +29,41 @@ _SMALL = 0.1  # below this angle [rad] the coefficients use their Taylor series
 
 
 def _coefficients(theta: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``a, b, a'/θ, b'/θ`` of the left Jacobian at the angles ``theta`` (N,)."""
+    """``a, b, a'/θ, b'/θ`` of the left Jacobian at the angles ``theta`` (N,).
+
+    Each angle takes the Taylor series below :data:`_SMALL` and the closed form above;
+    when all angles fall on one side only that form is evaluated (the same values).
+    """
     small = theta < _SMALL
-    t = np.where(small, 1.0, theta)  # keeps the closed forms finite where the series is used
     t2 = theta * theta
-    c, s = np.cos(t), np.sin(t)
-    a = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2**3 / 40320.0, (1.0 - c) / t**2)
-    b = np.where(
-        small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2**3 / 362880.0, (t - s) / t**3
-    )
-    da = np.where(
-        small,
+    if small.all():
+        return _series(t2)
+    t = np.where(small, 1.0, theta)  # keeps the closed forms finite where the series is used
+    closed = _closed(t)
+    if not small.any():
+        return closed
+    return tuple(np.where(small, ser, clo) for ser, clo in zip(_series(t2), closed, strict=True))
+
+
+def _series(t2: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``a, b, a'/θ, b'/θ`` from their Taylor series in ``θ²`` (small angles)."""
+    return (
+        0.5 - t2 / 24.0 + t2 * t2 / 720.0 - t2**3 / 40320.0,
+        1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0 - t2**3 / 362880.0,
         -1.0 / 12.0 + t2 / 180.0 - t2 * t2 / 6720.0 + t2**3 / 453600.0,
-        (t * s - 2.0 * (1.0 - c)) / t**4,
-    )
-    db = np.where(
-        small,
         -1.0 / 60.0 + t2 / 1260.0 - t2 * t2 / 60480.0 + t2**3 / 4989600.0,
+    )
+
+
+def _closed(t: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``a, b, a'/θ, b'/θ`` in closed form (angles ``t`` away from zero)."""
+    c, s = np.cos(t), np.sin(t)
+    return (
+        (1.0 - c) / t**2,
+        (t - s) / t**3,
+        (t * s - 2.0 * (1.0 - c)) / t**4,
         ((1.0 - c) * t - 3.0 * (t - s)) / t**5,
     )
-    return a, b, da, db
 
 
 def orientation_rows(dim: int, orientation: bool | None, owner: str) -> slice | None:
@@ -73,7 +88,7 @@ def orientation_rows(dim: int, orientation: bool | None, owner: str) -> slice | 
     return slice(dim - 3, dim)
 
 
-_I, _J = [1, 2, 0], [2, 0, 1]
+_I, _J = np.array([1, 2, 0]), np.array([2, 0, 1])
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -94,9 +109,10 @@ def world_rates(
     theta = np.linalg.norm(phi, axis=1)
     a, b, da, db = (c[:, None] for c in _coefficients(theta))
     cross = _cross(phi, phid)
-    omega = phid + a * cross + b * _cross(phi, cross)
+    double = _cross(phi, cross)  # φ × (φ × φ̇), in ω and in J̇ φ̇
+    omega = phid + a * cross + b * double
     rate = np.einsum("ij,ij->i", phi, phid)[:, None]
-    jdot = da * rate * cross + db * rate * _cross(phi, cross) + b * _cross(phid, cross)
+    jdot = da * rate * cross + db * rate * double + b * _cross(phid, cross)
     alpha = phidd + a * _cross(phi, phidd) + b * _cross(phi, _cross(phi, phidd)) + jdot
     return omega, alpha
 
