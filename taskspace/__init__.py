@@ -9,6 +9,7 @@ parameters (:mod:`taskspace.identify`) and simulate it (:func:`simulate`).
 from . import errors, gains, identify, plants, result_files, stability, trajectories
 from ._version import __version__
 from .arm import Arm
+from .batch import BatchResults, simulate_batch
 from .controller import TaskSpaceController
 from .controller_base import Controller, Measurement
 from .description.dh import DH
@@ -46,6 +47,7 @@ from .watchdog import Watchdog  # meshcat itself is imported only when a viewer 
 __all__ = [
     # classes
     "Arm",
+    "BatchResults",
     "Controller",
     "DCMotor",
     "DH",
@@ -78,6 +80,7 @@ __all__ = [
     "make_mapping",
     "rerun",
     "simulate",
+    "simulate_batch",
     "sweep",
     "sweep_grid",
     # submodules

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -129,6 +129,59 @@ def simulate(
         total, or the camera gave no finite reading at some instants (dropouts); the
         message gives the times.
     """
+    setup = prepare_run(
+        plant, controller, trajectory, duration, dt, q0, substeps, sensors, integrator, max_samples
+    )
+    traj, sens, stepper, log = setup.traj, setup.sens, setup.stepper, setup.log
+    run = _Run(plant, controller, traj, setup.dt, stepper, log, sens, viewer, progress)
+    with np.errstate(over="ignore", invalid="ignore"):
+        last = run.loop(setup.n_steps)
+    return finish_run(
+        plant,
+        controller,
+        traj,
+        sens,
+        setup.state0,
+        log,
+        RunEnd(last, run.raised, run.failure),
+        dt=setup.dt,
+        duration=setup.duration,
+        substeps=setup.substeps,
+        integrator=integrator,
+    )
+
+
+class RunSetup(NamedTuple):
+    """A checked, prepared run (:func:`prepare_run`): what its loop starts from."""
+
+    traj: Trajectory
+    sens: Sensors | None
+    state0: PlantState
+    stepper: StepperProtocol  #: loaded with ``state0``
+    log: _Log  #: preallocated for ``n_steps + 1`` samples
+    n_steps: int
+    dt: float
+    duration: float
+    substeps: int
+
+
+def prepare_run(
+    plant: PlantProtocol,
+    controller: Controller,
+    trajectory: Trajectory | Any,
+    duration: float,
+    dt: float,
+    q0: Any,
+    substeps: int | None,
+    sensors: Sensors | None,
+    integrator: str,
+    max_samples: int | None,
+) -> RunSetup:
+    """Check a run's inputs, reset the controller and sensors, build the stepper and log.
+
+    Shared by :func:`simulate` and :func:`taskspace.simulate_batch` (same checks, same
+    errors). Raises as :func:`simulate` documents (ParameterError, DimensionError, ...).
+    """
     missing = missing_members(plant)
     if missing:
         raise ParameterError(
@@ -174,12 +227,40 @@ def simulate(
     stepper.set_state(state0)
     log = allocate(lambda: _Log(plant, n_steps + 1), n_steps + 1)
     log.sensors = sens is not None
-    run = _Run(plant, controller, traj, dt, stepper, log, sens, viewer, progress)
-    with np.errstate(over="ignore", invalid="ignore"):
-        last = run.loop(n_steps)
+    return RunSetup(traj, sens, state0, stepper, log, n_steps, dt, duration, int(substeps))
+
+
+class RunEnd(NamedTuple):
+    """How a run's loop ended: its last good sample and what stopped it, if anything."""
+
+    last: int  #: index of the last good sample
+    raised: tuple[Exception, float] | None  #: the controller's exception and its time
+    failure: tuple[str, float] | None  #: a failure message (divergence, bad command) and time
+
+
+def finish_run(
+    plant: PlantProtocol,
+    controller: Controller,
+    traj: Trajectory,
+    sens: Sensors | None,
+    state0: PlantState,
+    log: _Log,
+    end: RunEnd,
+    *,
+    dt: float,
+    duration: float,
+    substeps: int,
+    integrator: str,
+) -> Result:
+    """The :class:`Result` of a finished loop: meta, warnings, and the error if it stopped.
+
+    Shared by :func:`simulate` and :func:`taskspace.simulate_batch`, so a batch run's
+    result, warnings and exceptions are those of the same run simulated alone.
+    """
+    arm = plant.arm
     meta = {
         "dt": dt,
-        "substeps": int(substeps),
+        "substeps": substeps,
         "integrator": integrator,
         "duration": duration,
         "arm": arm.name,
@@ -195,12 +276,12 @@ def simulate(
             state0.q,
             dt=dt,
             duration=duration,
-            substeps=int(substeps),
+            substeps=substeps,
             integrator=integrator,
         ),
     }
-    meta.update(run_meta(plant, run.raised, run.failure))
-    result = log.result(last + 1, meta)
+    meta.update(run_meta(plant, end.raised, end.failure))
+    result = log.result(end.last + 1, meta)
     result.meta.update(condition_meta(log.kinematics.condition[: len(result)], dt))
     activity = getattr(controller, "limit_activity", None)
     if callable(activity):
@@ -210,8 +291,8 @@ def simulate(
         None if plant.motor_arrays is None else plant.motor_arrays.max_voltage,
         sens is not None,
     )
-    if run.raised is not None:  # the controller raised: keep its type, add the time and result
-        err, time = run.raised
+    if end.raised is not None:  # the controller raised: keep its type, add the time and result
+        err, time = end.raised
         if hasattr(err, "add_note"):  # Python >= 3.11: shown under the traceback
             err.add_note(  # type: ignore[attr-defined]
                 f"raised by {type(controller).__name__}.step at t = {time:.6g} s; "
@@ -220,8 +301,8 @@ def simulate(
         if isinstance(err, TaskspaceError):
             err.time, err.result = time, result  # type: ignore[attr-defined]
         raise err
-    if run.failure is not None:
-        message, time = run.failure
+    if end.failure is not None:
+        message, time = end.failure
         raise SimulationError(message, time=time, result=result)
     return result
 
