@@ -44,6 +44,22 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         formatter_class=HelpFormatter,
     )
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the figures and tables")
+    _add_study_options(p)
+    p.add_argument("--workers", type=int, default=2, help="processes to run in (2)")
+    p.add_argument(
+        "--docs",
+        metavar="FILE",
+        help="also rewrite the generated block of this Markdown page (docs/paper.md)",
+    )
+    p.add_argument("--save-results", action="store_true", help="also write every run as .npz")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+    return p
+
+
+def _add_study_options(p: argparse.ArgumentParser) -> None:
+    """What the study runs: --l2, --readings, --duration, --hold, --dt, --offset,
+    --stability-step."""
     p.add_argument(
         "--l2",
         type=float,
@@ -81,16 +97,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="S",
         help="spacing of the frozen poses along the path [s]; 0 skips the analysis (0.2)",
     )
-    p.add_argument("--workers", type=int, default=2, help="processes to run in (2)")
-    p.add_argument(
-        "--docs",
-        metavar="FILE",
-        help="also rewrite the generated block of this Markdown page (docs/paper.md)",
-    )
-    p.add_argument("--save-results", action="store_true", help="also write every run as .npz")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
-    return p
 
 
 def _check(args: argparse.Namespace) -> None:

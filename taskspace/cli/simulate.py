@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 import warnings
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -27,6 +28,14 @@ from ._common import (
     warn_large_link_errors,
 )
 from ._paths import default_trajectory, start_configuration, warn_unreachable
+
+if TYPE_CHECKING:
+    from ..arm import Arm
+    from ..controller import TaskSpaceController
+    from ..motor import DCMotor
+    from ..pid import PID
+    from ..result import Result
+    from ..viewer import MeshcatViewer
 
 SIMULATE_EPILOG = """\
 examples:
@@ -55,6 +64,21 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         formatter_class=HelpFormatter,
     )
     add_arm_options(p)
+    _add_run_options(p)
+    add_motors_option(p)
+    add_placement_std_option(p, 0.0)
+    p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
+    _add_gain_options(p)
+    add_joint_damping_option(p)
+    add_limits_option(p)
+    _add_viewer_options(p)
+    add_output_options(p, "simulate")
+    p.set_defaults(func=run)
+    return p
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    """--mapping, --trajectory, --size, --duration, --dt, --max-samples."""
     p.add_argument(
         "--mapping",
         choices=MAPPING_CHOICES,
@@ -85,9 +109,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="most samples duration/dt + 1 to log (default 2000000: 33 min at 1 kHz); a longer "
         "run is refused before anything is allocated",
     )
-    add_motors_option(p)
-    add_placement_std_option(p, 0.0)
-    p.add_argument("--seed", type=int, default=0, help="seed of the link errors (%(default)s)")
+
+
+def _add_gain_options(p: argparse.ArgumentParser) -> None:
+    """--bandwidth for gains.suggest and the --kp/--ki/--kd overrides."""
     p.add_argument(
         "--bandwidth", type=float, default=10.0, help="ω [rad/s] for gains.suggest (%(default)s)"
     )
@@ -98,8 +123,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--kd", type=float, help="override K_D (N·s/m with transpose, N·m·s/rad otherwise)"
     )
-    add_joint_damping_option(p)
-    add_limits_option(p)
+
+
+def _add_viewer_options(p: argparse.ArgumentParser) -> None:
+    """--meshcat and --meshcat-wait."""
     p.add_argument(
         "--meshcat", action="store_true", help="show the run live in meshcat (prints the URL)"
     )
@@ -110,15 +137,10 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="after a --meshcat run, keep the viewer open replaying the run until Ctrl-C: "
         "yes, no, or auto (default: yes when stdin is a terminal)",
     )
-    add_output_options(p, "simulate")
-    p.set_defaults(func=run)
-    return p
 
 
 def run(args: argparse.Namespace) -> int:
     """Simulate one run; write NAME.npz, NAME.csv and NAME.png into ``--out``. Exit code 0."""
-    from .. import gains
-    from ..controller import TaskSpaceController
     from ..motor import DCMotor
     from ..plant import Plant
     from ..simulate import simulate
@@ -133,14 +155,7 @@ def run(args: argparse.Namespace) -> int:
     motors = [DCMotor.paper_default()] * arm.nv if args.motors == "on" else None
     pid = _pid(args, arm, motors)
     q0 = start_configuration(arm)
-    damping = (
-        gains.joint_damping(arm, args.dt, q0, motors=motors, pid=pid, mapping=args.mapping)
-        if args.joint_damping is None
-        else args.joint_damping
-    )
-    ctrl = TaskSpaceController(
-        arm, pid, mapping=args.mapping, joint_damping=damping, limits=not args.no_limits
-    )
+    ctrl = _controller(args, arm, motors, pid, q0)
     x0 = true_arm.task_position(q0)
     traj = default_trajectory(args.trajectory, arm, x0, args.size, args.duration, q0)
     warn_unreachable(arm, traj, args.duration)
@@ -165,10 +180,13 @@ def run(args: argparse.Namespace) -> int:
     files = [res.save(stem.with_suffix(".npz")), res.to_csv(stem.with_suffix(".csv"))]
     res.plot(stem.with_suffix(".png"))
     files.append(stem.with_suffix(".png"))
-    print(
-        f"arm {arm.name}, ee {arm.ee}, task {arm.task}, mapping {args.mapping}, "
-        f"{'PMDC motors' if motors else 'torque drive'}, {pid!r}"
-    )
+    summary = f"{'PMDC motors' if motors else 'torque drive'}, {pid!r}"
+    return _report(res, arm, args.mapping, summary, files)
+
+
+def _report(res: Result, arm: Arm, mapping: str, drive: str, files: list[Path]) -> int:
+    """Print the run's summary, errors, verdict and files; SimulationError if it diverged."""
+    print(f"arm {arm.name}, ee {arm.ee}, task {arm.task}, mapping {mapping}, {drive}")
     print(
         f"peak error {res.max_error():.4g}, RMS error {res.rms_error():.4g}, "
         f"final error {res.error_norm[-1]:.4g} (task units: m, rad)"
@@ -182,7 +200,25 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _pid(args: argparse.Namespace, arm: Any, motors: Any) -> Any:
+def _controller(
+    args: argparse.Namespace, arm: Arm, motors: list[DCMotor] | None, pid: PID, q0: np.ndarray
+) -> TaskSpaceController:
+    """The controller of --mapping with ``pid``, --joint-damping (default: gains.joint_damping
+    at ``q0``) and the joint limits unless --no-limits."""
+    from .. import gains
+    from ..controller import TaskSpaceController
+
+    damping = (
+        gains.joint_damping(arm, args.dt, q0, motors=motors, pid=pid, mapping=args.mapping)
+        if args.joint_damping is None
+        else args.joint_damping
+    )
+    return TaskSpaceController(
+        arm, pid, mapping=args.mapping, joint_damping=damping, limits=not args.no_limits
+    )
+
+
+def _pid(args: argparse.Namespace, arm: Arm, motors: list[DCMotor] | None) -> PID:
     """The PID: gains.suggest for the arm, mapping, motors and --bandwidth; --kp/--ki/--kd
     override single gains (a lowered bandwidth is reported in command-line terms)."""
     from .. import gains
@@ -203,7 +239,7 @@ def _pid(args: argparse.Namespace, arm: Any, motors: Any) -> Any:
 
 
 def _warn_lowered_bandwidth(
-    arm: Any, mapping: str, pid: Any, motors: Any, bandwidth: float, dt: float
+    arm: Arm, mapping: str, pid: PID, motors: list[DCMotor] | None, bandwidth: float, dt: float
 ) -> None:
     """Say so when gains.suggest had to lower ω below --bandwidth (sampling / motor limits)."""
     from ..gains import task_modes
@@ -222,7 +258,7 @@ def _warn_lowered_bandwidth(
         )
 
 
-def _keep_viewer_open(viewer: Any, res: Any, wait: str) -> None:
+def _keep_viewer_open(viewer: MeshcatViewer, res: Result, wait: str) -> None:
     """After the run: replay it in the viewer until Ctrl-C (``--meshcat-wait``)."""
     if wait == "no" or (wait == "auto" and not sys.stdin.isatty()):
         print("meshcat: run finished, viewer closed (--meshcat-wait yes keeps it open)")
@@ -235,7 +271,7 @@ def _keep_viewer_open(viewer: Any, res: Any, wait: str) -> None:
         print("meshcat: closed")
 
 
-def _viewer(arm: Any) -> Any:
+def _viewer(arm: Arm) -> MeshcatViewer:
     from ..viewer import MeshcatViewer
 
     viewer = MeshcatViewer(arm)

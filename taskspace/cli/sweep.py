@@ -74,7 +74,7 @@ def _task_options(p: argparse.ArgumentParser) -> None:
 
 
 def _grid_options(p: argparse.ArgumentParser) -> None:
-    """The axes of the grid: mappings, length errors, seeds, noise, gains."""
+    """The axes of the grid: mappings, length errors, seeds, noise, then the gains."""
     p.add_argument(
         "--mapping",
         nargs="+",
@@ -117,6 +117,11 @@ def _grid_options(p: argparse.ArgumentParser) -> None:
         metavar="M",
         help="camera noise std [m] (default 0)",
     )
+    _gain_grid_options(p)
+
+
+def _gain_grid_options(p: argparse.ArgumentParser) -> None:
+    """--kp, --ki, --kd: the gain axes of the grid (default: gains.suggest per mapping)."""
     p.add_argument(
         "--kp",
         nargs="+",

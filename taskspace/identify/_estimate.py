@@ -62,23 +62,45 @@ def estimate(
     loss = options["loss"]
     sol, sigma = _passes(run, p, k, loss, options["loss_scale"])
     if not sol.converged:
-        warnings.warn(
-            f"{label}: no convergence in {options['max_iterations']} iterations; returning the "
-            f"best fit so far (residual RMS {np.sqrt(np.mean(sol.r**2)):.3g}); raise "
-            "max_iterations, or check the data: " + "; ".join(advise() or ["no anomaly found"]),
-            IdentificationWarning,
-            stacklevel=3,
-        )
+        _warn_not_converged(label, sol, options["max_iterations"], advise)
     fields = _statistics(label, sol, info.scale, names, data, w, rcond)
+    _warn_quality(label, fields, info.scale, names, advise)
+    _mark_outliers(sol, fields, data, w, k, sigma, robust=loss != "linear")
+    return fields
+
+
+def _warn_not_converged(
+    label: str, sol: Solution, max_iterations: int, advise: Callable[[], list[str]]
+) -> None:
+    """IdentificationWarning: the solver stopped at ``max_iterations`` (stack level: the
+    caller of the fit)."""
+    warnings.warn(
+        f"{label}: no convergence in {max_iterations} iterations; returning the "
+        f"best fit so far (residual RMS {np.sqrt(np.mean(sol.r**2)):.3g}); raise "
+        "max_iterations, or check the data: " + "; ".join(advise() or ["no anomaly found"]),
+        IdentificationWarning,
+        stacklevel=4,
+    )
+
+
+def _warn_quality(
+    label: str,
+    fields: dict[str, Any],
+    scale: np.ndarray,
+    names: tuple[str, ...],
+    advise: Callable[[], list[str]],
+) -> None:
+    """IdentificationWarning for a condition number above ILL_CONDITIONED or a residual
+    RMS above LARGE_RESIDUAL [m] (stack level: the caller of the fit)."""
     if fields["condition_number"] > ILL_CONDITIONED:
-        worst = np.nanargmax(fields["std_errors"] * info.scale)
+        worst = np.nanargmax(fields["std_errors"] * scale)
         warnings.warn(
             f"{label}: the poses barely determine some parameter combinations (condition "
             f"number {fields['condition_number']:.3g}; largest scaled standard error on "
             f"{names[worst]!r}): spread the poses over the joint ranges (select_poses) or "
             "add orientation data",
             IdentificationWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
     if fields["residual_rms"] > LARGE_RESIDUAL:
         warnings.warn(
@@ -86,11 +108,25 @@ def estimate(
             "measurement noise usually is: "
             + "; ".join(advise() or ["check the data and the nominal model"]),
             IdentificationWarning,
-            stacklevel=3,
+            stacklevel=4,
         )
+
+
+def _mark_outliers(
+    sol: Solution,
+    fields: dict[str, Any],
+    data: Samples,
+    w: float,
+    k: int,
+    sigma: float,
+    *,
+    robust: bool,
+) -> None:
+    """Record the outliers (residual norm above χ_k,1−10⁻⁴ σ̂, robust fits only) and the
+    inlier RMS [m] in ``fields``."""
     norms = np.linalg.norm(sol.r.reshape(-1, k), axis=1)
     outliers: tuple[int, ...] = ()
-    if loss != "linear":
+    if robust:
         threshold = chi_quantile(1.0 - OUTLIER_TAIL, k) * sigma
         outliers = tuple(int(i) for i in np.flatnonzero(norms > threshold))
         fields["extra"]["noise_sigma"] = sigma
@@ -99,7 +135,6 @@ def estimate(
     ep, _ = data.split(sol.r, w)
     fields["extra"]["inlier_rms"] = float(np.sqrt(np.mean(np.sum(ep[inlier] ** 2, axis=1))))
     fields.update(converged=sol.converged, outliers=outliers)
-    return fields
 
 
 def _passes(
