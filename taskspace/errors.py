@@ -8,7 +8,10 @@ what was expected, what was found, and how to fix it.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .result import Result
 
 
 class TaskspaceError(Exception):
@@ -80,7 +83,9 @@ class SimulationError(TaskspaceError, RuntimeError):
         The :class:`~taskspace.Result` up to the last good sample, or ``None``.
     """
 
-    def __init__(self, message: str, time: float = float("nan"), result: Any = None) -> None:
+    def __init__(
+        self, message: str, time: float = float("nan"), result: Result | None = None
+    ) -> None:
         super().__init__(message)
         self.time = time
         self.result = result

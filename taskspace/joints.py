@@ -17,18 +17,32 @@ displacement of a prismatic one [m].
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
+from typing import TypedDict
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._validation import as_vector
 
 
-def joint_layout(model: pin.Model) -> list[dict[str, Any]]:
+class JointEntry(TypedDict):
+    """One joint of :func:`joint_layout` (also stored in ``Result.meta["joint_layout"]``)."""
+
+    name: str
+    kind: str  #: "revolute", "continuous", "prismatic" or "other"
+    unit: str  #: "rad", "m" or "" (other)
+    idx_q: int
+    idx_v: int
+    nq: int
+    nv: int
+
+
+def joint_layout(model: pin.Model) -> list[JointEntry]:
     """One entry per joint: ``name``, ``kind`` (revolute/continuous/prismatic/other),
     ``idx_q``, ``idx_v``, ``nq``, ``nv`` and ``unit`` ("rad" or "m")."""
-    out = []
+    out: list[JointEntry] = []
     for jid in range(1, model.njoints):
         j = model.joints[jid]
         short = j.shortname()
@@ -40,13 +54,19 @@ def joint_layout(model: pin.Model) -> list[dict[str, Any]]:
             kind, unit = "revolute", "rad"
         else:
             kind, unit = "other", ""
-        entry: dict[str, Any] = {"name": str(model.names[jid]), "kind": kind, "unit": unit}
-        entry.update(idx_q=int(j.idx_q), idx_v=int(j.idx_v), nq=int(j.nq), nv=int(j.nv))
-        out.append(entry)
+        out.append({
+            "name": str(model.names[jid]),
+            "kind": kind,
+            "unit": unit,
+            "idx_q": int(j.idx_q),
+            "idx_v": int(j.idx_v),
+            "nq": int(j.nq),
+            "nv": int(j.nv),
+        })  # fmt: skip
     return out
 
 
-def angles_from_layout(layout: list[dict[str, Any]], q: np.ndarray) -> np.ndarray:
+def angles_from_layout(layout: Sequence[JointEntry], q: ArrayLike) -> np.ndarray:
     """Joint angles of configurations ``q`` ((nq,) or (K, nq)) → (nv,) or (K, nv).
 
     Continuous joints give ``atan2(sin, cos)``; one-DOF joints are copied; other joints
@@ -64,13 +84,13 @@ def angles_from_layout(layout: list[dict[str, Any]], q: np.ndarray) -> np.ndarra
     return out
 
 
-def angles(model: pin.Model, q: Any) -> np.ndarray:
+def angles(model: pin.Model, q: ArrayLike) -> np.ndarray:
     """``θ = q ⊖ q_neutral`` (nv,) of one configuration (module docstring)."""
     q = as_vector("q", q, model.nq)
     return pin.difference(model, pin.neutral(model), q)
 
 
-def q_from_angles(model: pin.Model, theta: Any) -> np.ndarray:
+def q_from_angles(model: pin.Model, theta: ArrayLike) -> np.ndarray:
     """``q = q_neutral ⊕ θ`` (nq,) from joint angles θ (nv,) [rad, m]."""
     theta = as_vector(
         "joint angles (one per degree of freedom, Arm.joint_names order)", theta, model.nv

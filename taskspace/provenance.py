@@ -27,14 +27,25 @@ import functools
 import hashlib
 import importlib
 import inspect
+import os
 import platform
 import sys
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
 
+from ._typing import JsonDict
 from .errors import FileFormatError, ParameterError
+
+if TYPE_CHECKING:
+    from .arm import Arm
+    from .controller_base import Controller
+    from .plants.base import PlantProtocol
+    from .result import Result
+    from .sensors import Sensors
+    from .trajectories import Trajectory
 
 SPEC_VERSION = 1
 """Version of the ``meta["run"]`` layout."""
@@ -64,7 +75,7 @@ def _sha(text: str) -> str:
     return hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
 
 
-def describe_arm(arm: Any) -> dict[str, Any]:
+def describe_arm(arm: Arm) -> JsonDict:
     """An :class:`~taskspace.Arm` as data: its exact model, end effector and task."""
     model_text = arm.model.saveToString()
     task = arm.task if isinstance(arm.task, str) else [int(r) for r in arm.task_rows]
@@ -80,7 +91,7 @@ def describe_arm(arm: Any) -> dict[str, Any]:
     }
 
 
-def encode(value: Any) -> Any:
+def encode(value: object) -> object:
     """JSON-able form of a constructor argument (raises :class:`NotReproducibleError`)."""
     from .arm import Arm
 
@@ -102,25 +113,25 @@ def encode(value: Any) -> Any:
 
 
 @functools.lru_cache(maxsize=256)
-def _parameters(cls: Any) -> tuple[tuple[str, inspect.Parameter], ...]:
+def _parameters(cls: Callable[..., object]) -> tuple[tuple[str, inspect.Parameter], ...]:
     """The constructor's parameters of ``cls`` (cached: ``inspect.signature`` is slow)."""
     return tuple(inspect.signature(cls).parameters.items())
 
 
-def describe_object(obj: Any) -> dict[str, Any]:
+def describe_object(obj: object) -> JsonDict:
     """``{"class": "taskspace.module.Name", "args": {...}}`` read back from ``obj``.
 
     The arguments are the constructor's parameters that ``obj`` keeps as attributes
     of the same name (a parameter it does not keep must have a default). A class can
     instead give its arguments with a ``spec_args()`` method.
     """
-    cls: Any = type(obj)
+    cls = type(obj)
     if not cls.__module__.startswith("taskspace"):
         raise NotReproducibleError(f"{cls.__module__}.{cls.__qualname__} is not a taskspace class")
     spec = getattr(obj, "spec_args", None)
     given = dict(spec()) if callable(spec) else {}
     raw = {}
-    for name, p in _parameters(cls):
+    for name, p in _parameters(cls):  # type: ignore[arg-type]  # mypy: type[object] not Hashable
         if name == "self" or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD):
             continue
         if name in given:
@@ -133,7 +144,7 @@ def describe_object(obj: Any) -> dict[str, Any]:
     return {"class": f"{cls.__module__}.{cls.__qualname__}", "args": args}
 
 
-def _link_errors(true_arm: Any, model_arm: Any) -> list[dict[str, Any]] | None:
+def _link_errors(true_arm: Arm, model_arm: Arm) -> list[JsonDict] | None:
     a, b = true_arm.model, model_arm.model
     if a.njoints != b.njoints:
         return None
@@ -149,10 +160,15 @@ def _link_errors(true_arm: Any, model_arm: Any) -> list[dict[str, Any]] | None:
 
 
 def describe_run(
-    plant: Any, controller: Any, trajectory: Any, sensors: Any, q0: np.ndarray, **settings: Any
-) -> dict[str, Any]:
+    plant: PlantProtocol,
+    controller: Controller,
+    trajectory: Trajectory,
+    sensors: Sensors | None,
+    q0: np.ndarray,
+    **settings: object,
+) -> JsonDict:
     """``meta["run"]``: everything :func:`rerun` needs (module docstring)."""
-    run: dict[str, Any] = {"spec_version": SPEC_VERSION, **settings, "q0": q0.tolist()}
+    run: JsonDict = {"spec_version": SPEC_VERSION, **settings, "q0": q0.tolist()}
     reasons = []
     for key, obj in (("plant", plant), ("controller", controller), ("trajectory", trajectory)):
         try:
@@ -193,7 +209,7 @@ def _class(path: str) -> type:
     return cls
 
 
-def build_arm(spec: dict[str, Any]) -> Any:
+def build_arm(spec: JsonDict) -> Arm:
     """The :class:`~taskspace.Arm` of :func:`describe_arm` (model checked by its hash)."""
     from .arm import Arm
 
@@ -205,7 +221,7 @@ def build_arm(spec: dict[str, Any]) -> Any:
     return Arm(model, spec["ee"], spec["task"], name=spec["name"])
 
 
-def decode(value: Any) -> Any:
+def decode(value: object) -> object:
     """Inverse of :func:`encode`."""
     if isinstance(value, dict):
         if "array" in value:
@@ -220,7 +236,7 @@ def decode(value: Any) -> Any:
     return value
 
 
-def build_object(spec: dict[str, Any]) -> Any:
+def build_object(spec: JsonDict) -> object:
     """The object of :func:`describe_object`."""
     cls = _class(spec["class"])
     args = {k: decode(v) for k, v in spec["args"].items()}
@@ -232,7 +248,25 @@ def build_object(spec: dict[str, Any]) -> Any:
         ) from err
 
 
-def rerun(meta: Any, **overrides: Any) -> Any:
+def _build_plant(spec: JsonDict) -> PlantProtocol:
+    """The plant of a run description: any taskspace class with the plant protocol."""
+    from .plants.base import missing_members
+
+    plant = build_object(spec)
+    missing = missing_members(plant)
+    if missing:
+        raise FileFormatError(
+            f"the run description names {spec['class']} as the plant, which lacks "
+            f"{', '.join(missing)} of the plant protocol"
+        )
+    return plant  # type: ignore[return-value]  # checked member by member just above
+
+
+def _not_a(spec: JsonDict, what: str) -> FileFormatError:
+    return FileFormatError(f"the run description names {spec['class']} where {what} is expected")
+
+
+def rerun(meta: Result | JsonDict | str | os.PathLike[str], **overrides: object) -> Result:
     """Simulate again the run that ``meta`` describes (a Result, its ``meta`` or a path).
 
     ``overrides`` replace :func:`~taskspace.simulate` arguments (e.g. ``viewer=``).
@@ -243,10 +277,13 @@ def rerun(meta: Any, **overrides: Any) -> Any:
         If the run cannot be reproduced (the stored reason is given) or ``meta`` holds
         no run description (a file written before taskspace recorded one).
     """
+    from .controller_base import Controller
     from .result import Result
+    from .sensors import Sensors
     from .simulate import simulate
+    from .trajectories import Trajectory
 
-    if isinstance(meta, (str, bytes)) or hasattr(meta, "__fspath__"):
+    if isinstance(meta, (str, os.PathLike)):
         meta = Result.load(meta).meta
     elif isinstance(meta, Result):
         meta = meta.meta
@@ -257,17 +294,24 @@ def rerun(meta: Any, **overrides: Any) -> Any:
         why = "; ".join(run.get("not_reproducible_because", [])) or "unknown"
         raise ParameterError(f"this run cannot be reproduced from its description: {why}")
     try:
-        kwargs: dict[str, Any] = {
+        kwargs: dict[str, Any] = {  # simulate's keyword arguments
             "q0": np.array(run["q0"], dtype=float),
             "substeps": int(run["substeps"]),
             "integrator": run["integrator"],
             "sensors": None if run["sensors"] is None else build_object(run["sensors"]),
         }
-        plant, controller = build_object(run["plant"]), build_object(run["controller"])
+        plant = _build_plant(run["plant"])
+        controller = build_object(run["controller"])
         trajectory = build_object(run["trajectory"])
         dt, duration = float(run["dt"]), float(run["duration"])
     except (KeyError, TypeError) as err:
         raise FileFormatError(f"the run description is incomplete or damaged: {err!r}") from err
+    if not isinstance(kwargs["sensors"], (Sensors, type(None))):
+        raise _not_a(run["sensors"], "a taskspace.Sensors")
+    if not isinstance(controller, Controller):
+        raise _not_a(run["controller"], "a controller (taskspace.Controller)")
+    if not isinstance(trajectory, Trajectory):
+        raise _not_a(run["trajectory"], "a taskspace.Trajectory")
     kwargs.update(overrides)
     return simulate(plant, controller, trajectory, duration, dt, **kwargs)
 

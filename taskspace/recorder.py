@@ -18,10 +18,12 @@ agrees to rounding, not bit for bit).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ._typing import JsonDict, TrajectoryLike
 from ._validation import positive
 from .controller_base import Measurement
 from .errors import DimensionError, ParameterError
@@ -30,6 +32,9 @@ from .result import Result
 from .result_files import arm_labels
 from .simulate import _References, _task_errors, _TaskKinematics
 from .trajectories import Reference, as_trajectory
+
+if TYPE_CHECKING:
+    from .arm import Arm
 
 
 class Recorder:
@@ -54,7 +59,7 @@ class Recorder:
     """
 
     def __init__(
-        self, arm: Any, dt: float, motors: Sequence[DCMotor] | DCMotor | None = None
+        self, arm: Arm, dt: float, motors: Sequence[DCMotor] | DCMotor | None = None
     ) -> None:
         if not hasattr(arm, "task_rows") or not hasattr(arm, "model"):
             raise ParameterError(f"arm must be a taskspace.Arm, got {type(arm).__name__}")
@@ -86,7 +91,9 @@ class Recorder:
             self._buf[key] = new
         self._cap = cap
 
-    def record(self, meas: Measurement, ref: Any, u: Any, current: Any = None) -> None:
+    def record(
+        self, meas: Measurement, ref: Reference, u: ArrayLike, current: ArrayLike | None = None
+    ) -> None:
         """Keep one control instant: the measurement, the reference and the command ``u``.
 
         ``meas.x`` may be ``None`` (no camera: the Result's ``x_measured`` is then ``x``);
@@ -108,7 +115,7 @@ class Recorder:
             self._put(b["i"], k, current, "current")
         self._n = k + 1
 
-    def _put(self, buf: np.ndarray, k: int, value: Any, name: str) -> None:
+    def _put(self, buf: np.ndarray, k: int, value: ArrayLike, name: str) -> None:
         try:
             buf[k] = value
         except (ValueError, TypeError) as err:
@@ -116,7 +123,7 @@ class Recorder:
                 f"Recorder.record: {name} must be {buf.shape[1]} numbers, got {value!r:.80}"
             ) from err
 
-    def result(self, meta: dict[str, Any] | None = None) -> Result:
+    def result(self, meta: JsonDict | None = None) -> Result:
         """The recorded samples as a :class:`~taskspace.Result` (``meta`` merged in)."""
         n, arm = self._n, self.arm
         b = {key: arr[:n] for key, arr in self._buf.items()}
@@ -171,7 +178,9 @@ class ReferenceStream:
     once; going back re-samples a block).
     """
 
-    def __init__(self, trajectory: Any, dt: float, n: int, dim: int | None = None) -> None:
+    def __init__(
+        self, trajectory: TrajectoryLike, dt: float, n: int, dim: int | None = None
+    ) -> None:
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise ParameterError(f"n must be a positive number of samples, got {n!r}")
         self.traj = as_trajectory(trajectory, dim)

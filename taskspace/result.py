@@ -2,17 +2,22 @@
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from . import result_files
+from ._typing import JsonDict
 from .errors import DimensionError, FileFormatError
 
 if TYPE_CHECKING:
+    import pandas as pd
     from matplotlib.figure import Figure
+
+    from .verdict import Verdict
 
 _ARRAYS = (
     "t",
@@ -84,7 +89,7 @@ class Result:
     det_j: np.ndarray
     manipulability: np.ndarray
     x_measured: np.ndarray
-    meta: dict[str, Any] = field(default_factory=dict)
+    meta: JsonDict = field(default_factory=dict)
     limit_activity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
@@ -110,7 +115,7 @@ class Result:
         (definitions and tolerances in :mod:`taskspace.verdict`)."""
         return self.verdict().status
 
-    def verdict(self) -> Any:
+    def verdict(self) -> Verdict:
         """:class:`taskspace.verdict.Verdict`: the status, the numbers behind it and,
         for a failed run, the likely cause."""
         from .verdict import verdict
@@ -152,7 +157,7 @@ class Result:
 
     def truncated(self, n: int) -> Result:
         """The first ``n`` samples."""
-        kw: dict[str, Any] = {name: getattr(self, name)[:n] for name in _ARRAYS}
+        kw: dict[str, np.ndarray] = {name: getattr(self, name)[:n] for name in _ARRAYS}
         assert self.limit_activity is not None
         return Result(**kw, meta=dict(self.meta), limit_activity=self.limit_activity[:n])
 
@@ -175,7 +180,9 @@ class Result:
         return result_files.write_npz(self, path, (*_ARRAYS, *_OPTIONAL))
 
     @classmethod
-    def load(cls, path: str | Path, *, max_bytes: int = result_files.MAX_BYTES) -> Result:
+    def load(
+        cls, path: str | os.PathLike[str], *, max_bytes: int = result_files.MAX_BYTES
+    ) -> Result:
         """Read a file written by :meth:`save`.
 
         Every header is checked before anything is allocated: the total the arrays need
@@ -212,14 +219,14 @@ class Result:
         """
         return result_files.write_csv(self, Path(path), _ARRAYS)
 
-    def to_pandas(self) -> Any:
+    def to_pandas(self) -> pd.DataFrame:
         """A :class:`pandas.DataFrame` of :meth:`columns`, indexed by time.
 
         ``frame.attrs["meta"]`` holds a copy of :attr:`meta`. Needs pandas.
         """
         return result_files.to_pandas(self, _ARRAYS)
 
-    def rerun(self, *, check: bool = True, **overrides: Any) -> Result:
+    def rerun(self, *, check: bool = True, **overrides: object) -> Result:
         """Simulate this run again from ``meta["run"]`` (:func:`taskspace.rerun`).
 
         With ``check`` (default) the new samples must equal the stored ones bit for bit;

@@ -21,14 +21,18 @@ import json
 import stat
 import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._files import atomic_write
+from ._typing import JsonDict
 from .errors import FileFormatError
 
 if TYPE_CHECKING:
+    import pandas as pd
+
+    from .arm import Arm
     from .result import Result
 
 MAX_BYTES = 2**31
@@ -48,7 +52,7 @@ _SERIES_UNITS = {  # series -> (names in meta["labels"], unit kind)
 }
 
 
-def arm_labels(arm: Any) -> dict[str, Any]:
+def arm_labels(arm: Arm) -> JsonDict:
     """``{"labels": …}``: names and units of the coordinates, joints and task rows, for ``meta``.
 
     A revolute joint's coordinate is in rad (velocity rad/s, effort N m), a prismatic
@@ -225,7 +229,7 @@ def _member_bytes(zf: zipfile.ZipFile, member: zipfile.ZipInfo, path: Path) -> i
 
 def load_arrays(
     path: Path, arrays: tuple[str, ...], max_bytes: int = MAX_BYTES, optional: tuple[str, ...] = ()
-) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+) -> tuple[dict[str, np.ndarray], JsonDict]:
     """The series and the ``meta`` dict of a ``.npz`` written by :func:`write_npz`.
 
     ``optional`` series are read when the file has them (older files may not)."""
@@ -261,7 +265,7 @@ def load_arrays(
     return data, _parse_meta(meta_text, path)
 
 
-def _parse_meta(text: str, path: Path) -> dict[str, Any]:
+def _parse_meta(text: str, path: Path) -> JsonDict:
     try:
         meta = json.loads(text)
     except (json.JSONDecodeError, RecursionError) as err:
@@ -276,7 +280,7 @@ def _parse_meta(text: str, path: Path) -> dict[str, Any]:
     return meta
 
 
-def to_pandas(result: Result, arrays: tuple[str, ...]) -> Any:
+def to_pandas(result: Result, arrays: tuple[str, ...]) -> pd.DataFrame:
     """A :class:`pandas.DataFrame` indexed by ``t [s]`` with the CSV's labelled columns."""
     try:
         import pandas as pd

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from typing import Any
 
 import numpy as np
 
@@ -152,7 +151,7 @@ class Sensors:
         return self._held
 
 
-def as_sensors(obj: Any) -> Sensors | None:
+def as_sensors(obj: object) -> Sensors | None:
     """``None`` / ideal :class:`Sensors` → ``None`` (exact measurements), else the sensors."""
     if obj is None:
         return None

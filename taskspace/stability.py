@@ -43,13 +43,16 @@ Honest notes on the derivation
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from .controller import TaskSpaceController
 from .errors import DimensionError
+
+if TYPE_CHECKING:
+    from .result import Result
 
 
 class StabilityReport(NamedTuple):
@@ -87,7 +90,9 @@ def _gain_vector(g: np.ndarray, m: int) -> np.ndarray:
     return np.broadcast_to(np.asarray(g, dtype=np.float64), (m,))
 
 
-def evaluate(result: Any, controller: TaskSpaceController, *, tol: float = 1e-9) -> StabilityReport:
+def evaluate(
+    result: Result, controller: TaskSpaceController, *, tol: float = 1e-9
+) -> StabilityReport:
     """Evaluate the terms of (25)-(31) along ``result`` for the ``controller`` that ran it.
 
     Parameters

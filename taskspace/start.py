@@ -27,9 +27,9 @@ The same arm therefore starts at the same configuration in ``taskspace simulate`
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .arm import Arm
 from .limits import dof_limits
@@ -52,7 +52,7 @@ _SEED = 0
 _RANK_TOL = 1e-8
 
 
-def conditioning(arm: Arm, q: Any) -> float:
+def conditioning(arm: Arm, q: ArrayLike) -> float:
     """``σ_min(J(q))`` [m/rad]: the smallest singular value of the task Jacobian."""
     s = np.linalg.svd(arm.jacobian(q), compute_uv=False)
     return float(s[-1]) if s.size else 0.0
@@ -94,7 +94,7 @@ def _preset(arm: Arm) -> np.ndarray | None:
     return np.array(preset) if preset is not None and len(preset) == arm.nq else None
 
 
-def start_configuration(arm: Arm, q0: Any = None) -> np.ndarray:
+def start_configuration(arm: Arm, q0: ArrayLike | None = None) -> np.ndarray:
     """The start configuration q (nq,) of a run on ``arm`` (rules in the module docstring).
 
     Parameters

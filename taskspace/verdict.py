@@ -52,11 +52,15 @@ Statuses (first that applies)
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, TypedDict
 
 import numpy as np
 
+from ._typing import FloatArray
 from .limits import EFFORT, POSITION, VELOCITY, JointLimits
+
+if TYPE_CHECKING:
+    from .result import Result
 
 STATUSES = (
     "ok",
@@ -93,16 +97,55 @@ SATURATION_SHARE = 0.1
 """Share of control periods at the effort / voltage limit from which a run is saturated."""
 
 
+class TrackingPart(TypedDict):
+    """The errors of one part of the task (position [m] or orientation [rad])."""
+
+    final: float  #: error at the last sample
+    rms: float  #: RMS error over the run
+    peak: float  #: largest error
+    scale: float  #: largest distance of the target from the start: the size of the move
+    final_tolerance: float  #: the final error allowed
+    rms_tolerance: float  #: the RMS error allowed
+    tracked: bool  #: both within their tolerances
+
+
+class _LimitNames(TypedDict):
+    names: list[str]  #: joint names of the limits (empty without limits)
+
+
+class LimitFindings(_LimitNames, total=False):
+    """What :func:`limit_findings` measured: ``names`` always, the other keys only when
+    their data is there (URDF limits, limit activity, motors)."""
+
+    effort_share: float  #: share of samples with an effort clip
+    held_share: float  #: share of samples with a speed or position brake
+    held_joints: list[int]  #: joints braked at some sample
+    voltage_share: float  #: share of samples at the motors' voltage limit
+    position_excess: FloatArray  #: (nv,) largest excursion beyond a position limit [rad, m]
+    position_share: float  #: share of samples beyond a position limit
+    speed_ratio: FloatArray  #: (nv,) peak |q̇| / velocity limit
+    peak_speed: float  #: peak |q̇| over all joints [rad/s, m/s]
+    effort_ratio: FloatArray  #: (nv,) peak |τ| / effort limit
+    limits: JointLimits  #: the limits the run was checked against
+
+
+class VerdictDetails(TypedDict):
+    """:attr:`Verdict.details`: the numbers the verdict was computed from."""
+
+    tracking: dict[str, TrackingPart]  #: per part ("position", "orientation")
+    limits: LimitFindings
+
+
 class Verdict(NamedTuple):
     """What :func:`verdict` returns."""
 
     status: str  #: one of :data:`STATUSES`
     message: str  #: the numbers behind it, and the likely cause when it failed
     tracked: bool  #: final and RMS errors within the tolerances
-    details: dict[str, Any]  #: the measured quantities (errors, tolerances, shares, …)
+    details: VerdictDetails  #: the measured quantities (errors, tolerances, shares, …)
 
 
-def _parts(result: Any) -> list[tuple[str, np.ndarray, float]]:
+def _parts(result: Result) -> list[tuple[str, np.ndarray, float]]:
     rows = np.asarray(result.meta.get("task_rows", range(result.error.shape[1])), dtype=int)
     if rows.size != result.error.shape[1]:
         rows = np.arange(result.error.shape[1])
@@ -116,9 +159,9 @@ def _parts(result: Any) -> list[tuple[str, np.ndarray, float]]:
     return parts
 
 
-def tracking(result: Any) -> tuple[bool, dict[str, Any]]:
+def tracking(result: Result) -> tuple[bool, dict[str, TrackingPart]]:
     """Whether the run tracked (module docstring), with the errors and tolerances per part."""
-    out: dict[str, Any] = {}
+    out: dict[str, TrackingPart] = {}
     if len(result) == 0:
         return False, out
     ok = True
@@ -141,7 +184,7 @@ def tracking(result: Any) -> tuple[bool, dict[str, Any]]:
     return ok, out
 
 
-def _limits(result: Any) -> JointLimits | None:
+def _limits(result: Result) -> JointLimits | None:
     d = result.meta.get("limits")
     if not isinstance(d, dict):
         return None
@@ -149,7 +192,7 @@ def _limits(result: Any) -> JointLimits | None:
     return lim if lim.lower.shape == (result.v.shape[1],) else None
 
 
-def angles_of(result: Any) -> np.ndarray:
+def angles_of(result: Result) -> np.ndarray:
     """Joint angles (K+1, nv) of ``result.q`` (``meta["joint_layout"]``; q if nq = nv)."""
     from .joints import angles_from_layout
 
@@ -159,11 +202,11 @@ def angles_of(result: Any) -> np.ndarray:
     return angles_from_layout(layout, result.q)
 
 
-def limit_findings(result: Any) -> dict[str, Any]:
+def limit_findings(result: Result) -> LimitFindings:
     """Position / speed / effort excess and the share of steps at a limit (per joint)."""
     lim = _limits(result)
     n = max(len(result), 1)
-    out: dict[str, Any] = {"names": list(lim.names) if lim is not None else []}
+    out: LimitFindings = {"names": list(lim.names) if lim is not None else []}
     activity = getattr(result, "limit_activity", None)
     effort_steps = np.zeros(result.v.shape[1], dtype=bool)
     if activity is not None and np.size(activity):
@@ -194,11 +237,11 @@ def limit_findings(result: Any) -> dict[str, Any]:
     return out
 
 
-def verdict(result: Any) -> Verdict:
+def verdict(result: Result) -> Verdict:
     """The status of a run and why (module docstring)."""
     tracked, parts = tracking(result)
     found = limit_findings(result)
-    details: dict[str, Any] = {"tracking": parts, "limits": found}
+    details: VerdictDetails = {"tracking": parts, "limits": found}
     stopped = result.meta.get("stopped")
     lim = found.get("limits")
     speed_ratio = found.get("speed_ratio", np.zeros(0))
@@ -239,7 +282,7 @@ def verdict(result: Any) -> Verdict:
     return Verdict("ok", f"tracked: {summary}", True, details)
 
 
-def _summary(parts: dict[str, Any]) -> str:
+def _summary(parts: dict[str, TrackingPart]) -> str:
     unit = {"position": "m", "orientation": "rad"}
     return "; ".join(
         f"{name} final {p['final']:.3g} {unit[name]} (tol {p['final_tolerance']:.3g}), "
@@ -248,7 +291,9 @@ def _summary(parts: dict[str, Any]) -> str:
     )
 
 
-def _blew_up(result: Any, parts: dict[str, Any], lim: Any, peak_speed: float) -> bool:
+def _blew_up(
+    result: Result, parts: dict[str, TrackingPart], lim: JointLimits | None, peak_speed: float
+) -> bool:
     speeds = np.max(np.abs(result.v), axis=0) if len(result) else np.zeros(0)
     limit = np.full(speeds.shape, DIVERGE_SPEED_DEFAULT)
     if lim is not None:
@@ -264,7 +309,7 @@ def _blew_up(result: Any, parts: dict[str, Any], lim: Any, peak_speed: float) ->
     return False
 
 
-def _limit_problem(found: dict[str, Any], speed_ratio: np.ndarray) -> tuple[str, str] | None:
+def _limit_problem(found: LimitFindings, speed_ratio: np.ndarray) -> tuple[str, str] | None:
     names = found.get("names") or []
 
     def joint(i: int) -> str:
@@ -297,7 +342,7 @@ def _limit_problem(found: dict[str, Any], speed_ratio: np.ndarray) -> tuple[str,
     return None
 
 
-def divergence_cause(result: Any, kappa: float, kappa_t: Any) -> str:
+def divergence_cause(result: Result, kappa: float, kappa_t: object) -> str:
     """The likely cause of a blow-up, from what the run saw (module docstring)."""
     if kappa >= SINGULAR_CONDITION:
         where = f" at t = {kappa_t:.4g} s" if isinstance(kappa_t, (int, float)) else ""
@@ -343,7 +388,10 @@ __all__ = [
     "SINGULAR_CONDITION",
     "SPEED_SLACK",
     "STATUSES",
+    "LimitFindings",
+    "TrackingPart",
     "Verdict",
+    "VerdictDetails",
     "divergence_cause",
     "tracking",
     "verdict",

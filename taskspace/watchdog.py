@@ -28,12 +28,16 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from .controller_base import Controller, Measurement
 from .errors import ParameterError, WatchdogError, WatchdogWarning
+
+if TYPE_CHECKING:
+    from .plants.base import PlantProtocol
+    from .trajectories import Reference
 
 ACTIONS = ("hold", "zero")
 """Safe commands a :class:`Watchdog` can give on a stale measurement."""
@@ -70,7 +74,7 @@ class Watchdog(Controller):
 
     def __init__(
         self,
-        controller: Any,
+        controller: Controller,
         max_age: float,
         *,
         clock: Callable[[], float] | None = None,
@@ -105,7 +109,7 @@ class Watchdog(Controller):
         return str(getattr(self.controller, "output", "torque"))
 
     @property
-    def last_info(self) -> dict[str, Any]:
+    def last_info(self) -> dict[str, object]:
         """The controller's ``last_info`` plus ``stale`` and ``age`` of the last step."""
         info = dict(getattr(self.controller, "last_info", {}) or {})
         info.update(stale=self._stale_run > 0, age=self.last_age)
@@ -121,8 +125,9 @@ class Watchdog(Controller):
         self._now: float | None = None
         self._u: np.ndarray | None = None
 
-    def reset(self, plant: Any = None, **kwargs: Any) -> None:
-        """``controller.reset(plant, **kwargs)`` and :meth:`reset_state`."""
+    def reset(self, plant: PlantProtocol | None = None, **kwargs: Any) -> None:
+        """``controller.reset(plant, **kwargs)`` and :meth:`reset_state` (``kwargs``, e.g.
+        ``output=`` / ``motors=``, go to the wrapped controller's ``reset`` as they are)."""
         if plant is None:
             self.controller.reset(**kwargs)
         else:
@@ -135,7 +140,7 @@ class Watchdog(Controller):
         self._now = t if self._now is None else self._now + dt
         return self._now - t
 
-    def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
         """The controller's command, or the safe command on a stale measurement."""
         t = meas.t
         if isinstance(t, bool) or not isinstance(t, (int, float, np.floating, np.integer)):

@@ -150,3 +150,17 @@ def test_mujoco_runs_rerun_too() -> None:
     res = ts.simulate(MuJoCoPlant(arm, limits=False), ctrl, [1.0, 0.6], 0.02, integrator="rk4")
     assert res.meta["run"]["plant"]["args"]["limits"] is False
     np.testing.assert_array_equal(res.rerun().q, res.q)
+
+
+def test_a_description_naming_the_wrong_kind_of_object_is_refused(ur5_run: ts.Result) -> None:
+    """Each rebuilt part must be what simulate takes: a plant, a Controller, a Trajectory."""
+    run = json.loads(json.dumps(ur5_run.meta["run"]))
+    for part, stand_in, expected in (
+        ("plant", "sensors", "lacks arm, nq, nv"),
+        ("controller", "trajectory", "where a controller"),
+        ("trajectory", "sensors", "where a taskspace.Trajectory"),
+        ("sensors", "trajectory", "where a taskspace.Sensors"),
+    ):
+        meta = {"run": {**run, part: run[stand_in]}}
+        with pytest.raises(ts.FileFormatError, match=expected):
+            ts.rerun(meta)

@@ -9,13 +9,16 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 from .base import PLANT_MEMBERS, PlantProtocol, StepperProtocol
 from .threaded import SimulatedRobot
 
+if TYPE_CHECKING:  # the real class for type checkers; at run time imported on first use
+    from .mujoco import MuJoCoPlant
 
-def __getattr__(name: str) -> Any:
+
+def __getattr__(name: str) -> object:
     if name == "MuJoCoPlant":  # imported on first use: mujoco is an optional extra
         from .mujoco import MuJoCoPlant
 

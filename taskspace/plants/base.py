@@ -17,11 +17,13 @@ uses exactly these members:
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
     from ..arm import Arm
     from ..motor import DCMotor, MotorArrays
     from ..stepper import PlantState
@@ -80,7 +82,7 @@ class PlantProtocol(Protocol):
         """``"voltage"`` or ``"torque"``."""
         ...
 
-    def state0(self, q0: Any = None) -> PlantState:
+    def state0(self, q0: ArrayLike | None = None) -> PlantState:
         """Initial state: ``q0`` (default neutral), at rest, zero motor current."""
         ...
 
@@ -89,7 +91,7 @@ class PlantProtocol(Protocol):
         ...
 
 
-def missing_members(plant: Any) -> list[str]:
+def missing_members(plant: object) -> list[str]:
     """The :data:`PLANT_MEMBERS` that ``plant`` lacks."""
     return [name for name in PLANT_MEMBERS if not hasattr(plant, name)]
 

@@ -33,11 +33,12 @@ joints (refused), URDF ``<transmission>`` and ``<safety_controller>``.
 
 from __future__ import annotations
 
-from typing import Any
+from types import ModuleType
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ..arm import Arm
 from ..errors import ParameterError
@@ -48,7 +49,7 @@ _SLIDE_AXES = {"PX": (1, 0, 0), "PY": (0, 1, 0), "PZ": (0, 0, 1)}
 _CONTINUOUS = {"RUBX": (1, 0, 0), "RUBY": (0, 1, 0), "RUBZ": (0, 0, 1)}
 
 
-def _import_mujoco() -> Any:
+def _import_mujoco() -> ModuleType:
     try:
         import mujoco
     except ImportError as err:
@@ -58,7 +59,7 @@ def _import_mujoco() -> Any:
     return mujoco
 
 
-def _f(values: Any) -> str:
+def _f(values: ArrayLike) -> str:
     return " ".join(repr(float(v)) for v in np.ravel(values))
 
 
@@ -170,7 +171,7 @@ class MuJoCoPlant:
         damping: bool = True,
         friction: bool = True,
         limits: bool = True,
-        motors: Any = None,
+        motors: object = None,
     ) -> None:
         if not isinstance(true_arm, Arm):
             raise ParameterError(f"true_arm must be a taskspace.Arm, got {type(true_arm).__name__}")
@@ -199,7 +200,7 @@ class MuJoCoPlant:
             if _joint_kind(model, j)[2]
         ]
 
-    def spec_args(self) -> dict[str, Any]:
+    def spec_args(self) -> dict[str, object]:
         """Constructor arguments that rebuild this plant (:mod:`taskspace.provenance`)."""
         return {"true_arm": self.arm, **self.effects}
 
@@ -207,7 +208,7 @@ class MuJoCoPlant:
         on = [k for k, v in self.effects.items() if v]
         return f"MuJoCoPlant({self.arm.name!r}, nv={self.nv}, effects={on})"
 
-    def state0(self, q0: Any = None) -> PlantState:
+    def state0(self, q0: ArrayLike | None = None) -> PlantState:
         """Initial state: ``q0`` (default neutral), at rest."""
         q = self.arm.neutral() if q0 is None else self.arm.check_q(q0).copy()
         return PlantState(q, np.zeros(self.nv), np.zeros(0))

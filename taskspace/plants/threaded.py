@@ -19,16 +19,21 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .._validation import positive
 from ..controller_base import Measurement
 from ..errors import ParameterError, SimulationError
 from .base import PlantProtocol, missing_members
+
+if TYPE_CHECKING:
+    from ..arm import Arm
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -54,7 +59,7 @@ class SimulatedRobot:
         self,
         plant: PlantProtocol,
         dt: float,
-        q0: Any = None,
+        q0: ArrayLike | None = None,
         *,
         substeps: int | None = None,
         integrator: str = "semi-implicit",
@@ -165,7 +170,7 @@ class SimulatedRobot:
             self._read_k = self._k
             return self._meas
 
-    def write(self, u: Any) -> None:
+    def write(self, u: ArrayLike) -> None:
         """Send the command for the next period (voltages clipped to ``±max_voltage``)."""
         arr = np.array(u, dtype=float).reshape(-1)
         if arr.shape != (self.plant.nv,):
@@ -190,7 +195,7 @@ class SimulatedRobot:
         return time.perf_counter() - self._t0
 
 
-def _camera(arm: Any) -> Any:
+def _camera(arm: Arm) -> Callable[[np.ndarray], np.ndarray]:
     """``x(q)`` computed exactly as :func:`~taskspace.simulate` logs it (same bits)."""
     model, data, frame = arm.model, arm.model.createData(), arm.ee_id
     rows = np.asarray(arm.task_rows)
