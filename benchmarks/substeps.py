@@ -19,7 +19,9 @@ Cases:
   ``l2_5m/g_model/set2_transpose/exact/path``), and the literal ``V = u`` reading of J⁻¹
   (``nog_u/set2_inverse``: the motor's current lag acts on the loop) — 6 s each;
 * ``panda``: the Panda (7 joints) with a paper motor on every joint, a 5 cm circle at
-  0.5 Hz with Jᵀ + g(q), 2 s.
+  0.5 Hz with Jᵀ + g(q), 2 s;
+* ``torque`` (not in the default set): the same circle on the torque-driven Panda (URDF
+  damping and stops, gains of ``ts.gains.suggest``), for the torque plant's substep.
 
     python benchmarks/substeps.py [--cases paper,panda] [--substeps 1,2,4,10,20,50]
 """
@@ -98,12 +100,31 @@ def panda_case() -> Case:
     return run
 
 
+def panda_torque_case() -> Case:
+    """Panda, ideal torque drive with its URDF physics, Jᵀ + g(q) on the circle, 2 s."""
+    arm = ts.Arm.from_example("panda")
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    x0 = arm.task_position(q0)
+    circle = ts.trajectories.Circle(
+        center=x0 - [0.05, 0.0, 0.0], radius=0.05, period=2.0, plane="xy", ramp_time=0.5
+    )
+    pid = ts.gains.suggest(arm, "transpose")
+
+    def run(substeps: int) -> Run:
+        ctrl = ts.TaskSpaceController(arm, pid, "transpose", joint_damping=2.0)
+        plant = ts.Plant(arm)
+        return _timed(lambda: ts.simulate(plant, ctrl, circle, 2.0, 1e-3, q0, substeps=substeps))
+
+    return run
+
+
 CASES: dict[str, list[tuple[str, Case]]] = {
     "paper": [
         ("paper g_model/set2_transpose", paper_case("g_model", "set2_transpose")),
         ("paper nog_u/set2_inverse", paper_case("nog_u", "set2_inverse")),
     ],
     "panda": [("panda 7 motors, Jᵀ circle", panda_case())],
+    "torque": [("panda torque drive, Jᵀ circle", panda_torque_case())],
 }
 
 

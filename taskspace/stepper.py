@@ -14,13 +14,8 @@ import numpy as np
 import pinocchio as pin
 
 from .errors import ParameterError
-from .joint_physics import (
-    JointPhysics,
-    dynamics_functions,
-    no_physics,
-    project_velocities,
-    stop_bounds,
-)
+from .impulses import Impulses
+from .joint_physics import JointPhysics, dynamics_functions, no_physics
 from .motor import MotorArrays
 
 MOTOR_SUBSTEP = 5e-4
@@ -146,10 +141,17 @@ class Stepper:
         self.nt = nv if (ni or self._damped) else 0  # a torque slot in the buffers
         self._friction = phys.has_friction
         self._friction_joints = np.flatnonzero(phys.friction > 0)
-        self._hf = h * phys.friction
         self._tau_c = np.zeros(nv)
+        self.impulses = Impulses(phys, h, self.minv, self._tau_c)
         self._stops = phys.has_stops
         self._near_stop = False  # the last period ended close to a stop: go substep-wise
+        self._clear = False  # the current state is provably clear of every stop
+        if self._stops:  # |q - mid| < half_in: farther than 2·_ON_STOP from both limits
+            mid, half = 0.5 * (phys.upper + phys.lower), 0.5 * (phys.upper - phys.lower)
+            self._stop_mid = mid
+            self._stop_half_in = half - (2.0 * _ON_STOP + 1e-12 * (1.0 + np.abs(mid) + half))
+            self._stop_gap = np.empty(len(phys.stop_q))
+            self._stop_inside = np.empty(len(phys.stop_q), dtype=bool)
         if self.m is not None and integrator == "rk4":
             tau_e = float(np.min(self.m.inductance / self.m.resistance))
             if h > 2.5 * tau_e:
@@ -283,6 +285,7 @@ class Stepper:
             i[:] = state.current
         self._a_prev[:] = 0.0
         self._primed = False
+        self._clear = False
         if self._fast:
             qm[:] = q + 0.5 * self.h * v
             vm[:] = v
@@ -338,21 +341,39 @@ class Stepper:
         if not self._primed:
             self.u[:] = u
             self._prime()
-        if self._lockable:
+        if self._lockable and not self._clear:
             resting = self._resting()
             if resting is not None:
                 return self._advance_locked(u, resting)
         if self._friction or self._near_stop:
+            self._clear = False
             return self._advance_hooked(u)
-        if self._stops:
-            self._saved[:] = self.bufs[self.cur]
-            cur0 = self.cur
+        if not self._stops:
+            self._advance_fast(u)
+            return self._phys[self.cur]
+        self._saved[:] = self.bufs[self.cur]
+        cur0 = self.cur
         self._advance_fast(u)
-        if self._stops and self._crossed_a_stop():  # redo the period with the stops
+        self._clear = self._clear_of_stops()
+        if not self._clear and self._crossed_a_stop():  # redo the period with the stops
             self.cur = cur0
             self.bufs[cur0][:] = self._saved
             return self._advance_hooked(u)
         return self._phys[self.cur]
+
+    def _clear_of_stops(self) -> bool:
+        """Is every joint farther than ``2 _ON_STOP`` from both its limits?
+
+        A cheap exact pre-test: then no joint has crossed a stop (:meth:`_crossed_a_stop`)
+        or sits on one (:meth:`_resting`), whatever the rounding of ``|q - mid|``, which the
+        margin's ``1e-12 (1 + |mid| + half)`` covers many times over.
+        """
+        q, gap = self.views[self.cur][0], self._stop_gap
+        np.subtract(
+            q if self.impulses._all_stops else q[self.physics.stop_q], self._stop_mid, out=gap
+        )
+        np.abs(gap, out=gap)
+        return bool(np.less(gap, self._stop_half_in, out=self._stop_inside).all())
 
     def _resting(self) -> np.ndarray | None:
         """Stops (a mask over ``physics.stop_*``) whose joint sits on its limit at rest."""
@@ -419,13 +440,14 @@ class Stepper:
         stays near a stop, and for arms with Coulomb friction. The sliding friction
         ``-F sign(q̇_n)`` is added to the substep's torque; where a frictional joint is
         stuck or would reverse, or a joint would cross a stop, the velocity after the
-        substep is replaced by :func:`~taskspace.joint_physics.project_velocities`' and
+        substep is replaced by :func:`~taskspace.impulses.project_velocities`' and
         the acceleration slot by ``(q̇_{n+1} - q̇_n)/h``, so ``G`` carries on consistently
         (``q_{n+1} = q_n + (h/2)(q̇_n + q̇_{n+1})``).
         """
         cur, h, n = self.cur, self.h, self.substeps
         model, data, GT, TT, a_slot = self.model, self.data, self.GT, self.TT, self.a_slot
         friction, tau_c = self.physics.friction, self._tau_c
+        needed, velocity = self.impulses.needed, self.impulses.velocity
         if self.nt:
             self.views[cur][6][:] = u
             np.dot(self.bufs[cur], TT, self.views[cur][5])
@@ -437,10 +459,10 @@ class Stepper:
                 tau_in = tau_in + tau_c
             a = pin.aba(model, data, qm, vm, tau_in)
             v_next = v + h * a
-            impulse = self._needs_impulses(q, v, v_next)
+            impulse = needed(q, v, v_next)
             if impulse:
                 a_smooth = a
-                v_new = self._impulse_velocity(qm, q, v, v_next)
+                v_new = velocity(model, data, qm, q, v, v_next)
                 a = (v_new - v) * (1.0 / h)
             w[a_slot] = a
             cur ^= 1
@@ -526,7 +548,7 @@ class Stepper:
         The smooth step (the default scheme or RK4, with the sliding friction
         ``-F sign(q̇_n)`` as a torque) gives ``v_free``. If a frictional joint is stuck or
         would reverse, or a joint would cross a stop, the friction and stop impulses are
-        found instead (:func:`~taskspace.joint_physics.project_velocities`) and the
+        found instead (:func:`~taskspace.impulses.project_velocities`) and the
         position follows the trapezoidal rule with the corrected velocity.
         """
         q, v, i = self.views[self.cur][:3]
@@ -554,43 +576,12 @@ class Stepper:
             v[:] = v + h * a
             q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
             self._a_prev[:] = a
-        if self._needs_impulses(q_old, v_old, v):
-            v[:] = self._impulse_velocity(q_at, q_old, v_old, v.copy())
+        if self.impulses.needed(q_old, v_old, v):
+            v[:] = self.impulses.velocity(model, self.data, q_at, q_old, v_old, v.copy())
             q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
         if self._limited:
             assert self.m is not None
             np.clip(i, -self.m.max_current, self.m.max_current, out=i)
-
-    def _impulse_velocity(
-        self, q_at: np.ndarray, q: np.ndarray, v: np.ndarray, v_next: np.ndarray
-    ) -> np.ndarray:
-        """``q̇_{n+1}`` after the friction and stop impulses (``v_next``: the smooth step's).
-
-        Only the frictional joints that are stuck or would reverse get a free friction
-        impulse (their sliding torque is taken out of ``v_next``); the joints that slide on
-        keep ``-F sign(q̇_n)``. ``W = M⁻¹`` at ``q_at`` (the substep's midpoint).
-        """
-        W = self.minv(self.model, self.data, q_at)
-        hf = self._hf
-        if self._friction:
-            free = (hf > 0) & (v * v_next <= 0.0)
-            hf = np.where(free, hf, 0.0)
-            moving = free & (self._tau_c != 0.0)
-            if moving.any():
-                v_next = v_next - self.h * (W[:, moving] @ self._tau_c[moving])
-        v_low, v_high = stop_bounds(self.physics, q, v, self.h, self.nv)
-        return project_velocities(W, v_next, hf, v_low, v_high)
-
-    def _needs_impulses(self, q: np.ndarray, v: np.ndarray, v_next: np.ndarray) -> bool:
-        """A frictional joint stuck or reversing, or a joint about to cross a stop."""
-        fj = self._friction_joints
-        if len(fj) and (v[fj] * v_next[fj] <= 0.0).any():
-            return True
-        if not self._stops:
-            return False
-        p = self.physics
-        qs = q[p.stop_q] + 0.5 * self.h * (v[p.stop_v] + v_next[p.stop_v])
-        return bool((qs > p.upper).any() or (qs < p.lower).any())
 
     def _substep_rk4(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> None:
         h, model = self.h, self.model

@@ -10,7 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import taskspace as ts
-from taskspace.joint_physics import project_velocities
+from taskspace.impulses import project_velocities
 from taskspace.simulate import default_substeps
 
 ZOO = Path(__file__).resolve().parents[2] / "shared" / "urdf-zoo"
