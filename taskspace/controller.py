@@ -42,18 +42,11 @@ the desired angular velocity ω_d [rad/s] in the world frame (zero for a fixed t
 
 Motors and anti-windup
 ----------------------
-With a voltage-driven plant the torque is turned into motor voltages through the
-*nominal* motor models (steady state, inductance and rotor inertia left out)::
-
-    i* = (τ + N² B_m q̇) / (N K_m),     u = R i* + K_b N q̇,     |u| ≤ max_voltage
-
-(``i*`` is also clipped to ``max_current`` when one is set). When a voltage or current
-is clipped, the step is marked ``saturated`` with ``ratio`` = smallest delivered/commanded
-fraction, and that is handed to the PID's anti-windup at the next step. For the PID's
-``"back_calculation"`` the controller also hands over the undelivered task command
-``Δv = v_sat − v``: the torque the clipped voltages deliver through the nominal motor
-model, minus the commanded torque, mapped back into task space (``J Δτ`` after J⁻¹, J⁺
-or DLS; ``(Jᵀ)⁺ Δτ`` after Jᵀ).
+With a voltage-driven plant the torque becomes motor voltages through the nominal motor
+models; a clipped voltage or current marks the step ``saturated`` for the PID's
+anti-windup, and back-calculation also gets the undelivered task command ``Δv = v_sat − v``
+(``J Δτ`` after J⁻¹, J⁺ or DLS; ``(Jᵀ)⁺ Δτ`` after Jᵀ). The equations are in
+:mod:`taskspace._controller_drive`.
 
 Joint limits
 ------------
@@ -70,70 +63,33 @@ per-step activity is kept for ``Result.limit_activity`` (:meth:`limit_activity`)
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
-from math import isfinite as _isfinite
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import NDArray
 
-from ._validation import as_measurement, float_array
+from ._controller_drive import Drive, choose_drive
+from ._controller_sense import Sensing
+from ._controller_setup import check_task, jacobian_measures, make_shaper
+from ._controller_setup import joint_damping as _joint_damping
 from .arm import Arm
 from .controller_base import Controller, Measurement
-from .errors import (
-    ControlWarning,
-    DimensionError,
-    MappingError,
-    NonFiniteError,
-    ParameterError,
-)
+from .errors import DimensionError, ParameterError
 from .limits import JointLimits, LimitShaper
-from .mappings import Inverse, Mapping, OperationalSpace, make_mapping
+from .mappings import Mapping, OperationalSpace, make_mapping
 from .motor import DCMotor, MotorArrays, stack_motors
 from .nullspace import Posture
 from .osc import TaskDynamics, osc_torque, task_dynamics
 from .pid import PID
 
-_LWA = pin.LOCAL_WORLD_ALIGNED
-_F64 = np.dtype(np.float64)
+if TYPE_CHECKING:
+    from .plants import PlantProtocol
+    from .trajectories import Reference
 
 
-def _underactuated_message(arm: Arm) -> str:
-    """Why a task with more rows m than joints n cannot be tracked: rank J ≤ n < m."""
-    m, n = arm.task_dim, arm.nv
-    example = {1: "", 2: ", e.g. task='xy'"}.get(n, ", e.g. task='position'")
-    return (
-        f"{arm.name}: task {arm.task!r} has {m} rows but the arm has {n} joints: J is {m}×{n}, "
-        f"at most {n} task directions can be controlled; the rest of the error stays (use a "
-        f"task with ≤ {n} rows{example})"
-    )
-
-
-def _joint_damping(value: float | Sequence[float] | np.ndarray, nv: int) -> np.ndarray | float:
-    try:
-        arr = float_array("joint_damping", value, f"a number or shape ({nv},) [N·m·s/rad]")
-    except (DimensionError, NonFiniteError) as err:  # strings, bools, masked, complex, 10**400
-        raise ParameterError(str(err)) from err
-    if arr.ndim == 0:
-        d = float(arr)
-        if not np.isfinite(d) or d < 0:
-            raise ParameterError(f"joint_damping must be finite and >= 0 N·m·s/rad, got {value!r}")
-        return d
-    if arr.shape != (nv,):
-        raise DimensionError(f"joint_damping must be a scalar or shape ({nv},), got {arr.shape}")
-    if not np.isfinite(arr).all() or (arr < 0).any():
-        raise ParameterError(f"joint_damping must be finite and >= 0 N·m·s/rad, got {value!r}")
-    return arr
-
-
-def _shaper(arm: Arm, limits: bool | JointLimits) -> LimitShaper | None:
-    if limits is False:
-        return None
-    return LimitShaper(arm, None if limits is True else limits)
-
-
-class TaskSpaceController(Controller):
+class TaskSpaceController(Sensing, Drive, Controller):
     """PID in task space → J⁻¹ / J⁺ / DLS / Jᵀ → + g(q) → joint torques or motor voltages.
 
     Parameters
@@ -186,7 +142,7 @@ class TaskSpaceController(Controller):
         pid: PID,
         mapping: str | Mapping = "transpose",
         gravity: bool = True,
-        joint_damping: float | Sequence[float] | np.ndarray = 0.0,
+        joint_damping: float | Sequence[float] | NDArray[np.float64] = 0.0,
         motors: Sequence[DCMotor] | None = None,
         nullspace: Posture | None = None,
         limits: bool | JointLimits = True,
@@ -196,21 +152,10 @@ class TaskSpaceController(Controller):
         self.arm = arm
         self.pid = pid.copy()  # the controller's own state; the caller's PID is left alone
         self.mapping = make_mapping(mapping)
-        if isinstance(self.mapping, Inverse) and arm.task_dim != arm.nv:
-            raise MappingError(
-                f"mapping 'inverse' needs a square Jacobian, but {arm.name!r} with task "
-                f"{arm.task!r} has a {arm.task_dim}x{arm.nv} J; use mapping='pinv', 'dls' or "
-                f"'transpose', or a task with {arm.nv} rows"
-            )
-        if arm.task_dim > arm.nv:
-            warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=2)
+        check_task(arm, self.mapping)
         self.gravity = bool(gravity)
         self.limits = limits if isinstance(limits, JointLimits) else bool(limits)
-        self._shaper = _shaper(arm, self.limits)
-        self._events: list[tuple[int, np.ndarray]] = []
-        self._k = 0
-        self._effort_ratio = 1.0
-        self._d_tau: np.ndarray | None = None
+        self._shaper = make_shaper(arm, self.limits)
         self.joint_damping = _joint_damping(joint_damping, arm.nv)
         self._damped = bool(np.any(np.asarray(self.joint_damping) > 0))
         self.motors = None if motors is None else list(motors)
@@ -223,20 +168,28 @@ class TaskSpaceController(Controller):
         self._nominal: MotorArrays | None = None if motors is None else stack_motors(motors, arm.nv)
         self._motor_arrays: MotorArrays | None = None
         self.output = "torque"
-        self._J: np.ndarray | None = None
         self._extra_info: dict[str, Any] = {}
         self._tau = np.zeros(arm.nv)
-        self._saturated = False
         self._current_limited = False
-        self._ratio = 1.0
-        self._deficit: np.ndarray | None = None
-        self._back_calculation = pid.anti_windup == "back_calculation"
+        self._clear()
         self._pose = arm.rows.has_angular
         self._Jv = np.zeros(arm.task_dim)
         self._x_shape = (arm.task_dim,)
         self._q_shape, self._v_shape = (arm.nq,), (arm.nv,)
         self._rows = arm.rows.index
         self.pid.reset(arm.task_dim)
+
+    def _clear(self) -> None:
+        """The per-run state: anti-windup signals, last J, limit events."""
+        self._saturated = False
+        self._ratio = 1.0
+        self._deficit: NDArray[np.float64] | None = None
+        self._back_calculation = self.pid.anti_windup == "back_calculation"
+        self._J: NDArray[np.float64] | None = None
+        self._events: list[tuple[int, NDArray[np.int8]]] = []
+        self._k = 0
+        self._effort_ratio = 1.0
+        self._d_tau: NDArray[np.float64] | None = None
 
     def __repr__(self) -> str:
         return (
@@ -268,11 +221,11 @@ class TaskSpaceController(Controller):
                 f"build a new TaskSpaceController for a different arm or task"
             )
         self.arm = arm
-        self._shaper = _shaper(arm, self.limits)
+        self._shaper = make_shaper(arm, self.limits)
 
     def reset(
         self,
-        plant: Any = None,
+        plant: PlantProtocol | None = None,
         *,
         output: str | None = None,
         motors: Sequence[DCMotor] | None = None,
@@ -302,51 +255,23 @@ class TaskSpaceController(Controller):
             For an unknown ``output``, ``output="voltage"`` with no motor models,
             ``motors`` with ``output="torque"``, or an ``output`` the plant cannot take.
         """
-        plant_motors = getattr(plant, "motors", None)
-        if output is None:
-            output = "voltage" if (plant_motors is not None or motors is not None) else "torque"
-        if output not in ("torque", "voltage"):
-            raise ParameterError(f"output must be 'torque' or 'voltage', got {output!r}")
-        if plant is not None and output != ("voltage" if plant_motors is not None else "torque"):
-            raise ParameterError(
-                f"output={output!r} does not fit the plant {plant!r}, which takes "
-                f"{'voltages' if plant_motors is not None else 'torques'}"
-            )
-        self._motor_arrays = None
-        if output == "voltage":
-            nominal = stack_motors(motors, self.arm.nv) if motors is not None else self._nominal
-            if nominal is None and plant_motors is not None:
-                nominal = stack_motors(plant_motors, self.arm.nv)
-            if nominal is None:
-                raise ParameterError(
-                    "output='voltage' needs motor models to turn torques into voltages: pass "
-                    "reset(output='voltage', motors=[ts.DCMotor(...)] * nv) or "
-                    "TaskSpaceController(..., motors=...)"
-                )
-            self._motor_arrays = nominal
-        elif motors is not None:
-            raise ParameterError(
-                "motors= only serves output='voltage' (torques need no motor model); "
-                "drop motors= or pass output='voltage'"
-            )
-        self.output = output
+        self.output, self._motor_arrays = choose_drive(
+            plant, output, motors, self._nominal, self.arm.nv
+        )
         self._current_limited = bool(
             self._motor_arrays is not None and np.isfinite(self._motor_arrays.max_current).any()
         )
         self.pid.reset(self.arm.task_dim)
-        self._saturated = False
-        self._ratio = 1.0
-        self._deficit = None
-        self._back_calculation = self.pid.anti_windup == "back_calculation"
-        self._J = None
-        self._events = []
-        self._k = 0
-        self._effort_ratio = 1.0
-        self._d_tau = None
+        self._clear()
 
     def joint_torque(
-        self, q: np.ndarray, v: np.ndarray, x: np.ndarray | None, ref: Any, dt: float
-    ) -> np.ndarray:
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        x: NDArray[np.float64] | None,
+        ref: Reference,
+        dt: float,
+    ) -> NDArray[np.float64]:
         """The commanded joint torque τ [N·m] (law in the module docstring).
 
         ``x`` is the measured task position, or ``None`` to use the model FK. A camera
@@ -355,74 +280,54 @@ class TaskSpaceController(Controller):
         (:meth:`~taskspace.Arm.check_q`: a cheap test for float64 arrays of the right
         shape, a full check and conversion otherwise).
         """
-        arm = self.arm
-        if not (  # fast path: finite float64 vectors of the right sizes (one test for both)
-            q.__class__ is np.ndarray
-            and v.__class__ is np.ndarray
-            and q.dtype is _F64
-            and v.dtype is _F64
-            and q.shape == self._q_shape
-            and v.shape == self._v_shape
-            and _isfinite(sum(q.tolist()) + sum(v.tolist()))
-        ):
-            q, v = arm.check_q(q), arm.check_v(v)  # converts, or says what is wrong
-        if x is not None and (
-            x.__class__ is not np.ndarray or x.dtype is not _F64 or x.shape != self._x_shape
-        ):
-            x = self._check_x(x)
-        model, data = arm.model, arm.data
-        if x is None or not _isfinite(sum(x.tolist())):  # dropout (NaN): model FK, one pass
-            x, J = arm.task_position_and_jacobian(q)
-        else:  # the camera gives x; only J is needed (FK + frame Jacobian, one pass)
-            J = pin.computeFrameJacobian(model, data, q, arm.ee_id, _LWA)[self._rows]
-        pid, Jv = self.pid, self._Jv
-        e, e_dot = pid.error, pid.error_rate
-        if self._pose:
-            xd = ref.x
-            if (  # fast path: the checks of task_difference on a finite float64 vector
-                xd.__class__ is np.ndarray
-                and xd.dtype is _F64
-                and xd.shape == self._x_shape
-                and _isfinite(sum(xd.tolist()))
-            ):
-                arm.rows.difference(xd, x, out=e)
-            else:
-                e[:] = arm.task_difference(xd, x)  # converts, or says what is wrong
-        else:
-            np.subtract(ref.x, x, out=e)
-        np.dot(J, v, out=Jv)
-        np.subtract(ref.xd, Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
-        f = pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
+        q, v, x, J = self._kinematics(q, v, x)
+        f = self._task_command(ref, x, J, v, dt)
         g = None
         if self._osc:  # f is a task acceleration: τ = Jᵀ Λ (ẍ_d + f − J̇q̇) + C q̇
             assert isinstance(self.mapping, OperationalSpace)
-            tau, self._dyn, g = osc_torque(self.mapping, arm, q, v, J, f + ref.xdd)
+            tau, self._dyn, g = osc_torque(self.mapping, self.arm, q, v, J, f + ref.xdd)
         else:
             tau = self.mapping.task_to_joint(J, f)
         if self.nullspace is not None:
             if self._null_kind == "dynamic" and not self._osc:
-                self._dyn = task_dynamics(arm, q, J)
-            tau += self.nullspace.torque(arm, q, v, J, self._dyn, self._null_kind)
-        shaper = self._shaper
-        bias: Any = 0.0  # g(q) − D q̇: what the effort clip keeps (limits.LimitShaper.clip)
+                self._dyn = task_dynamics(self.arm, q, J)
+            tau += self.nullspace.torque(self.arm, q, v, J, self._dyn, self._null_kind)
+        bias = self._add_bias(tau, q, v, J, g)
+        self._J = J
+        if self._shaper is not None:
+            tau = self._limited(self._shaper, q, v, tau, bias, J, dt)
+        self._tau = tau
+        return tau
+
+    def _add_bias(
+        self,
+        tau: NDArray[np.float64],
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        J: NDArray[np.float64],
+        g: NDArray[np.float64] | None,
+    ) -> NDArray[np.float64] | float:
+        """``τ += g(q) − D q̇`` in place; returns that bias (what the effort clip keeps).
+
+        ``g`` is g(q) when the OSC's Coriolis term already computed it. With the OSC the
+        damping acts on the self-motion only (``(I − Jᵀ J̄ᵀ) D q̇``: no task acceleration).
+        """
+        bias: NDArray[np.float64] | float = 0.0
+        limited = self._shaper is not None
         if self.gravity:
-            if g is None:  # (the OSC's Coriolis term already needed it)
-                g = pin.computeGeneralizedGravity(model, data, q)
+            if g is None:
+                g = pin.computeGeneralizedGravity(self.arm.model, self.arm.data, q)
             tau += g
-            if shaper is not None:
+            if limited:
                 bias = g  # Pinocchio returns a new array: nothing else writes into it
         if self._damped:
             damping = self.joint_damping * v
-            if self._osc and self._dyn is not None:  # self-motion only: no task acceleration
+            if self._osc and self._dyn is not None:
                 damping -= np.dot(self._dyn.Lam @ (damping @ self._dyn.MinvJt), J)
             tau -= damping
-            if shaper is not None:
+            if limited:
                 bias = bias - damping
-        self._J = J
-        if shaper is not None:
-            tau = self._limited(shaper, q, v, tau, bias, J, dt)
-        self._tau = tau
-        return tau
+        return bias
 
     def _limited(
         self,
@@ -430,7 +335,7 @@ class TaskSpaceController(Controller):
         q: np.ndarray,
         v: np.ndarray,
         tau: np.ndarray,
-        bias: Any,
+        bias: NDArray[np.float64] | float,
         J: np.ndarray,
         dt: float,
     ) -> np.ndarray:
@@ -441,29 +346,13 @@ class TaskSpaceController(Controller):
         self._d_tau = tau - wanted if self._effort_ratio < 1.0 else None
         return tau
 
-    def _check_x(self, x: Any) -> np.ndarray:
-        """The measured task position as a (task_dim,) float array (NaN allowed: dropout)."""
-        arr = as_measurement("measured x", x, f"shape {self._x_shape}")
-        if arr.shape != self._x_shape:
-            raise DimensionError(
-                f"measured x must have shape {self._x_shape} (task rows of {self.arm.name!r}), "
-                f"got shape {arr.shape}"
-            )
-        return arr
-
     @property
     def last_info(self) -> dict[str, Any]:
         """Diagnostics of the last step, computed on access (nothing in the hot path)."""
         J = self._J
         if J is None:
             return dict(self._extra_info)
-        m, n = J.shape
-        if m == n:
-            det = float(np.linalg.det(J))
-            w = abs(det)
-        else:
-            det = float("nan")
-            w = float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
+        det, w = jacobian_measures(J)
         return {
             "det_j": det,
             "manipulability": w,
@@ -484,7 +373,7 @@ class TaskSpaceController(Controller):
         """Extra entries (e.g. set by a subclass) merged into the computed diagnostics."""
         self._extra_info = dict(value)
 
-    def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> NDArray[np.float64]:
         """One control period: joint torques [N·m] or motor voltages [V], shape (nv,)."""
         tau = self.joint_torque(meas.q, meas.v, meas.x, ref, dt)
         shaper = self._shaper
@@ -498,15 +387,6 @@ class TaskSpaceController(Controller):
             return tau
         return self._voltage(tau, meas.v, motors)
 
-    def _effort_saturation(self) -> None:
-        """Anti-windup state after an effort clip of a torque-driven plant."""
-        ratio = self._effort_ratio
-        self._ratio = ratio
-        self._saturated = ratio < 1.0
-        self._deficit = None
-        if self._saturated and self._back_calculation and self._d_tau is not None:
-            self._deficit = self._map_back(self._d_tau)
-
     def limit_activity(self, n: int) -> np.ndarray:
         """Per-step limit codes (n, nv) of the last run (bits of :mod:`taskspace.limits`).
 
@@ -518,55 +398,6 @@ class TaskSpaceController(Controller):
             if k < n:
                 out[k] = codes
         return out
-
-    def _voltage(self, tau: np.ndarray, v: np.ndarray, m: MotorArrays) -> np.ndarray:
-        """``i* = (τ + N² Bm q̇)/(N Km)``, ``u = R i* + Kb N q̇``, clipped to ±max_voltage."""
-        current = m.current_for_torque(tau, v)
-        ratio = 1.0
-        if self._current_limited:
-            over_i = np.abs(current) > m.max_current
-            if over_i.any():
-                ratio = float(np.min(m.max_current[over_i] / np.abs(current[over_i])))
-                np.clip(current, -m.max_current, m.max_current, out=current)
-        u = m.voltage_for_current(current, v)
-        mag = np.abs(u)
-        over = mag > m.max_voltage
-        if over.any():
-            ratio = min(ratio, float(np.min(m.max_voltage[over] / mag[over])))
-            np.clip(u, -m.max_voltage, m.max_voltage, out=u)
-        effort = self._effort_ratio if self._shaper is not None else 1.0
-        self._ratio = min(ratio, effort)
-        self._saturated = self._ratio < 1.0
-        self._deficit = None
-        if self._saturated and self._back_calculation:
-            deficit = self._task_deficit(tau, u, v, m) if ratio < 1.0 else None
-            if effort < 1.0 and self._d_tau is not None:
-                extra = self._map_back(self._d_tau)
-                deficit = extra if deficit is None else deficit + extra
-            self._deficit = deficit
-        return u
-
-    def _task_deficit(
-        self, tau: np.ndarray, u: np.ndarray, v: np.ndarray, m: MotorArrays
-    ) -> np.ndarray:
-        """``Δv = v_sat − v``: the undelivered torque mapped back into task space.
-
-        The nominal motor delivers ``τ_sat = N Km (u_sat − Kb N q̇)/R − N² Bm q̇`` for the
-        clipped voltage ``u_sat``, so ``Δτ = τ_sat − τ``. A mapping that inverts J
-        (``τ = J⁻¹ v``, J⁺, DLS) gives ``Δv = J Δτ``; Jᵀ (``τ = Jᵀ v``) gives the least
-        squares ``Δv = (Jᵀ)⁺ Δτ``. The PID's back-calculation uses it at the next step.
-        """
-        return self._map_back(m.torque_for_voltage(u, v) - tau)
-
-    def _map_back(self, d_tau: np.ndarray) -> np.ndarray:
-        """Δτ → task space: ``J Δτ`` after J⁻¹/J⁺/DLS, ``(Jᵀ)⁺ Δτ`` after Jᵀ."""
-        J = self._J
-        assert J is not None
-        if self.mapping.inverts:
-            return J @ d_tau
-        if self._osc and self._dyn is not None:  # τ = Jᵀ Λ a: Δa = J M⁻¹ Δτ
-            return d_tau @ self._dyn.MinvJt
-        return np.linalg.lstsq(J.T, d_tau, rcond=1e-6)[0]
 
 
 __all__ = ["TaskSpaceController"]

@@ -362,9 +362,9 @@ def run(args: argparse.Namespace) -> int:
             f"has J {arm.task_dim}x{arm.nv}: drop inverse, or choose a task with {arm.nv} rows"
         )
     if arm.task_dim > arm.nv:  # once here, not once per run (runs in workers cannot show it)
-        from ..controller import _underactuated_message
+        from .._controller_setup import underactuated_message
 
-        warnings.warn(_underactuated_message(arm), ControlWarning, stacklevel=1)
+        warnings.warn(underactuated_message(arm), ControlWarning, stacklevel=1)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ControlWarning)
         return run_sweep_command(args)
