@@ -190,3 +190,114 @@ def _finish(
     out = Lean(q=Q, v=V, i=I, x=X, x_des=XD, u=U, error=ERR, torque=torque)
     out.update(det=det, manip=manip, condition=np.where(np.isfinite(cond), cond, np.inf))
     return out
+
+
+def lean_run_floats(case: Case, duration: float) -> Lean:
+    """:func:`lean_run` for a two-joint arm with a two-row position task, in Python floats.
+
+    The small arithmetic (error, PID, Jᵀ f, the motor voltage law, the midpoint substeps
+    and the armature current) runs on Python floats, unrolled for the two joints; arrays
+    are built only for the Pinocchio calls. The log is kept in lists and stacked after the
+    loop. One function on purpose (> 60 lines): a hand loop keeps its locals in one frame.
+    """
+    if case.arm.nv != 2 or case.arm.task_dim != 2 or case.pose:
+        raise ValueError("lean_run_floats is written for two joints and two position rows")
+    dt, substeps = case.dt, case.substeps
+    n = round(duration / dt)
+    h = dt / substeps
+    hh = 0.5 * h
+    plant_model, d_plant = _plant_model(case)
+    plant_data = plant_model.createData()
+    dp0, dp1 = d_plant.tolist()
+    model, ee = case.arm.model, case.arm.ee_id
+    data = model.createData()
+    r0, r1 = (int(r) for r in case.arm.task_rows)
+    (kp0, kp1), (ki0, ki1), (kd0, kd1) = case.kp.tolist(), case.ki.tolist(), case.kd.tolist()
+    D0, D1 = case.damping.tolist()
+    motors = _motor_constants(case)
+    if motors is not None:
+        E, i_u, i_v, tau_i, tau_v, tau_u, a_v, b_v, vmax = (c.tolist() for c in motors)
+        (E0, E1), (iu0, iu1), (iv0, iv1) = E, i_u, i_v
+        (ti0, ti1), (tv0, tv1), (tu0, tu1) = tau_i, tau_v, tau_u
+        (av0, av1), (bv0, bv1), (vm0_max, vm1_max) = a_v, b_v, vmax
+    phys = case.plant.physics
+    stops = [
+        (int(j), lo, up) for j, lo, up in zip(phys.stop_q, phys.lower, phys.upper, strict=True)
+    ]
+    aba, jacobian, gravity, array = (
+        pin.aba,
+        pin.computeFrameJacobian,
+        pin.computeGeneralizedGravity,
+        np.array,
+    )
+    ref = case.traj.sample_many(np.arange(n + 1) * dt)
+    XD, XDD = np.asarray(ref[0], dtype=float), np.asarray(ref[1], dtype=float)
+    xd_list, xdd_list = XD.tolist(), XDD.tolist()
+    JS = np.zeros((n + 1, 6, 2))
+    log: list[tuple[float, ...]] = []
+    q0, q1 = case.q0.astype(float).tolist()
+    v0 = v1 = i0 = i1 = I0 = I1 = 0.0
+    saturated = False
+    a0 = a1 = None
+    for k in range(n + 1):
+        qa = array((q0, q1))
+        J6 = jacobian(model, data, qa, ee, LWA)
+        JS[k] = J6
+        (j00, j01), (j10, j11) = J6[r0].tolist(), J6[r1].tolist()
+        p = data.oMf[ee].translation.tolist()
+        x0, x1 = p[r0], p[r1]
+        xd0, xd1 = xd_list[k]
+        e0, e1 = xd0 - x0, xd1 - x1
+        s0, s1 = e0 * dt, e1 * dt
+        if saturated:  # integrate only where |∫e| shrinks
+            if s0 * I0 > 0.0:
+                s0 = 0.0
+            if s1 * I1 > 0.0:
+                s1 = 0.0
+        I0 += s0
+        I1 += s1
+        xdd0, xdd1 = xdd_list[k]
+        f0 = kp0 * e0 + ki0 * I0 + kd0 * (xdd0 - (j00 * v0 + j01 * v1))
+        f1 = kp1 * e1 + ki1 * I1 + kd1 * (xdd1 - (j10 * v0 + j11 * v1))
+        g0, g1 = gravity(model, data, qa).tolist()
+        t0 = (f0 * j00 + f1 * j10) + g0 - D0 * v0
+        t1 = (f0 * j01 + f1 * j11) + g1 - D1 * v1
+        if motors is not None:
+            w0, w1 = av0 * t0 + bv0 * v0, av1 * t1 + bv1 * v1
+            u0 = min(max(w0, -vm0_max), vm0_max)
+            u1 = min(max(w1, -vm1_max), vm1_max)
+            saturated = u0 != w0 or u1 != w1
+        else:
+            u0, u1 = t0, t1
+        log.append((q0, q1, v0, v1, i0, i1, x0, x1, u0, u1, e0, e1))
+        if k == n:
+            break
+        if a0 is None:  # first substep: q̈ at the start state under u (or the motors)
+            ma = case.plant.motor_arrays
+            tau0 = array((u0, u1)) if ma is None else ma.torque(array((i0, i1)), array((v0, v1)))
+            a0, a1 = aba(plant_model, plant_data, qa, array((v0, v1)),
+                         tau0 - d_plant * array((v0, v1))).tolist()  # fmt: skip
+        for _ in range(substeps):
+            qm0, qm1 = q0 + hh * v0, q1 + hh * v1
+            vm0, vm1 = v0 + hh * a0, v1 + hh * a1
+            if motors is not None:
+                tm0 = ti0 * i0 + tv0 * vm0 + tu0 * u0
+                tm1 = ti1 * i1 + tv1 * vm1 + tu1 * u1
+                i0 = E0 * i0 + iu0 * u0 - iv0 * vm0
+                i1 = E1 * i1 + iu1 * u1 - iv1 * vm1
+            else:
+                tm0, tm1 = u0, u1
+            a0, a1 = aba(plant_model, plant_data, array((qm0, qm1)), array((vm0, vm1)),
+                         array((tm0 - dp0 * v0, tm1 - dp1 * v1))).tolist()  # fmt: skip
+            n0, n1 = v0 + h * a0, v1 + h * a1
+            q0, q1 = q0 + hh * (v0 + n0), q1 + hh * (v1 + n1)
+            v0, v1 = n0, n1
+        if not q0 * q0 + q1 * q1 + v0 * v0 + v1 * v1 < 1e16:
+            raise RuntimeError(f"lean loop diverged at t = {k * dt:.6g} s")
+        for j, lo, up in stops:
+            qs = q0 if j == 0 else q1
+            if qs > up or qs < lo:
+                raise RuntimeError(f"lean loop reached a joint stop at t = {k * dt:.6g} s")
+    L = np.array(log)
+    Q, V, I, X, U, ERR = (L[:, c : c + 2] for c in range(0, 12, 2))
+    return _finish(case, Q, V, I, X, XD, U, ERR, JS)

@@ -11,12 +11,13 @@ task at 1 kHz on ideal torque drives; the PMDC paper case on motors at 10 kHz ph
 * *taskspace Python, limits on*: the default controller (joint-limit shaping on);
 * *lean hand loop*: ``lean.py`` (Pinocchio and numpy, constants hoisted, references
   pre-sampled, one Jacobian pass per step; the same scheme, substeps, task, PID, gravity
-  term and logging);
+  term and logging); on the two-joint cases its Python-floats version, which is faster
+  there, with the numpy version on its own row (*lean hand loop, numpy*);
 * *C++ floor*: ``floor.cpp``, the same loop in C++ on the same model (passed with
   Pinocchio's text serialization), compiled with g++ against the pin wheel's headers and
   ``libpinocchio_default`` (skipped, with the reason, where that is not possible);
 * *roboticstoolbox*: ideal-drive cases in roboticstoolbox-python where it is installed
-  (``pip install 'taskspace[bench]'``), over a shorter run (it is much slower).
+  (``pip install 'taskspace[bench]'``), over a shorter run (``--rtb-duration``: it is slow).
 
 Every run returns its trajectory; the lean loop's and the C++ floor's must agree with
 taskspace's (``max |Δq| ≤ 1e-8 rad``, the commands to ``1e-6`` of their peak) or the
@@ -71,7 +72,8 @@ LEAN_GOAL, CPP_GOAL = 1.5, 2.0
 Q_TOL, U_TOL = 1e-8, 1e-6
 """Agreement with taskspace: max |Δq| [rad] and max |Δu| / max |u|."""
 PY, COMPILED, LIMITS = "taskspace Python", "taskspace compiled", "taskspace Python, limits on"
-LEAN, CPP, RTB = "lean hand loop", "C++ floor", "roboticstoolbox"
+LEAN, LEAN_NP = "lean hand loop", "lean hand loop, numpy"
+CPP, RTB = "C++ floor", "roboticstoolbox"
 TASKSPACE = (PY, COMPILED, LIMITS)
 
 
@@ -113,44 +115,50 @@ def compiled_status() -> str:
     return ""
 
 
-def runners(case: Case, floor: object, rtb: object) -> dict[str, tuple[Runner, float]]:
-    """The loops of one case: label -> (run for a duration, duration scale)."""
+def floats(case: Case) -> bool:
+    """Is there a Python-floats lean loop for this case (two joints, two position rows)?"""
+    return case.arm.nv == 2 and case.arm.task_dim == 2 and not case.pose
+
+
+def runners(
+    case: Case, floor: object, rtb: object, duration: float, rtb_duration: float
+) -> dict[str, tuple[Runner, float]]:
+    """The loops of one case: label -> (run for a duration, that duration [s])."""
     py = {"loop": "python"} if loop_option() else {}
     out: dict[str, tuple[Runner, float]] = {
-        PY: (lambda d: _series(bench_cases.taskspace_run(case, d, **py)), 1.0),
+        PY: (lambda d: _series(bench_cases.taskspace_run(case, d, **py)), duration),
     }
     if COMPILED_REASON == "":
         out[COMPILED] = (
             lambda d: _series(bench_cases.taskspace_run(case, d, loop="compiled")),
-            1.0,
+            duration,
         )
-    out[LIMITS] = (lambda d: _series(bench_cases.taskspace_run(case, d, True, **py)), 1.0)
-    out[LEAN] = (lambda d: _series(bench_lean.lean_run(case, d)), 1.0)
+    out[LIMITS] = (lambda d: _series(bench_cases.taskspace_run(case, d, True, **py)), duration)
+    if floats(case):  # the floats loop is the reference; the numpy one is shown too
+        out[LEAN] = (lambda d: _series(bench_lean.lean_run_floats(case, d)), duration)
+        out[LEAN_NP] = (lambda d: _series(bench_lean.lean_run(case, d)), duration)
+    else:
+        out[LEAN] = (lambda d: _series(bench_lean.lean_run(case, d)), duration)
     if isinstance(floor, bench_floor.Floor):
-        out[CPP] = (lambda d: _series(floor.run(case, d)), 1.0)
+        out[CPP] = (lambda d: _series(floor.run(case, d)), duration)
     if rtb is not None and bench_rtb.supports(case):
-        out[RTB] = (lambda d: _series(bench_rtb.run(rtb, case, d)), RTB_SCALE)
+        out[RTB] = (lambda d: _series(bench_rtb.run(rtb, case, d)), rtb_duration)
     return out
 
 
 COMPILED_REASON = "not checked yet"
-RTB_SCALE = 0.05
-"""roboticstoolbox runs this fraction of the duration (it is ~100× slower)."""
 
 
 def time_case(
-    loops: dict[str, tuple[Runner, float]], duration: float, repeat: int
+    loops: dict[str, tuple[Runner, float]], repeat: int
 ) -> tuple[dict[str, Timing], dict[str, dict[str, np.ndarray]]]:
     """Interleaved rounds: every loop once per round; timings and the last outputs."""
     outs: dict[str, dict[str, np.ndarray]] = {}
-    timings = {
-        label: Timing([], [], max(duration * scale, 1e-3)) for label, (_, scale) in loops.items()
-    }
-    for label, (fn, _) in loops.items():  # warm-up (imports, caches)
-        fn(min(timings[label].duration, 0.05))
+    timings = {label: Timing([], [], d) for label, (_, d) in loops.items()}
+    for fn, d in loops.values():  # warm-up (imports, caches)
+        fn(min(d, 0.01))
     for _ in range(repeat):
-        for label, (fn, _) in loops.items():
-            d = round(timings[label].duration, 3)
+        for label, (fn, d) in loops.items():
             w0, c0 = time.perf_counter(), time.process_time()
             outs[label] = fn(d)
             timings[label].wall.append(time.perf_counter() - w0)
@@ -300,8 +308,8 @@ def measure_all(
     rows: list[tuple[str, ...]] = []
     notes: list[str] = []
     for case in bench_cases.cases():
-        loops = runners(case, floor, rtb)
-        timings, outs = time_case(loops, args.duration, args.repeat)
+        loops = runners(case, floor, rtb, args.duration, args.rtb_duration)
+        timings, outs = time_case(loops, args.repeat)
         agreement(outs, notes, case.label)
         rows += case_rows(case, timings)
         print(f"  {case.label} done", file=sys.stderr, flush=True)
@@ -313,12 +321,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="a smoke run: 0.1 s runs, 1 round")
     parser.add_argument("--repeat", type=int, default=5, help="interleaved rounds (median)")
     parser.add_argument("--duration", type=float, default=10.0, help="simulated time per run [s]")
+    parser.add_argument(
+        "--rtb-duration", type=float, default=0.02, help="roboticstoolbox's run [s] (it is slow)"
+    )
     parser.add_argument("--no-cpp", action="store_true", help="skip the C++ floor")
     parser.add_argument("--no-rtb", action="store_true", help="skip roboticstoolbox")
     parser.add_argument("--write-docs", type=Path, help="also write the table into this file")
     args = parser.parse_args(argv)
     if args.quick:
-        args.repeat, args.duration = 1, 0.1
+        args.repeat, args.duration, args.rtb_duration = 1, 0.1, 0.005
     global COMPILED_REASON
     COMPILED_REASON = compiled_status()
     floor = "skipped (--no-cpp)" if args.no_cpp else bench_floor.build()
@@ -337,7 +348,7 @@ def main(argv: list[str] | None = None) -> None:
     legend = LEGEND.format(
         repeat=args.repeat,
         duration=args.duration,
-        rtb=args.duration * RTB_SCALE,
+        rtb=args.rtb_duration,
         lean=LEAN_GOAL,
         cpp=CPP_GOAL,
     )

@@ -80,13 +80,17 @@ def bench_cases() -> ModuleType:
     return _load("cases")
 
 
-@pytest.mark.parametrize("index", [0, 1, 2, 3])
-def test_lean_loop_does_the_same_work(bench_cases: ModuleType, index: int) -> None:
-    """The lean hand loop reproduces taskspace's run: state, command, log and measures."""
+@pytest.mark.parametrize(
+    ("index", "variant"),
+    [(0, "lean_run"), (0, "lean_run_floats"), (1, "lean_run"), (2, "lean_run"),
+     (3, "lean_run"), (3, "lean_run_floats")],
+)  # fmt: skip
+def test_lean_loop_does_the_same_work(bench_cases: ModuleType, index: int, variant: str) -> None:
+    """The lean hand loops reproduce taskspace's run: state, command, log and measures."""
     lean = _load("lean")
     case = bench_cases.cases()[index]
     res = bench_cases.taskspace_run(case, 0.05)
-    out = lean.lean_run(case, 0.05)
+    out = getattr(lean, variant)(case, 0.05)
     motors = case.plant.motor_arrays is not None
     u = res.voltage if motors else res.torque
     np.testing.assert_allclose(out["q"], res.q, atol=1e-12, rtol=0)
@@ -96,9 +100,15 @@ def test_lean_loop_does_the_same_work(bench_cases: ModuleType, index: int) -> No
     np.testing.assert_allclose(out["error"], res.error, atol=1e-12, rtol=0)
     np.testing.assert_allclose(out["manip"], res.manipulability, atol=1e-12, rtol=0)
     np.testing.assert_allclose(out["torque"], res.torque, atol=1e-9 * np.abs(u).max(), rtol=0)
+    assert out["condition"].max() == pytest.approx(res.meta["max_condition"], rel=1e-9)
     if motors:
         np.testing.assert_allclose(out["i"], res.current, atol=1e-12, rtol=0)
     assert np.abs(res.q[-1] - res.q[0]).max() > 1e-6  # the arm moved: not a trivial match
+
+
+def test_floats_loop_refuses_other_arms(bench_cases: ModuleType) -> None:
+    with pytest.raises(ValueError, match="two joints"):
+        _load("lean").lean_run_floats(bench_cases.cases()[1], 0.01)
 
 
 def test_lean_loop_differs_when_the_work_differs(bench_cases: ModuleType) -> None:
@@ -120,7 +130,7 @@ def test_quick_table(tmp_path: Path) -> None:
     """``run.py --quick`` prints one table whose verdicts follow from its own figures."""
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
     done = subprocess.run(
-        [sys.executable, str(BENCH / "run.py"), "--quick", "--no-rtb"],
+        [sys.executable, str(BENCH / "run.py"), "--quick", "--no-rtb", "--no-cpp"],
         capture_output=True, text=True, timeout=600, env=env, cwd=tmp_path, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr[-3000:]
@@ -145,3 +155,37 @@ def test_quick_table(tmp_path: Path) -> None:
         if _clear(1.5, lean_w, lean_c):
             assert r["goal vs lean"] == f"≥ 1.5× {verdicts.verdict(lean_w, lean_c, 1.5)}"
     assert "Agreement with the taskspace Python run" in done.stdout
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("index", [0, 1, 2, 3])
+def test_cpp_floor_does_the_same_work(bench_cases: ModuleType, index: int) -> None:
+    """The C++ floor reproduces taskspace's run (skipped without g++).
+
+    Building floor.cpp takes minutes on a small machine: the test builds it only when
+    ``TASKSPACE_TEST_CPP_FLOOR=1`` is set, and otherwise runs on an already built library
+    (``python benchmarks/floor.py`` builds it into the cache).
+    """
+    floor = _load("floor")
+    if not floor.cached() and os.environ.get("TASKSPACE_TEST_CPP_FLOOR") != "1":
+        pytest.skip(
+            "floor.cpp not built (python benchmarks/floor.py, or TASKSPACE_TEST_CPP_FLOOR=1)"
+        )
+    built = floor.build()
+    if isinstance(built, str):
+        pytest.skip(built)
+    case = bench_cases.cases()[index]
+    res = bench_cases.taskspace_run(case, 0.05)
+    out = built.run(case, 0.05)
+    motors = case.plant.motor_arrays is not None
+    u = res.voltage if motors else res.torque
+    np.testing.assert_allclose(out["q"], res.q, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["u"], u, atol=1e-9 * np.abs(u).max(), rtol=0)
+    np.testing.assert_allclose(out["x"], res.x, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["error"], res.error, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(out["manip"], res.manipulability, atol=1e-12, rtol=0)
+    assert out["condition"].max() == pytest.approx(res.meta["max_condition"], rel=1e-9)
+    if motors:
+        np.testing.assert_allclose(out["i"], res.current, atol=1e-12, rtol=0)
+    if case.arm.nv == case.arm.task_dim:
+        np.testing.assert_allclose(out["det"], res.det_j, atol=1e-12, rtol=0)
