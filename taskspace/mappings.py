@@ -21,63 +21,18 @@ result into a torque is documented in :mod:`taskspace.controller`.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
-from typing import Any, Literal
+from typing import Literal
 
 import numpy as np
 import scipy.linalg.lapack as lapack
+from numpy.typing import ArrayLike
 
-from ._validation import as_matrix, as_vector, positive
+from ._mapping_base import Mapping
+from ._validation import as_matrix, positive
 from .errors import MappingError, ParameterError, SingularJacobianError
-from .osc import THRESHOLD, task_inertia
+from .osc import OperationalSpace
 
 Adaptive = Literal["manipulability", "sigma"]
-
-
-class Mapping(ABC):
-    """A task-to-joint mapping ``u = T(J) f`` (section 4).
-
-    Attributes
-    ----------
-    name :
-        Short name accepted by :func:`make_mapping`.
-    inverts :
-        True if ``T(J)`` is a (generalised) inverse of J (J⁻¹, J⁺, DLS): the output is
-        the joint-space image of a task displacement. False for Jᵀ: the output is the
-        torque work-conjugate to a task force.
-    """
-
-    name: str = "mapping"
-    inverts: bool = True
-
-    @abstractmethod
-    def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
-        """Map the task vector ``f`` (m,) to joint space through ``J`` (m, n): returns (n,).
-
-        The controller's fast path: ``J`` and ``f`` must be finite float64 arrays (not
-        checked). Call the mapping itself, ``mapping(J, f)``, for checked input.
-        """
-
-    def __call__(self, J: Any, f: Any) -> np.ndarray:
-        """Validated form of :meth:`task_to_joint`: lists, integer or strided arrays accepted.
-
-        Raises
-        ------
-        DimensionError
-            If ``J`` is not 2-D or ``f`` does not have one entry per row of ``J``.
-        NonFiniteError
-            If either holds NaN or Inf.
-        """
-        J = as_matrix("J", J)
-        return self.task_to_joint(J, as_vector("f", f, J.shape[0]))
-
-    def matrix(self, J: np.ndarray) -> np.ndarray:
-        """The (n, m) matrix T(J) with ``task_to_joint(J, f) == T(J) @ f`` (for analysis)."""
-        J = as_matrix("J", J)
-        return np.column_stack([self.task_to_joint(J, col) for col in np.eye(J.shape[0])])
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}()"
 
 
 class Transpose(Mapping):
@@ -94,7 +49,7 @@ class Transpose(Mapping):
     def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
         return np.dot(f, J)  # = f @ J, bit for bit; np.dot dispatches ~0.2 µs faster
 
-    def matrix(self, J: np.ndarray) -> np.ndarray:
+    def matrix(self, J: ArrayLike) -> np.ndarray:
         return as_matrix("J", J).T.copy()
 
 
@@ -308,50 +263,6 @@ class DampedLeastSquares(Mapping):
             return np.linalg.lstsq(J, f, rcond=None)[0]
         u, _ = lapack.dpotrs(c, f @ J, lower=1)
         return u
-
-
-class OperationalSpace(Mapping):
-    """Operational-space mapping ``τ = Jᵀ Λ(q) a``, name ``"osc"`` (:mod:`taskspace.osc`).
-
-    The controller hands it the model inertia ``M(q)`` every step (:meth:`prepare`) and
-    builds ``a = ẍ_d + PID(e) − J̇ q̇``; as a bare mapping, ``task_to_joint(J, a)`` is
-    ``Jᵀ Λ a`` with the last prepared ``M``.
-
-    Parameters
-    ----------
-    threshold :
-        ``ε`` of the damped inverse near singularities (:func:`taskspace.osc.task_inertia`).
-    coriolis :
-        Also compensate ``C(q, q̇) q̇`` and the model's URDF viscous damping in joint
-        space (the exact linearisation; without it ``J M⁻¹ (C + D) q̇`` remains as a task
-        disturbance: 10.8° peak on an iiwa14 turn with its URDF damping of 0.5).
-    """
-
-    name = "osc"
-    inverts = False
-
-    def __init__(self, threshold: float = THRESHOLD, coriolis: bool = True) -> None:
-        if not (np.isfinite(threshold) and 0.0 < threshold < 1.0):
-            raise ParameterError(f"osc threshold must be in (0, 1), got {threshold!r}")
-        self.threshold = float(threshold)
-        self.coriolis = bool(coriolis)
-        self._M: np.ndarray | None = None
-
-    def __repr__(self) -> str:
-        return f"OperationalSpace(threshold={self.threshold:g}, coriolis={self.coriolis})"
-
-    def prepare(self, M: np.ndarray) -> None:
-        """Set the joint-space inertia ``M(q)`` [kg·m²] used by the next mapping calls."""
-        self._M = M
-
-    def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
-        M = self._M
-        if M is None or M.shape != (J.shape[1], J.shape[1]):
-            raise MappingError(
-                "the operational-space mapping needs the joint inertia M(q): use it through "
-                "TaskSpaceController(..., mapping='osc'), or call prepare(arm.mass_matrix(q))"
-            )
-        return np.dot(task_inertia(J, M, self.threshold) @ f, J)
 
 
 _NAMES: dict[str, type[Mapping]] = {

@@ -1,7 +1,8 @@
 """Operational-space control (Khatib 1987): the mapping ``"osc"``, its Λ and J̇q̇.
 
-The mapping object is :class:`taskspace.mappings.OperationalSpace` (``ts.OperationalSpace``);
-this module holds the dynamics it needs, computed from the model arm.
+The mapping object is :class:`OperationalSpace` (``ts.OperationalSpace``, also in
+:mod:`taskspace.mappings`); this module holds it and the dynamics it needs, computed from
+the model arm.
 
 The task PID output ``a`` is a task **acceleration** [m/s², rad/s²]; the mapping turns it
 into a joint torque through the task-space inertia ``Λ(q)``:
@@ -38,11 +39,12 @@ from typing import TYPE_CHECKING, NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from ._mapping_base import Mapping
 from ._numerics import symmetric_from_upper
+from .errors import MappingError, ParameterError
 
 if TYPE_CHECKING:
     from .arm import Arm
-    from .mappings import OperationalSpace
 
 _LWA = pin.LOCAL_WORLD_ALIGNED
 THRESHOLD = 1e-5
@@ -78,6 +80,50 @@ def damped_inverse(A: np.ndarray, threshold: float = THRESHOLD) -> np.ndarray:
     thr2 = threshold**2
     inv = [1.0 / max(x, threshold) if x >= threshold else max(x, 0.0) / thr2 for x in s.tolist()]
     return (V * np.array(inv)) @ V.T / dd
+
+
+class OperationalSpace(Mapping):
+    """Operational-space mapping ``τ = Jᵀ Λ(q) a``, name ``"osc"`` (:mod:`taskspace.osc`).
+
+    The controller hands it the model inertia ``M(q)`` every step (:meth:`prepare`) and
+    builds ``a = ẍ_d + PID(e) − J̇ q̇``; as a bare mapping, ``task_to_joint(J, a)`` is
+    ``Jᵀ Λ a`` with the last prepared ``M``.
+
+    Parameters
+    ----------
+    threshold :
+        ``ε`` of the damped inverse near singularities (:func:`taskspace.osc.task_inertia`).
+    coriolis :
+        Also compensate ``C(q, q̇) q̇`` and the model's URDF viscous damping in joint
+        space (the exact linearisation; without it ``J M⁻¹ (C + D) q̇`` remains as a task
+        disturbance: 10.8° peak on an iiwa14 turn with its URDF damping of 0.5).
+    """
+
+    name = "osc"
+    inverts = False
+
+    def __init__(self, threshold: float = THRESHOLD, coriolis: bool = True) -> None:
+        if not (np.isfinite(threshold) and 0.0 < threshold < 1.0):
+            raise ParameterError(f"osc threshold must be in (0, 1), got {threshold!r}")
+        self.threshold = float(threshold)
+        self.coriolis = bool(coriolis)
+        self._M: np.ndarray | None = None
+
+    def __repr__(self) -> str:
+        return f"OperationalSpace(threshold={self.threshold:g}, coriolis={self.coriolis})"
+
+    def prepare(self, M: np.ndarray) -> None:
+        """Set the joint-space inertia ``M(q)`` [kg·m²] used by the next mapping calls."""
+        self._M = M
+
+    def task_to_joint(self, J: np.ndarray, f: np.ndarray) -> np.ndarray:
+        M = self._M
+        if M is None or M.shape != (J.shape[1], J.shape[1]):
+            raise MappingError(
+                "the operational-space mapping needs the joint inertia M(q): use it through "
+                "TaskSpaceController(..., mapping='osc'), or call prepare(arm.mass_matrix(q))"
+            )
+        return np.dot(task_inertia(J, M, self.threshold) @ f, J)
 
 
 class TaskDynamics(NamedTuple):
@@ -142,6 +188,7 @@ _ZEROS: dict[int, np.ndarray] = {}
 
 
 __all__ = [
+    "OperationalSpace",
     "OscTorque",
     "TaskDynamics",
     "bias_acceleration",
