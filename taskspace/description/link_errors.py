@@ -8,10 +8,10 @@ nominal values" (paper, section 1). These helpers turn a list of SE3 placements
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .._validation import as_matrix, as_vector
 from ..errors import FrameNotFoundError, ParameterError
@@ -44,8 +44,8 @@ def perturb_placements(
     placements: list[pin.SE3],
     joint_names: list[str],
     length_scale: Sequence[float] | Mapping[str, float] | None = None,
-    translation: Any = None,
-    rotation: Any = None,
+    translation: ArrayLike | None = None,
+    rotation: ArrayLike | None = None,
     std: tuple[float, float] | float | None = None,
     seed: int | np.random.Generator | None = None,
 ) -> list[pin.SE3]:

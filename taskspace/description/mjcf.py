@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -109,7 +108,7 @@ def xacro_source(path_or_text: str | Path) -> str:
             "and $(find ...) packages resolve"
         )
     try:
-        doc: Any = XacroDoc.from_file(str(path_or_text))
+        doc = XacroDoc.from_file(str(path_or_text))
         return str(doc.to_urdf_string())
     except Exception as err:  # xacro errors: undefined macro, missing include, ...
         raise UrdfError(f"{path_or_text}: xacrodoc could not expand it: {err}") from err

@@ -8,10 +8,10 @@ effector gives E' = exp₃(δϑ) E = E exp₃(Eᵀ δϑ), so ∂log₃(E)/∂ϑ 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .._validation import as_matrix
 from ..errors import DimensionError, NonFiniteError
@@ -21,7 +21,13 @@ class Samples:
     """q (N, nq), positions x (N, k) in rows ``rows`` of p, rotations R (N, 3, 3) or None."""
 
     def __init__(
-        self, q: Any, x: Any, orientation: Any, nq: int, linear: Sequence[int], label: str
+        self,
+        q: ArrayLike,
+        x: ArrayLike,
+        orientation: ArrayLike | None,
+        nq: int,
+        linear: Sequence[int],
+        label: str,
     ) -> None:
         self.q = as_matrix("q", q, cols=nq)
         N = self.q.shape[0]
@@ -76,7 +82,7 @@ class Samples:
         return blocks[:, :k], (blocks[:, k:] / w if self.R is not None else None)
 
 
-def _rotations(orientation: Any, N: int) -> np.ndarray:
+def _rotations(orientation: ArrayLike, N: int) -> np.ndarray:
     try:
         o = np.asarray(orientation, dtype=float)
     except (TypeError, ValueError) as err:

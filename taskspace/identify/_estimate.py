@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Callable
-from typing import Any
+from typing import TypedDict
 
 import numpy as np
 import scipy.linalg
@@ -25,6 +25,40 @@ from . import _advice
 from ._data import Samples
 from ._solver import LOSSES, Evaluate, Loss, Solution, Stall, right_svd, solve
 from .fit import analyse, describe_direction
+
+
+class SolverOptions(TypedDict):
+    """The solver settings of a fit, checked by :func:`validate_options`."""
+
+    rcond: float
+    max_iterations: int
+    tolerance: float
+    loss: str
+    loss_scale: float | None
+
+
+class _Statistics(TypedDict):
+    parameters: np.ndarray
+    std_errors: np.ndarray
+    names: tuple[str, ...]
+    rank: int
+    condition_number: float
+    observability_index: float
+    residual_rms: float
+    covariance: np.ndarray
+    estimated: np.ndarray
+    unidentifiable: tuple[str, ...]
+    n_samples: int
+    orientation_rms: float
+    extra: dict[str, object]
+
+
+class FitFields(_Statistics, total=False):
+    """The :class:`~.fit.Fit` fields but ``arm`` (and ``dh``) that :func:`estimate` returns."""
+
+    converged: bool
+    outliers: tuple[int, ...]
+
 
 LARGE_RESIDUAL = 5e-3
 """[m] residual RMS after the fit beyond which the data or the model are suspect."""
@@ -40,9 +74,9 @@ def estimate(
     names: tuple[str, ...],
     data: Samples,
     w: float,
-    options: dict[str, Any],
+    options: SolverOptions,
     advise: Callable[[], list[str]],
-) -> dict[str, Any]:
+) -> FitFields:
     """Solve and return the :class:`~.fit.Fit` fields except ``arm`` (module docstring).
 
     ``options``: rcond, max_iterations, tolerance, loss, loss_scale (validated).
@@ -85,7 +119,7 @@ def _warn_not_converged(
 
 def _warn_quality(
     label: str,
-    fields: dict[str, Any],
+    fields: FitFields,
     scale: np.ndarray,
     names: tuple[str, ...],
     advise: Callable[[], list[str]],
@@ -114,7 +148,7 @@ def _warn_quality(
 
 def _mark_outliers(
     sol: Solution,
-    fields: dict[str, Any],
+    fields: FitFields,
     data: Samples,
     w: float,
     k: int,
@@ -134,7 +168,7 @@ def _mark_outliers(
     inlier = np.setdiff1d(np.arange(data.n), outliers)
     ep, _ = data.split(sol.r, w)
     fields["extra"]["inlier_rms"] = float(np.sqrt(np.mean(np.sum(ep[inlier] ** 2, axis=1))))
-    fields.update(converged=sol.converged, outliers=outliers)
+    fields["converged"], fields["outliers"] = sol.converged, outliers
 
 
 def _passes(
@@ -171,7 +205,7 @@ def _runner(
     evaluate: Evaluate,
     k: int,
     scale: np.ndarray,
-    options: dict[str, Any],
+    options: SolverOptions,
     advise: Callable[[], list[str]],
 ) -> Callable[[np.ndarray, Loss], Solution]:
     def run(theta0: np.ndarray, loss: Loss) -> Solution:
@@ -216,7 +250,7 @@ def _statistics(
     data: Samples,
     w: float,
     rcond: float,
-) -> dict[str, Any]:
+) -> FitFields:
     """Rank, covariance, standard errors, conditioning and residual RMS at the solution."""
     sqrt_w = np.repeat(np.sqrt(sol.weights), data.rows_per_sample)
     s, V = right_svd(sqrt_w[:, None] * sol.J / scale)
@@ -284,7 +318,7 @@ def validate_options(
     tolerance: float,
     loss: str,
     loss_scale: float | None,
-) -> dict[str, Any]:
+) -> SolverOptions:
     """The solver options, checked (positive numbers, an integer count, a known loss)."""
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)):
         raise ParameterError(f"max_iterations must be an integer >= 1, got {max_iterations!r}")

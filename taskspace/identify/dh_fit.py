@@ -21,10 +21,11 @@ are those of :func:`~taskspace.identify.kinematics` (:mod:`._solver`).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 from threadpoolctl import threadpool_limits
 
 from .._validation import positive
@@ -149,10 +150,10 @@ def _moved(T: np.ndarray, d: np.ndarray) -> np.ndarray:
 
 def dh(
     table: DH,
-    q: Any,
-    x: Any,
+    q: ArrayLike,
+    x: ArrayLike,
     *,
-    orientation: Any = None,
+    orientation: ArrayLike | None = None,
     orientation_weight: float = 1.0,
     parallel_tol: float = 0.1,
     rcond: float = 1e-7,

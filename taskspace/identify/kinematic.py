@@ -23,9 +23,11 @@ is free, the true arm is always reachable: noise-free data are fitted exactly.
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING, Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 from threadpoolctl import threadpool_limits
 
 from .._validation import positive
@@ -44,9 +46,9 @@ __all__ = ["explain", "kinematics"]
 
 def kinematics(
     model_arm: Arm,
-    q: Any,
-    x: Any,
-    orientation: Any = None,
+    q: ArrayLike,
+    x: ArrayLike,
+    orientation: ArrayLike | None = None,
     *,
     orientation_weight: float = 1.0,
     rcond: float = 1e-7,
@@ -141,7 +143,9 @@ LARGE_CHANGE = (0.05, 0.2)
 """[m], [rad]: a placement change beyond these is a different arm, not a calibration."""
 
 
-def _warn_large_change(theta: np.ndarray, names: tuple[str, ...], advise: Any) -> None:
+def _warn_large_change(
+    theta: np.ndarray, names: tuple[str, ...], advise: Callable[[], list[str]]
+) -> None:
     """Warn when the fit moves a placement by more than ``LARGE_CHANGE`` (with the advice)."""
     d = theta.reshape(-1, 6)
     shift, turn = np.linalg.norm(d[:, :3], axis=1), np.linalg.norm(d[:, 3:], axis=1)

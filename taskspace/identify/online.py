@@ -19,9 +19,10 @@ trace of P by ``max_trace`` (forgetting stops when P is already large).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_measurement, as_vector, positive
 from ..errors import DimensionError, ParameterError
@@ -70,7 +71,7 @@ class OnlineLinkLengths:
         forgetting: float = 0.999,
         n_links: int = 2,
         *,
-        initial: Any = None,
+        initial: ArrayLike | None = None,
         initial_std: float = 10.0,
         max_trace: float | None = None,
         base_offset: bool = False,
@@ -108,7 +109,7 @@ class OnlineLinkLengths:
         """Current link-length estimate [m], shape (n,)."""
         return self.parameters[: self.n_links].copy()
 
-    def update(self, q: Any, x: Any) -> np.ndarray:
+    def update(self, q: ArrayLike, x: ArrayLike) -> np.ndarray:
         """Fold in one sample: joint angles q (n,) [rad] and end point x (2,) [m].
 
         A non-finite ``x`` (camera dropout) is skipped and counted in

@@ -43,9 +43,10 @@ argmin Σ‖x − p(q; δ)‖²/σ² + ‖S⁻¹ δ‖².
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_measurement, as_vector, positive
 from ..errors import DimensionError, IdentificationError, ParameterError
@@ -100,7 +101,7 @@ class OnlineKinematics:
         forgetting: float = 0.999,
         *,
         noise_std: float = 5e-5,
-        initial_std: Any = (5e-3, 5e-3),
+        initial_std: ArrayLike = (5e-3, 5e-3),
         max_trace: float | None = None,
         rcond: float = 1e-7,
         n_poses: int | None = None,
@@ -178,7 +179,7 @@ class OnlineKinematics:
         """tr Λ⁻¹, the whitened covariance trace (dimensionless; the prior's is p)."""
         return float(np.trace(self._cov))
 
-    def predict(self, q: Any) -> tuple[np.ndarray, np.ndarray]:
+    def predict(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Predicted end-effector position [m] (3,) at q and its covariance (3, 3) [m²]."""
         q = as_vector("q", q, self.nominal.nq)
         P, _, Jp, _ = self._chain.evaluate(q[None, :])
@@ -186,7 +187,7 @@ class OnlineKinematics:
         H = Jp[0] * self._S
         return P[0], H @ self._cov @ H.T
 
-    def update(self, q: Any, x: Any) -> np.ndarray:
+    def update(self, q: ArrayLike, x: ArrayLike) -> np.ndarray:
         """Fold in one sample: joint configuration q (nq,) and measured position x (3,) [m].
 
         ``x`` may also have the length of the arm's linear task rows (e.g. 2 for
@@ -232,7 +233,7 @@ class OnlineKinematics:
         """The arm with the current estimate, for ``TaskSpaceController.set_arm`` or ``to_urdf``."""
         return self._chain.identified_arm()
 
-    def _measurement(self, x: Any) -> tuple[np.ndarray, list[int]]:
+    def _measurement(self, x: ArrayLike) -> tuple[np.ndarray, list[int]]:
         xv = as_measurement("x", x, "shape (3,) (end-effector position [m])").reshape(-1)
         if xv.shape == (3,):
             return xv, [0, 1, 2]
@@ -244,7 +245,7 @@ class OnlineKinematics:
         )
 
 
-def _prior_std(initial_std: Any, p: int) -> np.ndarray:
+def _prior_std(initial_std: ArrayLike, p: int) -> np.ndarray:
     """Prior standard deviations (p,) [m, rad] from a (translation, rotation) pair or (p,)."""
     v: np.ndarray = np.asarray(initial_std, dtype=float).reshape(-1)
     if v.shape == (2,):

@@ -15,13 +15,14 @@ solved by inversion, here replaced by least squares over all samples.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_matrix, positive
 from ..errors import DimensionError, IdentificationError
-from .fit import Fit, analyse, analyse_normal, describe_direction
+from .fit import Fit, Identifiability, analyse, analyse_normal, describe_direction
 
 if TYPE_CHECKING:
     from ..arm import Arm
@@ -58,7 +59,9 @@ def regressor(q: np.ndarray, base_offset: bool = False) -> np.ndarray:
     return Phi
 
 
-def check_samples(q: Any, x: Any, n_links: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def check_samples(
+    q: ArrayLike, x: ArrayLike, n_links: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Validate planar samples: q (N, n) joint angles [rad], x (N, 2) end points [m]."""
     q = as_matrix("q", q, cols=n_links)
     x = as_matrix("x", x, cols=2)
@@ -72,7 +75,9 @@ def check_samples(q: Any, x: Any, n_links: int | None = None) -> tuple[np.ndarra
     return q, x
 
 
-def link_lengths(q: Any, x: Any, base_offset: bool = False, *, rcond: float = 1e-8) -> Fit:
+def link_lengths(
+    q: ArrayLike, x: ArrayLike, base_offset: bool = False, *, rcond: float = 1e-8
+) -> Fit:
     """Identify the link lengths of a planar revolute chain from N samples, eq. (9)–(10).
 
     Solves min ‖X − Φ(q) θ‖² over θ = [L₁ … L_n (, b_x, b_y)] by linear least
@@ -157,7 +162,9 @@ def link_lengths(q: Any, x: Any, base_offset: bool = False, *, rcond: float = 1e
     )
 
 
-def _degenerate_message(q: np.ndarray, names: tuple[str, ...], info: Any, base: bool) -> str:
+def _degenerate_message(
+    q: np.ndarray, names: tuple[str, ...], info: Identifiability, base: bool
+) -> str:
     n = q.shape[1]
     combos = "; ".join(describe_direction(v, names) for v in info.nullspace.T)
     msg = (
@@ -179,7 +186,7 @@ def _degenerate_message(q: np.ndarray, names: tuple[str, ...], info: Any, base: 
     return msg + " Add samples whose joint angles move away from 0 and π."
 
 
-def planar_arm(lengths: Any, base_offset: Any = (0.0, 0.0)) -> Arm:
+def planar_arm(lengths: ArrayLike, base_offset: ArrayLike = (0.0, 0.0)) -> Arm:
     """A planar revolute chain with the given link lengths [m] and base offset [m].
 
     For two links this is :meth:`Arm.two_link(l1, l2) <taskspace.Arm.two_link>`

@@ -11,9 +11,10 @@ candidates at once.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_matrix
 from ..errors import IdentificationError, ParameterError
@@ -24,7 +25,7 @@ if TYPE_CHECKING:
     from ..arm import Arm
 
 
-def identification_jacobian(arm: Arm, q: Any, orientation: bool = False) -> np.ndarray:
+def identification_jacobian(arm: Arm, q: ArrayLike, orientation: bool = False) -> np.ndarray:
     """∂(measurements)/∂(placement deviations) at the nominal arm, shape (N·k, 6(n + 1)).
 
     Rows per sample: the 3 position rows (and 3 orientation rows with
@@ -37,7 +38,9 @@ def identification_jacobian(arm: Arm, q: Any, orientation: bool = False) -> np.n
     return J.reshape(-1, J.shape[2])
 
 
-def observability_index(arm: Arm, q: Any, orientation: bool = False, rcond: float = 1e-7) -> float:
+def observability_index(
+    arm: Arm, q: ArrayLike, orientation: bool = False, rcond: float = 1e-7
+) -> float:
     """O₁ = (σ₁⋯σ_r)^(1/r)/√m of the column-scaled identification Jacobian at ``q`` (N, nq)."""
     return analyse(identification_jacobian(arm, q, orientation), rcond).observability_index
 
@@ -45,7 +48,7 @@ def observability_index(arm: Arm, q: Any, orientation: bool = False, rcond: floa
 def select_poses(
     arm: Arm,
     n: int,
-    candidates: int | Any = 1000,
+    candidates: int | ArrayLike = 1000,
     seed: int | np.random.Generator | None = None,
     *,
     orientation: bool = False,

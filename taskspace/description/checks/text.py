@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import re
 import xml.etree.ElementTree as ET
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from defusedxml import DefusedXmlException
 from defusedxml.ElementTree import DefusedXMLParser
@@ -102,7 +102,7 @@ class _BoundedBuilder(ET.TreeBuilder):
         self.source = source
         self.depth = self.count = 0
 
-    def start(self, tag: Any, attrs: Any) -> ET.Element:
+    def start(self, tag: str, attrs: dict[str, str]) -> ET.Element:
         self.depth, self.count = self.depth + 1, self.count + 1
         if self.depth > MAX_XML_DEPTH:
             raise UrdfError(
@@ -116,7 +116,7 @@ class _BoundedBuilder(ET.TreeBuilder):
             )
         return super().start(tag, attrs)
 
-    def end(self, tag: Any) -> ET.Element:
+    def end(self, tag: str) -> ET.Element:
         self.depth -= 1
         return super().end(tag)
 
