@@ -16,16 +16,20 @@ Titles carry the gains, the reading and whether the arm has link errors.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterable
+from functools import partial
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from .._files import save_figure
 from ..trajectories import paper_two_link
-from .paper_runs import CASE_BY_KEY, READING_BY_KEY
+from .paper_runs import CASE_BY_KEY, IDENTIFICATION_CASES, READING_BY_KEY
 
 if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
     from .paper import PaperStudy
 
 _MODEL_LABEL = {"nominal": "nominal J", "eq10": "J of eq. (10)", "online": "online J"}
@@ -35,7 +39,7 @@ def _tag(l2: float) -> str:
     return f"l2_{l2:g}m"
 
 
-def _figure(width: float, height: float) -> Any:
+def _figure(width: float, height: float) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -44,22 +48,13 @@ def _figure(width: float, height: float) -> Any:
     return fig
 
 
-def _save(fig: Any, path: Path) -> Path:
+def _save(fig: Figure, path: Path) -> Path:
     return save_figure(fig, path, dpi=90)
 
 
 def figure_names(study: PaperStudy, l2: float) -> list[str]:
     """File names of the figures written for ``l2`` (in the order of the report)."""
-    tag = _tag(l2)
-    names = [f"fig5_desired_x1_{tag}.png", f"fig6_desired_x2_{tag}.png", f"fig7_det_j_{tag}.png"]
-    names.append(f"fig8_9_10_readings_{tag}.png")
-    if study.settings["offset"]:
-        names.append(f"offset_{tag}.png")
-    if study.settings["stability_step"] > 0:
-        names.append(f"stability_{tag}.png")
-    if l2 in study.settings["fits"]:
-        names.append(f"identification_{tag}.png")
-    return names
+    return [job.name for job in _jobs(study, l2, set())]
 
 
 def _key(l2: float, reading: str, case: str, model: str = "exact", offset: float = 0.0) -> str:
@@ -67,25 +62,28 @@ def _key(l2: float, reading: str, case: str, model: str = "exact", offset: float
     return f"l2_{l2:g}m/{reading}/{case}/{model}/{start}"
 
 
-def _path_figures(out: Path, study: PaperStudy, l2: float) -> list[Path]:
+def _desired(out: Path, study: PaperStudy, l2: float, k: int) -> Path:
     s = study.settings
     traj = paper_two_link(1.0, l2, s["duration"])
     t = np.linspace(0.0, s["duration"] + s["hold"], 601)
-    ref = traj.sample_many(t)
-    files = []
-    for k, num in ((0, 5), (1, 6)):
-        fig = _figure(6.4, 3.0)
-        ax = fig.subplots()
-        ax.plot(t, ref.x[:, k])
-        ax.set(xlabel="t [s]", ylabel=f"X{k + 1} desired [m]")
-        ax.set_title(f"Fig. {num}: desired X{k + 1} (l2 = {l2:g} m, nominal arm)")
-        ax.grid(True, alpha=0.3)
-        files.append(_save(fig, out / f"fig{num}_desired_x{k + 1}_{_tag(l2)}.png"))
+    num = 5 + k
+    fig = _figure(6.4, 3.0)
+    ax = fig.subplots()
+    ax.plot(t, traj.sample_many(t).x[:, k])
+    ax.set(xlabel="t [s]", ylabel=f"X{k + 1} desired [m]")
+    ax.set_title(f"Fig. {num}: desired X{k + 1} (l2 = {l2:g} m, nominal arm)")
+    ax.grid(True, alpha=0.3)
+    return _save(fig, out / f"fig{num}_desired_x{k + 1}_{_tag(l2)}.png")
+
+
+def _det_j(out: Path, study: PaperStudy, l2: float) -> Path:
+    s = study.settings
+    traj = paper_two_link(1.0, l2, s["duration"])
+    t = np.linspace(0.0, s["duration"] + s["hold"], 601)
     fig = _figure(6.4, 3.2)
     ax = fig.subplots()
     ax.plot(t, traj.det_j(np.minimum(t, s["duration"])), label="desired path (eq. 13)")
-    for case, style in (("set2_inverse", "--"), ("set2_transpose", ":")):
-        key = _key(l2, "g_model", case)
+    for key, case, style in _det_j_runs(l2):
         if key in study.results:
             r = study.results[key]
             ax.plot(r.t, r.det_j, style, label=f"run: {CASE_BY_KEY[case].label}, g(q), motor model")
@@ -93,11 +91,16 @@ def _path_figures(out: Path, study: PaperStudy, l2: float) -> list[Path]:
     ax.set_ylim(bottom=0.0)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)
-    files.append(_save(fig, out / f"fig7_det_j_{_tag(l2)}.png"))
-    return files
+    return _save(fig, out / f"fig7_det_j_{_tag(l2)}.png")
 
 
-def _grid(out: Path, study: PaperStudy, l2: float, offset: float, name: str) -> Path:
+def _det_j_runs(l2: float) -> list[tuple[str, str, str]]:
+    """(run key, case, line style) of the runs drawn in Fig. 7."""
+    cases = (("set2_inverse", "--"), ("set2_transpose", ":"))
+    return [(_key(l2, "g_model", case), case, style) for case, style in cases]
+
+
+def _grid(out: Path, study: PaperStudy, l2: float, offset: float) -> Path:
     readings = study.settings["readings"]
     fig = _figure(11.0, 2.1 * len(readings) + 0.6)
     axes = np.atleast_2d(fig.subplots(len(readings), 3, sharex=True, squeeze=False))
@@ -123,7 +126,8 @@ def _grid(out: Path, study: PaperStudy, l2: float, offset: float, name: str) -> 
         f"(dotted: the paper's peak)",
         fontsize=10,
     )
-    return _save(fig, out / name)
+    name = "fig8_9_10_readings" if offset == 0.0 else "offset"
+    return _save(fig, out / f"{name}_{_tag(l2)}.png")
 
 
 def _stability(out: Path, study: PaperStudy, l2: float) -> Path:
@@ -184,21 +188,67 @@ def _identification(out: Path, study: PaperStudy, l2: float) -> Path:
     return _save(fig, out / f"identification_{_tag(l2)}.png")
 
 
+class FigureJob(NamedTuple):
+    """One figure of the study: its file name, the runs it draws, how to draw it."""
+
+    name: str  #: file name, e.g. ``"fig7_det_j_l2_5m.png"``
+    needs: frozenset[str]  #: :attr:`RunSpec.key` of every run of the study it reads
+    draw: Callable[[Path, PaperStudy], Path]  #: ``(out_dir, study) → written file``
+
+
+def figure_jobs(study: PaperStudy, run_keys: Iterable[str]) -> list[FigureJob]:
+    """Every figure of :func:`figure_names` (all l₂, in order) with the runs it reads.
+
+    ``run_keys`` are the keys of the study's runs; a figure may be drawn as soon as
+    every run in its ``needs`` has finished (it reads no other run), so the figures
+    can be drawn while the remaining runs execute.
+    """
+    keys = set(run_keys)
+    return [job for l2 in study.settings["l2_values"] for job in _jobs(study, l2, keys)]
+
+
+def _jobs(study: PaperStudy, l2: float, keys: set[str]) -> list[FigureJob]:
+    s, tag = study.settings, _tag(l2)
+    readings, cases = s["readings"], list(CASE_BY_KEY)
+    grid = [_key(l2, r, c) for r in readings for c in cases]
+    jobs = [
+        FigureJob(f"fig5_desired_x1_{tag}.png", frozenset(), partial(_desired, l2=l2, k=0)),
+        FigureJob(f"fig6_desired_x2_{tag}.png", frozenset(), partial(_desired, l2=l2, k=1)),
+        FigureJob(
+            f"fig7_det_j_{tag}.png",
+            frozenset(k for k, _, _ in _det_j_runs(l2)) & keys,
+            partial(_det_j, l2=l2),
+        ),
+        FigureJob(
+            f"fig8_9_10_readings_{tag}.png",
+            frozenset(grid) & keys,
+            partial(_grid, l2=l2, offset=0.0),
+        ),
+    ]
+    if s["offset"]:
+        off = frozenset(_key(l2, r, c, "exact", s["offset"]) for r in readings for c in cases)
+        jobs.append(
+            FigureJob(f"offset_{tag}.png", off & keys, partial(_grid, l2=l2, offset=s["offset"]))
+        )
+    if s["stability_step"] > 0:
+        jobs.append(
+            FigureJob(f"stability_{tag}.png", frozenset(grid) & keys, partial(_stability, l2=l2))
+        )
+    if l2 in s["fits"]:
+        reading = s["identification_reading"]
+        ident = frozenset(
+            _key(l2, reading, c, m) for c in IDENTIFICATION_CASES for m in _MODEL_LABEL
+        )
+        jobs.append(
+            FigureJob(f"identification_{tag}.png", ident & keys, partial(_identification, l2=l2))
+        )
+    return jobs
+
+
 def write_figures(out_dir: str | Path, study: PaperStudy) -> list[Path]:
     """Write every figure of :func:`figure_names` for every l₂ of the study."""
     out = Path(out_dir)
-    files: list[Path] = []
-    for l2 in study.settings["l2_values"]:
-        files += _path_figures(out, study, l2)
-        files.append(_grid(out, study, l2, 0.0, f"fig8_9_10_readings_{_tag(l2)}.png"))
-        if study.settings["offset"]:
-            off = study.settings["offset"]
-            files.append(_grid(out, study, l2, off, f"offset_{_tag(l2)}.png"))
-        if study.settings["stability_step"] > 0:
-            files.append(_stability(out, study, l2))
-        if l2 in study.settings["fits"]:
-            files.append(_identification(out, study, l2))
-    return files
+    return [job.draw(out, study) for job in figure_jobs(study, study.outputs)]
 
 
-__all__ = ["figure_names", "write_figures"]
+__all__ = ["FigureJob", "figure_jobs", "figure_names", "write_figures"]

@@ -10,14 +10,72 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from typing import Any
+from typing import NamedTuple
 
 import numpy as np
 
 from ..result import Result
 from ..trajectories import paper_two_link
 from .paper_runs import CASE_BY_KEY, IDENTIFICATION_CASES, READING_BY_KEY, RunOutput
-from .paper_verdicts import START_WINDOW, CaseMetrics, Verdict, grade_identification, verdicts_for
+from .paper_verdicts import (
+    START_WINDOW,
+    CaseMetrics,
+    Verdict,
+    grade_identification,
+    stability_label,
+    verdicts_for,
+)
+
+TABLE_COLUMNS: tuple[str, ...] = (
+    "l2_m",
+    "case",
+    "mapping",
+    "reading",
+    "model",
+    "start",
+    "kp",
+    "ki",
+    "kd",
+    "peak_error_m",
+    "time_of_peak_s",
+    "rms_error_m",
+    "final_error_m",
+    "paper_peak_m",
+    "peak_voltage_v",
+    "saturated_pct",
+    "sigma_max_per_s",
+    "sigma_c_max_per_s",
+    "unstable_s",
+    "stability",
+    "status",
+)
+"""Columns of :attr:`PaperStudy.rows` and of ``paper_table.csv``."""
+
+
+class PaperRow(NamedTuple):
+    """One run of the study (units in the field names)."""
+
+    l2_m: float  #: nominal second link length [m]
+    case: str  #: :attr:`PaperCase.key`
+    mapping: str  #: ``"inverse"`` or ``"transpose"``
+    reading: str  #: :attr:`Reading.key`
+    model: str  #: ``"exact"``, ``"nominal"``, ``"eq10"`` or ``"online"``
+    start: str  #: ``"path"`` or ``"q0+0.01rad"``
+    kp: float
+    ki: float
+    kd: float
+    peak_error_m: float  #: max_k ‖e(t_k)‖ [m]
+    time_of_peak_s: float  #: time of that peak [s]
+    rms_error_m: float  #: sqrt(mean ‖e‖²) over the run [m]
+    final_error_m: float  #: ‖e‖ at the last sample [m]
+    paper_peak_m: float  #: what the paper reports [m]
+    peak_voltage_v: float  #: max |motor voltage| applied [V]
+    saturated_pct: float  #: share of control periods with a voltage at the rail [%]
+    sigma_max_per_s: float  #: largest frozen-pose σ_d along the path [s⁻¹] (path runs)
+    sigma_c_max_per_s: float  #: the same, controller taken as continuous [s⁻¹]
+    unstable_s: float  #: time along the path with σ_d > 0 [s]
+    stability: str  #: :func:`~taskspace.studies.paper_verdicts.stability_label`
+    status: str  #: ``"ok"``, ``"diverged at t = … s"``, ``"singular J at t = … s"``
 
 
 def _key(l2: float, reading: str, case: str, model: str = "exact", offset: float = 0.0) -> str:
@@ -32,15 +90,21 @@ def _below(inv: Result, tr: Result, window: float = math.inf) -> float:
     return 100.0 * float(np.mean(tr.error_norm[:n][keep] < inv.error_norm[:n][keep]))
 
 
+Comparison = dict[str, float | str]
+"""One set-up's comparisons: ``l2_m`` [m], ``reading``, and the ratios and shares
+(``transpose_below_inverse_pct``, ``transpose_below_inverse_start_pct`` [%],
+``peak_ratio_transpose_to_inverse``, ``peak_ratio_set2_to_set1``) that exist for it."""
+
+
 def comparisons(
     outputs: dict[str, RunOutput], l2s: Iterable[float], readings: Sequence[str]
-) -> list[dict[str, Any]]:
+) -> list[Comparison]:
     out = []
     for l2 in l2s:
         for r in readings:
             got = {c: outputs.get(_key(l2, r, c)) for c in CASE_BY_KEY}
             inv, tr, s1 = (got[k] for k in ("set2_inverse", "set2_transpose", "set1_inverse"))
-            row: dict[str, Any] = {"l2_m": l2, "reading": r}
+            row: Comparison = {"l2_m": l2, "reading": r}
             if inv is not None and tr is not None:
                 row["transpose_below_inverse_pct"] = _below(inv.result, tr.result)
                 row["transpose_below_inverse_start_pct"] = _below(
@@ -127,4 +191,48 @@ def _offset_key(outputs: dict[str, RunOutput], l2: float, reading: str, case: st
     return ""
 
 
-__all__ = ["case_metrics", "comparisons", "scope_label", "study_verdicts"]
+def run_row(o: RunOutput) -> PaperRow:
+    """The table row of one run: peak, RMS and final error, voltages, stability."""
+    spec, res = o.spec, o.result
+    case = CASE_BY_KEY[spec.case]
+    norm = res.error_norm
+    k = int(np.nanargmax(norm)) if np.isfinite(norm).any() else 0
+    volts = np.abs(res.voltage)
+    rail = np.any(volts >= 40.0 * (1.0 - 1e-9), axis=1)  # DCMotor.paper_default's rail
+    s = o.stability.summary() if o.stability is not None else None
+    nan = math.nan
+    return PaperRow(
+        l2_m=spec.l2,
+        case=spec.case,
+        mapping=case.mapping,
+        reading=spec.reading,
+        model=spec.model,
+        start="path" if spec.offset == 0.0 else f"q0+{spec.offset:g}rad",
+        kp=case.kp,
+        ki=case.ki,
+        kd=case.kd,
+        peak_error_m=float(norm[k]),
+        time_of_peak_s=float(res.t[k]),
+        rms_error_m=res.rms_error(),
+        final_error_m=float(norm[-1]),
+        paper_peak_m=case.paper_peak,
+        peak_voltage_v=float(np.nanmax(volts)) if np.isfinite(volts).any() else nan,
+        saturated_pct=100.0 * float(np.mean(rail)) if len(rail) else 0.0,
+        sigma_max_per_s=s["sigma_max"] if s else nan,
+        sigma_c_max_per_s=s["sigma_c_max"] if s else nan,
+        unstable_s=s["unstable_s"] if s else nan,
+        stability=stability_label(s["sigma_max"], s["unstable_s"]) if s else "not analysed",
+        status=o.status,
+    )
+
+
+__all__ = [
+    "TABLE_COLUMNS",
+    "Comparison",
+    "PaperRow",
+    "case_metrics",
+    "comparisons",
+    "run_row",
+    "scope_label",
+    "study_verdicts",
+]

@@ -27,7 +27,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -42,7 +42,11 @@ from ..plant import Plant
 from ..result import Result
 from ..sensors import Sensors
 from ..simulate import simulate
-from ..trajectories import PaperTwoLink, paper_two_link, two_link_ik
+from ..trajectories import PaperTwoLink, Reference, paper_two_link, two_link_ik
+
+if TYPE_CHECKING:
+    from ..identify.fit import Fit
+    from .paper_stability import StabilityTrace
 
 
 class PaperCase(NamedTuple):
@@ -157,7 +161,7 @@ class RunOutput(NamedTuple):
     spec: RunSpec
     result: Result
     status: str  #: ``"ok"``, ``"diverged at t = … s"``, ``"singular J at t = … s"``
-    stability: Any  #: :class:`~taskspace.studies.paper_stability.StabilityTrace` or None
+    stability: StabilityTrace | None  #: frozen-pose stability (path runs with the analysis)
     online: tuple[np.ndarray, np.ndarray] | None  #: (t [s], lengths [m]) of the estimator
     cpu_s: float = 0.0  #: CPU time of the run and its stability analysis [s] (process time)
 
@@ -178,7 +182,7 @@ class VoltageIsU(Controller):
         self.controller.reset(plant)
         self.output = "voltage"
 
-    def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
         c = self.controller
         return c.joint_torque(meas.q, meas.v, meas.x, ref, dt).copy()
 
@@ -210,7 +214,7 @@ class OnlineIdentified(Controller):
         self.inner.reset(plant)
         self.output = self.inner.output
 
-    def step(self, meas: Measurement, ref: Any, dt: float) -> np.ndarray:
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
         self.estimator.update(meas.q, meas.x)
         self.k += 1
         if self.k % ONLINE_PERIOD == 0:
@@ -243,7 +247,7 @@ def identify_eq10(
     noise: float = CAMERA_NOISE,
     n_samples: int = N_SAMPLES,
     seed: int = 0,
-) -> Any:
+) -> Fit:
     """Eq. (10) by least squares on ``n_samples`` camera + encoder samples along the path.
 
     The true arm (lengths ``l·link_scale``) is placed on the desired path at evenly spaced
@@ -330,7 +334,12 @@ def _controller_at(
 
 
 def _simulate(
-    plant: Plant, ctrl: Controller, traj: PaperTwoLink, sim_time: float, spec: RunSpec, sensors: Any
+    plant: Plant,
+    ctrl: Controller,
+    traj: PaperTwoLink,
+    sim_time: float,
+    spec: RunSpec,
+    sensors: Sensors | None,
 ) -> tuple[Result, str]:
     try:
         with warnings.catch_warnings():  # saturation is reported in the table's columns

@@ -27,7 +27,7 @@ lets a small offset grow while the path stays near that pose.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -69,7 +69,9 @@ class StabilityTrace(NamedTuple):
         }
 
 
-def plant_jacobians(plant: Plant, q: np.ndarray, current: np.ndarray) -> tuple[Any, Any]:
+def plant_jacobians(
+    plant: Plant, q: np.ndarray, current: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """``A = ∂f/∂x`` (6×6 for two joints) and ``B = ∂f/∂V`` at rest at ``(q, 0, i)``."""
     model, data = plant.arm.model, plant.arm.model.createData()
     m = plant.motor_arrays
@@ -90,7 +92,7 @@ def plant_jacobians(plant: Plant, q: np.ndarray, current: np.ndarray) -> tuple[A
     return A, B
 
 
-def _jacobian(fun: Any, x0: np.ndarray) -> np.ndarray:
+def _jacobian(fun: Callable[[np.ndarray], np.ndarray], x0: np.ndarray) -> np.ndarray:
     cols = []
     for k in range(x0.size):
         dx = np.zeros_like(x0)
@@ -127,7 +129,7 @@ def _expm(X: np.ndarray) -> np.ndarray:
 
 def controller_map(
     runner: Controller, ctrl: TaskSpaceController, plant: Plant, x_ref: np.ndarray, dt: float
-) -> Any:
+) -> Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
     """``(q, q̇, I_{k−1}) → (V_k, I_k)``: one step of the digital controller, from a clean state."""
     zeros = np.zeros_like(x_ref)
     ref = Reference(x_ref, zeros, zeros)
