@@ -8,7 +8,9 @@ task at 1 kHz on ideal torque drives; the PMDC paper case on motors at 10 kHz ph
   ``loop`` option);
 * *taskspace compiled*: the same with ``loop="compiled"``, when the compiled extension is
   importable (otherwise the row is skipped and the reason printed);
-* *taskspace Python, limits on*: the default controller (joint-limit shaping on);
+* *taskspace defaults (limits on)*: ``ts.simulate``'s defaults (``loop="auto"``: the
+  compiled loop when it covers the run) with the default controller (joint-limit
+  shaping on); which loop ran each taskspace row is printed under the table;
 * *lean hand loop*: ``lean.py`` (Pinocchio and numpy, constants hoisted, references
   pre-sampled, one Jacobian pass per step; the same scheme, substeps, task, PID, gravity
   term and logging); on the two-joint cases its Python-floats version, which is faster
@@ -71,10 +73,11 @@ LEAN_GOAL, CPP_GOAL = 1.5, 2.0
 """taskspace ≥ 1.5× as fast as the lean hand loop; its time ≤ 2× the C++ floor's."""
 Q_TOL, U_TOL = 1e-8, 1e-6
 """Agreement with taskspace: max |Δq| [rad] and max |Δu| / max |u|."""
-PY, COMPILED, LIMITS = "taskspace Python", "taskspace compiled", "taskspace Python, limits on"
+PY, COMPILED = "taskspace Python", "taskspace compiled"
+DEFAULTS = "taskspace defaults (limits on)"
 LEAN, LEAN_NP = "lean hand loop", "lean hand loop, numpy"
 CPP, RTB = "C++ floor", "roboticstoolbox"
-TASKSPACE = (PY, COMPILED, LIMITS)
+TASKSPACE = (PY, COMPILED, DEFAULTS)
 
 
 class Timing(NamedTuple):
@@ -90,9 +93,23 @@ class Timing(NamedTuple):
         return self.duration / statistics.median(times) if times else math.nan
 
 
-def _series(res: ts.Result | dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """``q`` and the command ``u`` (voltages on motors, else torques) of a run."""
+LOOPS_RAN: dict[tuple[str, str], set[str]] = {}
+"""(case, row) -> the ``Result.meta["loop"]`` records of its timed runs (which loop ran)."""
+
+
+def _series(
+    res: ts.Result | dict[str, np.ndarray], key: tuple[str, str] | None = None
+) -> dict[str, np.ndarray]:
+    """``q`` and the command ``u`` (voltages on motors, else torques) of a run.
+
+    For a taskspace run, ``key`` records which loop produced it (``meta["loop"]``).
+    """
     if isinstance(res, ts.Result):
+        if key is not None:
+            ran = res.meta.get("loop")
+            text = "the Python loop (no loop= option)" if ran is None else (
+                f"{ran.get('kind')}: {ran.get('reason')}")  # fmt: skip
+            LOOPS_RAN.setdefault(key, set()).add(text)
         u = res.voltage if not np.isnan(res.voltage).all() else res.torque
         return {"q": res.q, "u": u}
     return {"q": res["q"], "u": res["u"]}
@@ -103,15 +120,17 @@ def loop_option() -> bool:
     return "loop" in inspect.signature(ts.simulate).parameters
 
 
-def compiled_status() -> str:
-    """Empty if ``loop="compiled"`` runs here, else why not (the row is then skipped)."""
+def compiled_status(case: Case) -> str:
+    """Empty if ``loop="compiled"`` runs ``case`` here, else why not (its row is skipped)."""
     if not loop_option():
         return "ts.simulate has no loop= option in this taskspace version"
-    case = bench_cases.cases()[0]
     try:
-        bench_cases.taskspace_run(case, 2 * case.dt, loop="compiled")
+        res = bench_cases.taskspace_run(case, 10 * case.dt, loop="compiled")
     except Exception as err:  # the reason goes into the printed notes
-        return f"loop='compiled' failed here: {type(err).__name__}: {err}"
+        return f"loop='compiled' cannot run it here: {type(err).__name__}: {err}"
+    ran = res.meta.get("loop") or {}
+    if ran.get("kind") != "compiled":
+        return f"loop='compiled' ran the Python loop: {ran.get('reason')}"
     return ""
 
 
@@ -121,19 +140,20 @@ def floats(case: Case) -> bool:
 
 
 def runners(
-    case: Case, floor: object, rtb: object, duration: float, rtb_duration: float
+    case: Case, floor: object, rtb: object, duration: float, rtb_duration: float, compiled: bool
 ) -> dict[str, tuple[Runner, float]]:
     """The loops of one case: label -> (run for a duration, that duration [s])."""
     py = {"loop": "python"} if loop_option() else {}
+    run = bench_cases.taskspace_run
     out: dict[str, tuple[Runner, float]] = {
-        PY: (lambda d: _series(bench_cases.taskspace_run(case, d, **py)), duration),
+        PY: (lambda d: _series(run(case, d, **py), (case.label, PY)), duration),
     }
-    if COMPILED_REASON == "":
+    if compiled:
         out[COMPILED] = (
-            lambda d: _series(bench_cases.taskspace_run(case, d, loop="compiled")),
+            lambda d: _series(run(case, d, loop="compiled"), (case.label, COMPILED)),
             duration,
         )
-    out[LIMITS] = (lambda d: _series(bench_cases.taskspace_run(case, d, True, **py)), duration)
+    out[DEFAULTS] = (lambda d: _series(run(case, d, True), (case.label, DEFAULTS)), duration)
     if floats(case):  # the floats loop is the reference; the numpy one is shown too
         out[LEAN] = (lambda d: _series(bench_lean.lean_run_floats(case, d)), duration)
         out[LEAN_NP] = (lambda d: _series(bench_lean.lean_run(case, d)), duration)
@@ -144,9 +164,6 @@ def runners(
     if rtb is not None and bench_rtb.supports(case):
         out[RTB] = (lambda d: _series(bench_rtb.run(rtb, case, d)), rtb_duration)
     return out
-
-
-COMPILED_REASON = "not checked yet"
 
 
 def time_case(
@@ -308,7 +325,10 @@ def measure_all(
     rows: list[tuple[str, ...]] = []
     notes: list[str] = []
     for case in bench_cases.cases():
-        loops = runners(case, floor, rtb, args.duration, args.rtb_duration)
+        why_not = compiled_status(case)
+        if why_not:
+            notes.append(f"{case.label}: {COMPILED} skipped, {why_not}")
+        loops = runners(case, floor, rtb, args.duration, args.rtb_duration, not why_not)
         timings, outs = time_case(loops, args.repeat)
         agreement(outs, notes, case.label)
         rows += case_rows(case, timings)
@@ -330,8 +350,6 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.quick:
         args.repeat, args.duration, args.rtb_duration = 1, 0.1, 0.005
-    global COMPILED_REASON
-    COMPILED_REASON = compiled_status()
     floor = "skipped (--no-cpp)" if args.no_cpp else bench_floor.build()
     rtb = None if args.no_rtb else bench_rtb.load()
     before = machine()
@@ -339,8 +357,6 @@ def main(argv: list[str] | None = None) -> None:
     rows, notes = measure_all(args, floor, rtb)
     load_after = " / ".join(f"{x:.1f}" for x in os.getloadavg())
     skips = []
-    if COMPILED_REASON:
-        skips.append(f"{COMPILED}: skipped, {COMPILED_REASON}")
     if not isinstance(floor, bench_floor.Floor):
         skips.append(f"{CPP}: {floor}")
     if rtb is None:
@@ -360,7 +376,12 @@ def main(argv: list[str] | None = None) -> None:
             "",
             *(f"- {line}" for line in legend.splitlines()),
             *(f"- {s}" for s in skips),
-            "- Agreement with the taskspace Python run (checked, max over the run):",
+            "- Which loop ran the taskspace rows (``Result.meta['loop']``):",
+            *(
+                f"  - {c} / {row}: {'; '.join(sorted(kinds))}"
+                for (c, row), kinds in LOOPS_RAN.items()
+            ),
+            "- Notes, and the agreement with the taskspace Python run (checked; max over the run):",
             *(f"  - {n}" for n in notes),
         ]
     )

@@ -154,7 +154,8 @@ def test_quick_table(tmp_path: Path) -> None:
         lean_w, lean_c = (float(x) for x in r["speed vs lean wall / CPU"].split(" / "))
         if _clear(1.5, lean_w, lean_c):
             assert r["goal vs lean"] == f"≥ 1.5× {verdicts.verdict(lean_w, lean_c, 1.5)}"
-    assert "Agreement with the taskspace Python run" in done.stdout
+    assert "the agreement with the taskspace Python run" in done.stdout
+    assert "Which loop ran the taskspace rows" in done.stdout
 
 
 @pytest.mark.slow
