@@ -38,6 +38,7 @@ from .stepper import Stepper
 _ABSURD = 1e16  # as simulate: |state|² beyond this counts as diverged
 _ON_STOP = 1e-9  # as Stepper: a joint this close to its limit, at rest, sits on its stop
 _BLOCK = 256  # reference samples drawn per trajectory call
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 _AbaArgs = tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
@@ -175,6 +176,7 @@ class LockStep:
         self.XM = np.zeros((steps, n, self.m))
         self.Ulog = np.full((steps, n, self.nv), np.nan)
         self.X = np.zeros((n, self.m))
+        self.XL = np.zeros((steps, n, self.m))  # the true task positions x(q_k)
         self.Xc = np.zeros((n, self.m))
         self._rebind_logs()
         ma = [p.motor_arrays for p in plants]
@@ -182,6 +184,15 @@ class LockStep:
         self.ends: list[RunEnd | None] = [None] * n
         self.live = list(range(n))
         self.same_traj = all(s.traj is s0.traj for s in setups)
+        self.index = arm.rows.index
+        self.kin_args = []
+        for p, s, c in zip(plants, setups, controllers, strict=True):
+            J6 = s.log.kinematics.frame_jacobians
+            blocks = J6[:, :, 0] if self.nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
+            pa, ca = p.arm, c.arm
+            self.kin_args.append(
+                (pa.model, pa.model.createData(), pa.ee_id, blocks, ca.model, ca.data, ca.ee_id)
+            )
 
     def _rebind_logs(self) -> None:
         """Each run's serial log reads the batch arrays (its Result is built from them)."""
@@ -193,7 +204,7 @@ class LockStep:
             if self.plant.ns > nq + nv:
                 log.i = log.state[:, nq + nv :]
             log.x_des, log.x_measured, log.u = self.XD[:, i], self.XM[:, i], self.Ulog[:, i]
-            log.x = log.kinematics.x
+            log.x = log.kinematics.x = self.XL[:, i]
 
     # ------------------------------------------------------------------ the loop
     def run(self) -> list[RunEnd]:
@@ -206,7 +217,6 @@ class LockStep:
 
     def _loop(self) -> None:
         dt, n_steps, plant = self.dt, self.n_steps, self.plant
-        measure = [s.log.kinematics.measure for s in self.setups]
         sensors = [s.sens for s in self.setups]
         any_sensors = any(s is not None for s in sensors)
         end = 0
@@ -218,16 +228,16 @@ class LockStep:
                 self.S[k] = plant.physical()
             Sk = self.S[k]
             Q, V = Sk[:, : self.nq], Sk[:, self.nq : self.nq + self.nv]
-            X = self.X
-            for i in self.live:
-                X[i] = measure[i](Sk[i, : self.nq], k)
+            self._measure(k, Q, not any_sensors)
             if any_sensors:
                 Q, V = self._sense(k, t, Q, V, sensors)
             else:
-                self.Xc[:] = X
+                self.Xc[:] = self.X
             if k == end:
                 xd_block, first, end = self._references(k)
-            U, raised = self.ctrl.step(self.live, Q, V, self.Xc, self.XD[k], xd_block[k - first])
+            U, raised = self.ctrl.step(
+                self.live, Q, V, self.Xc, self.XD[k], xd_block[k - first], any_sensors
+            )
             for i, err in raised.items():
                 self._stop(i, RunEnd(k - 1, (err, t), None))
             uk = self.Ulog[k]
@@ -248,6 +258,34 @@ class LockStep:
             else:
                 plant.advance(self.live, uk)
             self._check(k, t, U, bad)
+
+    def _measure(self, k: int, Q: np.ndarray, controller_too: bool) -> None:
+        """The true arm's x(q_k) and frame Jacobian per run (what the log's
+        ``_TaskKinematics.measure`` does), and the model J(q_k) for the controller when it
+        measures the same q (no sensors)."""
+        kins = [s.log.kinematics for s in self.setups]
+        j = k - kins[0].start
+        if j == kins[0].BLOCK:  # the det J / manipulability of the finished block
+            for kin in kins:
+                kin._reduce(k)
+                kin.start = k
+            j = 0
+        jac, place, lwa, X, JC = (
+            pin.computeFrameJacobian,
+            pin.updateFramePlacement,
+            _LWA,
+            self.X,
+            self.ctrl.J,
+        )
+        index, rows = self.index, self.ctrl.rows
+        for i in self.live:
+            model, data, frame, blocks, cm, cd, ce = self.kin_args[i]
+            q = Q[i]
+            blocks[j] = jac(model, data, q, frame, lwa)
+            X[i] = place(model, data, frame).translation[index]
+            if controller_too:
+                JC[i] = jac(cm, cd, q, ce, lwa)[rows]
+        self.XL[k] = X
 
     def _sense(
         self,

@@ -111,14 +111,18 @@ class BatchController:
         X: np.ndarray,
         ref_x: np.ndarray,
         ref_xd: np.ndarray,
+        jacobians: bool = True,
     ) -> tuple[np.ndarray, dict[int, Exception]]:
         """The commands (N, nv) of the runs ``live`` at measured ``(q, q̇, x)``.
 
-        Returns the command array (rows of other runs are meaningless) and the runs whose
-        controller raised (e.g. :class:`~taskspace.SingularJacobianError` from J⁻¹).
+        ``jacobians=False``: the caller has already put J(q) of every live run in
+        :attr:`J` (the lock-step loop does, in its measurement pass). Returns the command
+        array (rows of other runs are meaningless) and the runs whose controller raised
+        (e.g. :class:`~taskspace.SingularJacobianError` from J⁻¹).
         """
         raised: dict[int, Exception] = {}
-        self._jacobians(live, Q, X)
+        if jacobians:
+            self._jacobians(live, Q, X)
         E, Ed, dt = self.E, self.Ed, self.dt
         np.subtract(ref_x, X, out=E)
         np.matmul(self.J, V[:, :, None], out=self.Jv)

@@ -301,3 +301,26 @@ def test_the_batched_float_operations_match_the_serial_ones() -> None:
         )
     W, GT = rng.standard_normal((n, 30)), rng.standard_normal((30, 24))
     assert np.array_equal(np.matmul(W[:, None, :], GT)[:, 0], [np.dot(w, GT) for w in W])
+
+
+def _physics(rows: Sequence[dict[str, object]]) -> list[dict[str, object]]:
+    return [{k: v for k, v in r.items() if k not in ("wall_time", "sim_rate")} for r in rows]
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.errors.SimulationWarning")
+def test_sweep_rows_from_lockstep_batches_equal_run_spec_rows() -> None:
+    from taskspace.studies.sweep_batch import run_specs
+    from taskspace.studies.sweep_run import run_spec
+
+    specs = ts.sweep_grid(
+        mapping=["transpose", "inverse"], link_error=[0.0, 0.05], seed=[0, 1], duration=0.1
+    )
+    specs.append(RunSpec(mapping="transpose", link_error=0.02, duration=0.05, noise=1e-3))
+    specs.append(RunSpec(arm="panda", mapping="inverse", duration=0.05))  # J⁻¹ of a 3x7 J
+    one = _physics([run_spec(s) for s in specs])
+    assert _physics(run_specs(specs)) == one
+    assert one[-1]["status"] == "failed" and "MappingError" in str(one[-1]["message"])
+    res = ts.sweep(specs, out=None, scheduler="serial", progress=False, batch=3)
+    assert _physics(res.rows) == one
+    with pytest.raises(ParameterError, match="batch must be a positive integer"):
+        ts.sweep(specs, out=None, scheduler="serial", progress=False, batch=0)

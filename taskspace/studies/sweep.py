@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures.process import BrokenProcessPool
@@ -38,6 +39,7 @@ import numpy as np
 
 from .._run_report import SATURATION_WARNING_TIME
 from ..errors import ParameterError, SimulationError, SimulationWarning
+from .sweep_batch import DEFAULT_BATCH, run_specs
 from .sweep_exec import (
     CONNECT_TIMEOUT,
     DRAIN_TIMEOUT,
@@ -110,6 +112,7 @@ def sweep(
     resume: bool = True,
     progress: bool = True,
     runner: Runner = run_spec,
+    batch: int | None = None,
 ) -> SweepResult:
     """Run every spec (once per distinct ``run_id``) and return their rows in spec order.
 
@@ -131,6 +134,12 @@ def sweep(
         Show a tqdm progress bar.
     runner :
         ``spec → row`` (picklable for processes/Dask); default :func:`run_spec`.
+    batch :
+        With the default runner, the most specs one worker task simulates together in a
+        lock-step batch (:func:`~taskspace.studies.sweep_batch.run_specs`, rows equal to
+        :func:`run_spec`'s); default: :data:`~taskspace.studies.sweep_batch.DEFAULT_BATCH`,
+        fewer so every worker gets a share. ``1`` runs spec by spec. A custom ``runner``
+        always runs spec by spec.
 
     Raises
     ------
@@ -153,7 +162,9 @@ def sweep(
         with warnings.catch_warnings():
             if scheduler == "serial":  # one summary below instead of a warning per run
                 warnings.simplefilter("ignore", SimulationWarning)
-            for spec, row in execute(todo, runner, scheduler, workers):
+            chunk = _chunk(batch, len(todo), scheduler, workers)
+            batched = run_specs if runner is run_spec and chunk > 1 else None
+            for spec, row in execute(todo, runner, scheduler, workers, batched, chunk):
                 row = {**row, "run_id": spec.run_id}
                 rows[spec.run_id] = row
                 writer.write(row)
@@ -178,6 +189,19 @@ def sweep(
 
 class WorkerDiedError(SimulationError):
     """A local sweep worker process died; the finished rows are kept in ``out``."""
+
+
+def _chunk(batch: int | None, n: int, scheduler: Scheduler, workers: int | None) -> int:
+    """Specs per worker task: ``batch``, or up to DEFAULT_BATCH shared over the workers."""
+    if batch is not None:
+        if isinstance(batch, bool) or not isinstance(batch, int) or batch < 1:
+            raise ParameterError(f"batch must be a positive integer, got {batch!r}")
+        return batch
+    if scheduler == "serial":
+        return DEFAULT_BATCH
+    local = scheduler is None or scheduler == "processes"
+    share = workers if local and workers is not None else (os.cpu_count() or 1)
+    return max(1, min(DEFAULT_BATCH, -(-n // max(share, 1))))
 
 
 def _warn_saturation(rows: list[Row]) -> None:

@@ -133,22 +133,45 @@ def _json_default(x: object) -> object:
 
 # ----------------------------------------------------------------------------- executors
 def execute(
-    todo: list[RunSpec], runner: Runner, scheduler: Scheduler, workers: int | None
+    todo: list[RunSpec],
+    runner: Runner,
+    scheduler: Scheduler,
+    workers: int | None,
+    batch_runner: BatchRunner | None = None,
+    batch: int = 1,
 ) -> Iterator[tuple[RunSpec, Row]]:
-    """Yield ``(spec, row)`` as runs finish; on an error, first yield those already done."""
+    """Yield ``(spec, row)`` as runs finish; on an error, first yield those already done.
+
+    With ``batch_runner``, the specs go to it in chunks of at most ``batch`` (one task
+    per chunk, rows yielded as each chunk finishes); else one task per spec to ``runner``.
+    """
     if not todo:
         return
+    chunks = [todo[k : k + batch] for k in range(0, len(todo), batch)] if batch_runner else []
     if scheduler == "serial":
+        if batch_runner is not None:
+            for chunk in chunks:
+                yield from zip(chunk, batch_runner(chunk), strict=True)
+            return
         for spec in todo:
             yield spec, runner(spec)
         return
-    with _executor(scheduler, workers, len(todo)) as executor:
-        futures: dict[Future[Row], RunSpec] = {executor.submit(runner, spec): spec for spec in todo}
-        seen: set[Future[Row]] = set()
+    jobs = len(chunks) if batch_runner is not None else len(todo)
+    with _executor(scheduler, workers, jobs) as executor:
+        futures: dict[Future[list[Row]], list[RunSpec]] = {}
+        if batch_runner is not None:
+            futures.update({executor.submit(batch_runner, chunk): chunk for chunk in chunks})
+        else:
+            futures.update({executor.submit(_one, runner, spec): [spec] for spec in todo})
+        seen: set[Future[list[Row]]] = set()
+
+        def rows(fut: Future[list[Row]]) -> Iterator[tuple[RunSpec, Row]]:
+            return zip(futures[fut], fut.result(), strict=True)
+
         try:
             for fut in as_completed(futures):
                 seen.add(fut)
-                yield futures[fut], fut.result()
+                yield from rows(fut)
         except GeneratorExit:
             raise
         except BaseException:
@@ -159,11 +182,16 @@ def execute(
             wait(rest, timeout=DRAIN_TIMEOUT)
             for fut in rest:
                 if fut.done() and not fut.cancelled() and fut.exception() is None:
-                    yield futures[fut], fut.result()
+                    yield from rows(fut)
             raise
         finally:
             for fut in futures:
                 fut.cancel()
+
+
+def _one(runner: Runner, spec: RunSpec) -> list[Row]:
+    """One spec as a chunk of one (a worker task)."""
+    return [runner(spec)]
 
 
 @contextmanager

@@ -22,10 +22,9 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import math
 import time
 from dataclasses import asdict, dataclass, fields, replace
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -37,10 +36,12 @@ from ..gains import suggest
 from ..motor import DCMotor
 from ..pid import PID
 from ..plant import Plant
+from ..result import Result
 from ..sensors import Sensors
 from ..simulate import simulate
 from ..start import start_configuration
 from ..trajectories import Circle, Fixed, Trajectory, paper_two_link
+from .sweep_rows import Row, finish_row, jsonable, new_row
 
 SCHEMA = 2
 """Version of the row format and of the spec → run recipe (part of every run id)."""
@@ -244,7 +245,7 @@ def start_and_path(spec: RunSpec, model: Arm) -> tuple[np.ndarray, Trajectory]:
 
 
 # ----------------------------------------------------------------------------- running
-def run_spec(spec: RunSpec) -> dict[str, Any]:
+def run_spec(spec: RunSpec) -> Row:
     """Simulate one spec and summarise it (the default runner of :func:`taskspace.studies.sweep`).
 
     Returns
@@ -266,48 +267,34 @@ def run_spec(spec: RunSpec) -> dict[str, Any]:
     """
     t_start = time.perf_counter()
     spec = spec.resolved()
-    row: dict[str, Any] = {
-        "run_id": spec.run_id,
-        **spec.to_dict(),
-        "kp": None,
-        "ki": None,
-        "kd": None,
-        "length_scales": None,
-    }
+    row = new_row(spec)
+    value: Result | TaskspaceError
     try:
-        res, diverge_time, message = _simulate(spec, row)
+        run = build_run(spec, row)
+        value = simulate(
+            run.plant, run.controller, run.path, spec.duration, spec.dt, run.q0, sensors=run.sensors
+        )
     except TaskspaceError as err:
-        row.pop("_vmax", None)
-        row.update(
-            {k: None for k in _SUMMARY_KEYS},
-            samples=0,
-            status="failed",
-            diverged=None,
-            diverge_time=None,
-            message=f"{type(err).__name__}: {err}",
-        )
-        res = None
-    else:
-        row.update(_summary(res, row.pop("_vmax")))
-        peak = row["max_error"]
-        verdict = res.verdict()
-        status = verdict.status
-        if peak is None or peak > spec.diverge_error:
-            status = "diverged"
-        diverged = diverge_time is not None or status == "diverged"
-        row.update(
-            status=status,
-            diverged=diverged,
-            diverge_time=diverge_time,
-            message=message if message is not None else verdict.message,
-        )
-    wall = time.perf_counter() - t_start
-    simulated = 0.0 if res is None or len(res) == 0 else float(res.t[-1])
-    row.update(wall_time=wall, sim_rate=simulated / wall if wall > 0 else None)
-    return row
+        value = err
+    return finish_row(spec, row, value, t_start)
 
 
-def _simulate(spec: RunSpec, row: dict[str, Any]) -> tuple[Any, float | None, str | None]:
+class RunInputs(NamedTuple):
+    """What :func:`taskspace.simulate` takes for one spec (:func:`build_run`)."""
+
+    plant: Plant
+    controller: TaskSpaceController
+    path: Trajectory
+    q0: np.ndarray
+    sensors: Sensors | None
+
+
+def build_run(spec: RunSpec, row: Row) -> RunInputs:
+    """The plant, controller, path, start and sensors of a resolved spec.
+
+    Records the gains and length scales in ``row`` (and the plant's voltage limits under
+    ``"_vmax"`` for :func:`~taskspace.studies.sweep_rows.finish_row`).
+    """
     model = nominal_arm(spec)
     scales = length_scales(spec, model.nv)
     true_arm = (
@@ -321,9 +308,9 @@ def _simulate(spec: RunSpec, row: dict[str, Any]) -> tuple[Any, float | None, st
     else:
         kp, ki, kd = spec.gains
     row.update(
-        kp=_jsonable(kp),
-        ki=_jsonable(ki),
-        kd=_jsonable(kd),
+        kp=jsonable(kp),
+        ki=jsonable(ki),
+        kd=jsonable(kd),
         length_scales=[float(s) for s in scales] if spec.link_error else None,
     )
     row["_vmax"] = None if plant.motor_arrays is None else plant.motor_arrays.max_voltage
@@ -336,60 +323,15 @@ def _simulate(spec: RunSpec, row: dict[str, Any]) -> tuple[Any, float | None, st
     )
     q0, path = start_and_path(spec, model)
     sensors = Sensors(camera_noise=spec.noise, seed=noise_seed(spec.seed)) if spec.noise else None
-    try:
-        return simulate(plant, ctrl, path, spec.duration, spec.dt, q0, sensors=sensors), None, None
-    except TaskspaceError as err:  # stopped mid-run (NaN/Inf, J⁻¹ at a singularity): diverged
-        result, time_ = getattr(err, "result", None), getattr(err, "time", None)
-        if result is None or time_ is None or len(result) == 0:
-            raise  # nothing ran: a failed run
-        return result, float(time_), f"{type(err).__name__}: {err}"
-
-
-_SUMMARY_KEYS = (
-    "max_error",
-    "rms_error",
-    "final_error",
-    "late_max_error",
-    "saturation",
-    "min_manipulability",
-)
-
-
-def _summary(res: Any, vmax: np.ndarray | None) -> dict[str, Any]:
-    err = res.error_norm if len(res) else np.zeros(0)
-    finite = err[np.isfinite(err)]
-    late = err[len(err) // 2 :]
-    late = late[np.isfinite(late)]
-    sat = None
-    if vmax is not None and len(res):
-        clipped = np.abs(res.voltage) >= vmax * (1.0 - 1e-12)
-        sat = float(np.mean(clipped.any(axis=1)))
-    manip = res.manipulability[np.isfinite(res.manipulability)]
-    return {
-        "max_error": _num(np.max(finite)) if finite.size else None,
-        "rms_error": _num(math.sqrt(float(np.mean(finite**2)))) if finite.size else None,
-        "final_error": _num(err[-1]) if err.size else None,
-        "late_max_error": _num(np.max(late)) if late.size else None,
-        "saturation": sat,
-        "min_manipulability": _num(np.min(manip)) if manip.size else None,
-        "samples": len(res),
-    }
-
-
-def _num(x: Any) -> float | None:
-    x = float(x)
-    return x if math.isfinite(x) else None
-
-
-def _jsonable(x: Any) -> Any:
-    arr = np.asarray(x, dtype=float)
-    return float(arr) if arr.ndim == 0 else [float(v) for v in arr]
+    return RunInputs(plant, ctrl, path, q0, sensors)
 
 
 __all__ = [
     "SCHEMA",
     "TRAJECTORIES",
+    "RunInputs",
     "RunSpec",
+    "build_run",
     "length_scales",
     "noise_seed",
     "run_spec",
