@@ -190,3 +190,15 @@ def test_cpp_floor_does_the_same_work(bench_cases: ModuleType, index: int) -> No
         np.testing.assert_allclose(out["i"], res.current, atol=1e-12, rtol=0)
     if case.arm.nv == case.arm.task_dim:
         np.testing.assert_allclose(out["det"], res.det_j, atol=1e-12, rtol=0)
+
+
+def test_write_docs_replaces_only_the_marked_block(tmp_path: Path) -> None:
+    run = _load("run")
+    doc = tmp_path / "page.md"
+    doc.write_text(f"# Page\nbefore\n{run.START}\nold table\n{run.END}\nafter\n")
+    run.write_docs(doc, "new table")
+    assert doc.read_text() == f"# Page\nbefore\n{run.START}\nnew table\n{run.END}\nafter\n"
+    (tmp_path / "bare.md").write_text("# no markers\n")
+    with pytest.raises(SystemExit, match="no"):
+        run.write_docs(tmp_path / "bare.md", "x")
+    assert (tmp_path / "bare.md").read_text() == "# no markers\n"
