@@ -342,6 +342,7 @@ def _alone(
             sensors=sens,
             integrator=integrator,
             max_samples=max_samples,
+            loop="python",  # bit for bit the Python loop, as the lock-step rows
         )
     except TaskspaceError as err:
         return _noted(err, i, n)

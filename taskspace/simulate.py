@@ -31,6 +31,7 @@ import pinocchio as pin
 from ._bounds import MAX_SAMPLES, allocate, check_run_size, sample_references
 from ._run_report import condition_meta, run_meta, warn_about_run
 from ._validation import positive
+from .compiled import check_loop, run_loop
 from .controller_base import Controller, Measurement
 from .errors import (
     DimensionError,
@@ -69,6 +70,7 @@ def simulate(
     progress: bool = False,
     integrator: str = "semi-implicit",
     max_samples: int | None = None,
+    loop: str = "auto",
 ) -> Result:
     """Simulate ``controller`` driving ``plant`` along ``trajectory``.
 
@@ -105,6 +107,12 @@ def simulate(
     max_samples :
         Most samples ``duration / dt + 1`` to log (default :data:`MAX_SAMPLES`, 2·10⁶);
         a longer run is refused before anything is allocated.
+    loop :
+        ``"auto"`` (default): the compiled loop of :mod:`taskspace.compiled` when its
+        extension is installed and covers the run, else this module's Python loop (the
+        same results); ``"python"``: always the Python loop; ``"compiled"``: the compiled
+        loop, or :class:`ParameterError` saying why it cannot run this simulation.
+        ``Result.meta["loop"]`` records which loop ran and why.
 
     Returns
     -------
@@ -129,13 +137,14 @@ def simulate(
         total, or the camera gave no finite reading at some instants (dropouts); the
         message gives the times.
     """
+    check_loop(loop)
     setup = prepare_run(
         plant, controller, trajectory, duration, dt, q0, substeps, sensors, integrator, max_samples
     )
     traj, sens, stepper, log = setup.traj, setup.sens, setup.stepper, setup.log
     run = _Run(plant, controller, traj, setup.dt, stepper, log, sens, viewer, progress)
     with np.errstate(over="ignore", invalid="ignore"):
-        last = run.loop(setup.n_steps)
+        last, loop_record = run_loop(run, setup.n_steps, loop, integrator)
     return finish_run(
         plant,
         controller,
@@ -148,6 +157,7 @@ def simulate(
         duration=setup.duration,
         substeps=setup.substeps,
         integrator=integrator,
+        loop=loop_record,
     )
 
 
@@ -251,11 +261,14 @@ def finish_run(
     duration: float,
     substeps: int,
     integrator: str,
+    loop: dict[str, str] | None = None,
 ) -> Result:
     """The :class:`Result` of a finished loop: meta, warnings, and the error if it stopped.
 
     Shared by :func:`simulate` and :func:`taskspace.simulate_batch`, so a batch run's
-    result, warnings and exceptions are those of the same run simulated alone.
+    result, warnings and exceptions are those of the same run simulated alone. ``loop``
+    is the record of which loop ran (:func:`taskspace.compiled.run_loop`), kept as
+    ``meta["loop"]``.
     """
     arm = plant.arm
     meta = {
@@ -267,6 +280,7 @@ def finish_run(
         "task_rows": [int(r) for r in arm.task_rows],
         "voltage_driven": plant.voltage_driven,
         "controller": repr(controller),
+        **({} if loop is None else {"loop": loop}),
         **arm_labels(arm),
         "run": describe_run(
             plant,

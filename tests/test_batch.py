@@ -68,7 +68,9 @@ def _both(
         with warnings.catch_warnings(record=True) as seen:
             warnings.simplefilter("always")
             try:
-                serial.append(ts.simulate(plant, ctrl, path, duration, 1e-3, q0, **kw))  # type: ignore[arg-type]
+                serial.append(
+                    ts.simulate(plant, ctrl, path, duration, 1e-3, q0, loop="python", **kw)
+                )  # type: ignore[arg-type]
             except TaskspaceError as err:
                 serial.append(err)
         serial_warnings.append([str(w.message) for w in seen])
@@ -93,7 +95,10 @@ def _same(a: ts.Result, b: ts.Result) -> None:
     for f in FIELDS:
         x, y = getattr(a, f), getattr(b, f)
         assert np.array_equal(x, y, equal_nan=True), (f, np.nanmax(np.abs(x - y)))
-    assert a.meta == b.meta
+    # the serial run records which loop it took (meta["loop"]); a lock-step row has no record
+    assert {k: v for k, v in a.meta.items() if k != "loop"} == {
+        k: v for k, v in b.meta.items() if k != "loop"
+    }
 
 
 def _check(serial: list[object], batch: ts.BatchResults) -> None:
@@ -212,7 +217,7 @@ def test_sensors_noise_and_dropouts_are_bit_identical() -> None:
 
     serial = []
     for (p, c, tr, q0), s in zip(make(), sensors(), strict=True):
-        serial.append(ts.simulate(p, c, tr, 0.2, 1e-3, q0, sensors=s, substeps=2))
+        serial.append(ts.simulate(p, c, tr, 0.2, 1e-3, q0, sensors=s, substeps=2, loop="python"))
     runs = make()
     batch = ts.simulate_batch(
         [r[0] for r in runs],

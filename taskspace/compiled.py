@@ -1,0 +1,390 @@
+"""The compiled closed loop: :func:`~taskspace.simulate`'s loop in C++ for the built-in family.
+
+The optional extension ``taskspace_loop`` (``ext/`` in the source tree, built with
+``pip install --no-build-isolation ./ext``) runs the same closed loop as the Python loop
+of :mod:`taskspace.simulate`, period by period, on the same Pinocchio model (handed over
+exactly with ``pin.Model.saveToString``): the true arm's frame Jacobian and task position,
+the controller's law
+
+.. math:: \\tau = T(J)\\,\\mathrm{PID}(e) + g(q) - D\\dot q
+
+(:mod:`taskspace.controller`; ``T`` one of J⁻¹, J⁺, DLS, Jᵀ; the PID with its
+anti-windup; the URDF effort clip; the nominal-motor voltages ``u = R i* + K_b N q̇``
+clipped at ``±max_voltage``), then the plant's default semi-implicit substeps
+(:mod:`taskspace.plant`), exact in the motor current, with the plant's joint damping.
+The references are sampled beforehand, in the same blocks and at the same times
+``t_k = k dt`` as the Python loop samples them.
+
+:func:`run_loop` chooses the loop. ``loop="auto"`` takes the compiled one when the
+extension is importable and the run is one it covers (:func:`why_not_compiled`), the
+Python loop otherwise; ``loop="python"`` always takes the Python loop (the reference);
+``loop="compiled"`` raises :class:`~taskspace.ParameterError` with the reason when the
+run is not covered. If a covered run reaches, mid-way, a case the compiled loop does not
+compute (a limit brake acting, a joint reaching its stop, a near-singular J for J⁻¹, a
+diverging state, ...), it hands over: the whole run is redone by the Python loop, which
+also produces the error a diverging run raises. ``Result.meta["loop"]`` records which
+loop produced the result and why.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import sys
+from collections.abc import Callable
+from functools import cache
+from types import ModuleType
+from typing import TYPE_CHECKING, Any, cast
+
+import numpy as np
+
+from ._bounds import sample_references
+from .controller import TaskSpaceController
+from .errors import ParameterError, TaskspaceError
+from .limits import LimitShaper
+from .mappings import DampedLeastSquares, Inverse, PseudoInverse, Transpose
+from .motor import MotorArrays
+from .pid import PID
+from .plant import Plant
+from .stepper import Stepper, is_additive
+
+if TYPE_CHECKING:
+    from .simulate import _Run
+
+LOOPS = ("auto", "python", "compiled")
+"""Values accepted by ``simulate(..., loop=...)``."""
+ABI = 1
+"""The version of the extension's interface this module speaks."""
+BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
+_MAPPINGS: dict[type, int] = {Transpose: 0, Inverse: 1, PseudoInverse: 2, DampedLeastSquares: 3}
+_ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
+_BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
+
+
+CHECKED = "e812870b036d4b79"
+"""Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
+against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
+takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
+and this value is updated (the test prints the new one)."""
+
+
+def _reference_functions(simulate: ModuleType) -> list[Callable[..., Any]]:
+    """The Python code whose every step the C++ loop reproduces (``simulate``: its module)."""
+    run, kin, refs = simulate._Run, simulate._TaskKinematics, simulate._References
+    ctrl = TaskSpaceController
+    return [
+        run._loop,
+        kin.__init__,
+        refs.fill,
+        ctrl.reset,
+        ctrl.joint_torque,
+        ctrl.step,
+        ctrl._limited,
+        ctrl._effort_saturation,
+        ctrl._voltage,
+        ctrl._task_deficit,
+        ctrl._map_back,
+        PID.update,
+        Transpose.task_to_joint,
+        Inverse.task_to_joint,
+        PseudoInverse.task_to_joint,
+        DampedLeastSquares.task_to_joint,
+        DampedLeastSquares.damping_squared,
+        LimitShaper.shape,
+        LimitShaper.clip,
+        MotorArrays.torque,
+        MotorArrays.current_for_torque,
+        MotorArrays.voltage_for_current,
+        MotorArrays.torque_for_voltage,
+        Stepper.__init__,
+        Stepper._motor_coefficients,
+        Stepper._build_matrices,
+        Stepper.set_state,
+        Stepper._prime,
+        Stepper.advance,
+        Stepper._resting,
+        Stepper._crossed_a_stop,
+        Stepper._advance_fast,
+    ]
+
+
+@cache
+def reference_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the source of the Python loop's functions."""
+    simulate = sys.modules[f"{__package__}.simulate"]
+    text = "\n".join(inspect.getsource(f) for f in _reference_functions(simulate))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def check_loop(loop: str) -> str:
+    """``loop`` if it is one of :data:`LOOPS`, else :class:`~taskspace.ParameterError`."""
+    if loop not in LOOPS:
+        raise ParameterError(f"loop must be one of {LOOPS}, got {loop!r}")
+    return loop
+
+
+def extension() -> tuple[ModuleType | None, str]:
+    """The compiled module ``taskspace_loop._loop``, or ``None`` and why it is unavailable."""
+    try:
+        from taskspace_loop import _loop
+    except ImportError as err:
+        return None, f"the extension taskspace_loop is not installed ({err}); {BUILD_HINT}"
+    if getattr(_loop, "ABI", None) != ABI:
+        return None, (
+            f"the installed taskspace_loop speaks interface {getattr(_loop, 'ABI', None)}, "
+            f"this taskspace needs {ABI}; rebuild it: {BUILD_HINT}"
+        )
+    return _loop, ""
+
+
+def why_not_compiled(run: _Run, integrator: str) -> str:
+    """Why the compiled loop cannot run ``run`` (``""``: it can)."""
+    plant, ctrl, stepper = run.plant, run.controller, run.stepper
+    if reference_fingerprint() != CHECKED:
+        return (
+            f"the Python loop changed (fingerprint {reference_fingerprint()}, checked "
+            f"{CHECKED or 'none'}) and its equality with the compiled loop is not confirmed"
+        )
+    checks = (
+        (type(plant) is not Plant, f"the plant is a {type(plant).__name__}, not a taskspace.Plant"),
+        (
+            type(ctrl) is not TaskSpaceController,
+            f"the controller is a {type(ctrl).__name__}, not a taskspace.TaskSpaceController",
+        ),
+        (run.sensors is not None, "sensor models (noise, quantisation, camera) are on"),
+        (run.viewer is not None, "a viewer is attached"),
+        (run.progress, "a progress bar was asked for"),
+        (integrator != "semi-implicit", f"integrator={integrator!r}"),
+    )
+    for failed, reason in checks:
+        if failed:
+            return reason
+    assert isinstance(plant, Plant) and isinstance(ctrl, TaskSpaceController)
+    return _plant_reason(plant, stepper) or _controller_reason(ctrl, plant)
+
+
+def _plant_reason(plant: Plant, stepper: Any) -> str:
+    if type(stepper) is not Stepper or not hasattr(stepper, "_coef"):
+        return "the plant's stepper is not the one the compiled loop reproduces"
+    if not is_additive(stepper.model):
+        return "the arm has joints other than revolute/prismatic (continuous, spherical, ...)"
+    if any(j.shortname() == "JointModelMimic" for j in stepper.model.joints):
+        return "the arm has mimic joints"
+    if plant.physics.has_friction:
+        return "the plant has Coulomb joint friction"
+    m = plant.motor_arrays
+    if m is not None and bool(np.isfinite(m.max_current).any()):
+        return "the plant's motors have a current limit"
+    return ""
+
+
+def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
+    mapping = ctrl.mapping
+    if type(mapping) not in _MAPPINGS:
+        return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS and Jᵀ)"
+    if isinstance(mapping, DampedLeastSquares) and mapping.adaptive is not None:
+        return "adaptive damped least squares"
+    if ctrl.nullspace is not None:
+        return "a null-space posture task"
+    for arm, who in ((ctrl.arm, "controller's"), (plant.arm, "plant's")):
+        rows = arm.task_rows
+        if arm.rows.has_angular or not isinstance(arm.rows.index, slice) or rows[-1] >= 3:
+            return f"the {who} task {arm.task!r} is not a position task"
+    if ctrl.arm.task_dim != plant.arm.task_dim:
+        return "the controller's and the plant's tasks differ"
+    shaper = ctrl._shaper
+    if (
+        shaper is not None
+        and shaper.limits is not None
+        and len(shaper._pos_q) != len(shaper._pos_v)
+    ):
+        return "the controller's limits do not fit the arm"
+    return ""
+
+
+def run_loop(run: _Run, n_steps: int, loop: str, integrator: str) -> tuple[int, dict[str, Any]]:
+    """Run ``run`` by the loop ``loop`` asks for; the last good sample and the loop record.
+
+    The record is ``{"kind": "compiled" | "python", "reason": str}`` (``Result.meta["loop"]``).
+
+    Raises
+    ------
+    ParameterError
+        For ``loop="compiled"`` when the compiled loop cannot run this simulation (the
+        message says why).
+    """
+    if check_loop(loop) == "python":
+        return run.loop(n_steps), {"kind": "python", "reason": "loop='python' was asked for"}
+    module, reason = extension()
+    if module is not None:
+        reason = why_not_compiled(run, integrator)
+    if reason:
+        if loop == "compiled":
+            raise ParameterError(
+                f"loop='compiled' cannot run this simulation: {reason}; use loop='auto' "
+                f"(the Python loop then runs it, with the same results) or loop='python'"
+            )
+        return run.loop(n_steps), {"kind": "python", "reason": reason}
+    assert module is not None
+    try:
+        refs = _sample(run, n_steps)
+    except TaskspaceError:  # the Python loop raises the same error at the same block
+        return run.loop(n_steps), {"kind": "python", "reason": "the trajectory failed to sample"}
+    out = module.run(_plant_config(run), _controller_config(run.controller), refs)
+    if out["handover"]:
+        why = f"handed over at t = {out['time']:.6g} s: {out['reason']}; rerun by the Python loop"
+        return run.loop(n_steps), {"kind": "python", "reason": why}
+    _fill_log(run, out, refs, n_steps)
+    _sync_controller(run.controller, out, n_steps + 1)
+    return n_steps, {"kind": "compiled", "reason": "the built-in controller and plant"}
+
+
+def _sample(run: _Run, n_steps: int) -> dict[str, Any]:
+    """The references at ``t_k = k dt`` in blocks, as ``simulate._References.fill`` samples."""
+    m, n, dt = run.plant.arm.task_dim, n_steps + 1, run.dt
+    parts = [
+        sample_references(run.traj, np.arange(k, min(k + _BLOCK, n)) * dt, m)
+        for k in range(0, n, _BLOCK)
+    ]
+    x, xd, xdd = (np.concatenate([p[j] for p in parts]) for j in range(3))
+    rows = np.asarray(run.plant.arm.task_rows, dtype=np.int32)
+    return {"n_steps": n_steps, "dt": dt, "x_des": x, "xd_des": xd, "xdd_des": xdd, "rows": rows}
+
+
+def _vec(value: Any, n: int) -> np.ndarray:
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float), (n,)))
+
+
+def _plant_config(run: _Run) -> dict[str, Any]:
+    """The stepper's model (armature with ``N² Jm`` and the trapezoidal damping) and arrays."""
+    plant, stepper = run.plant, cast(Stepper, run.stepper)
+    assert isinstance(plant, Plant)
+    nv, phys, m = plant.nv, plant.physics, stepper.m
+    q, v, i = (np.array(a, dtype=float) for a in stepper.physical_views())
+    cfg: dict[str, Any] = {
+        "model": stepper.model.saveToString(),
+        "ee": int(plant.arm.ee_id),
+        "h": float(stepper.h),
+        "substeps": int(stepper.substeps),
+        "damping": _vec(phys.damping, nv),
+        "damped": bool(phys.has_damping),
+        "motors": m is not None,
+        "stops": bool(phys.has_stops),
+        "stop_q": np.asarray(phys.stop_q, dtype=np.int32),
+        "stop_v": np.asarray(phys.stop_v, dtype=np.int32),
+        "lower": _vec(phys.lower, len(phys.stop_q)),
+        "upper": _vec(phys.upper, len(phys.stop_q)),
+        "q0": q,
+        "v0": v,
+        "i0": i,
+    }
+    if m is not None:
+        assert stepper._coef is not None
+        E, _, tau_i, tau_v, tau_u = stepper._coef
+        cfg.update(
+            E=E,
+            gi_v=-(1.0 - E) * m.back_emf_gain / m.resistance,
+            gi_u=(1.0 - E) / m.resistance,
+            tau_i=tau_i,
+            tau_v=tau_v,
+            tau_u=tau_u,
+            torque_gain=m.torque_gain,
+            reflected_friction=m.reflected_friction,
+            max_voltage=m.max_voltage,
+        )
+    return cfg
+
+
+def _controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
+    """The model arm, PID, mapping, law, limits and nominal motors of ``ctrl``."""
+    arm, pid, mapping = ctrl.arm, ctrl.pid, ctrl.mapping
+    m, nv = arm.task_dim, arm.nv
+    limit = pid.integral_limit
+    cfg: dict[str, Any] = {
+        "model": arm.model.saveToString(),
+        "ee": int(arm.ee_id),
+        "rows": np.asarray(arm.task_rows, dtype=np.int32),
+        "kp": _vec(pid.kp, m),
+        "ki": _vec(pid.ki, m),
+        "kd": _vec(pid.kd, m),
+        "has_integral_limit": limit is not None,
+        "integral_limit": _vec(0.0 if limit is None else limit, m),
+        "anti_windup": _ANTI_WINDUP[pid.anti_windup],
+        "tracking_time": float(pid.tracking_time),
+        "mapping": _MAPPINGS[type(mapping)],
+        "max_condition": float(getattr(mapping, "max_condition", 1e6)),
+        "rcond": float(getattr(mapping, "rcond", 1e-6)),
+        "damping": float(getattr(mapping, "damping", 0.01)),
+        "gravity": bool(ctrl.gravity),
+        "joint_damping": _vec(ctrl.joint_damping, nv),
+        "damped": bool(ctrl._damped),
+        "shaper": ctrl._shaper is not None,
+        "voltage": ctrl._motor_arrays is not None,
+    }
+    shaper = ctrl._shaper
+    if shaper is not None:
+        cfg.update(
+            shaper_on=bool(shaper._on),
+            eff_on=bool(shaper._eff_on),
+            redundant=bool(shaper.redundant),
+            effort=_vec(shaper._eff, nv),
+            velocity=_vec(shaper._vel, nv),
+            lo_all=_vec(shaper._lo_all, nv),
+            hi_all=_vec(shaper._hi_all, nv),
+            lo_in=_vec(shaper._lo_in, len(shaper._pos_q)),
+            hi_in=_vec(shaper._hi_in, len(shaper._pos_q)),
+            q_all=np.asarray(shaper._q_all, dtype=np.int32),
+            pos_q=np.asarray(shaper._pos_q, dtype=np.int32),
+        )
+    motors = ctrl._motor_arrays
+    if motors is not None:
+        cfg.update(
+            resistance=motors.resistance,
+            torque_gain=motors.torque_gain,
+            back_emf_gain=motors.back_emf_gain,
+            reflected_friction=motors.reflected_friction,
+            max_voltage=motors.max_voltage,
+            max_current=motors.max_current,
+            current_limited=bool(ctrl._current_limited),
+        )
+    return cfg
+
+
+def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int) -> None:
+    """Write the compiled run into the Python loop's log (the same arrays it would fill)."""
+    log, n, nv = run.log, n_steps + 1, run.plant.nv
+    log.state[:n] = out["state"]
+    log.x[:n] = out["x"]
+    log.x_des[:n] = refs["x_des"]
+    log.u[:n] = out["u"]
+    kin = log.kinematics
+    J6 = np.asarray(out["frame_jacobians"]).reshape(n, 6, nv)
+    for start in range(0, n, kin.BLOCK):  # the measures per block, as the Python loop does
+        end = min(start + kin.BLOCK, n)
+        kin.start = start
+        kin.frame_jacobians[: end - start] = J6[start:end]
+        if end < n:
+            kin._reduce(end)
+
+
+def _sync_controller(ctrl: TaskSpaceController, out: dict[str, Any], steps: int) -> None:
+    """Leave ``ctrl`` in the state the Python loop leaves it in (PID, anti-windup, limits)."""
+    pid = ctrl.pid
+    pid.error[:], pid.error_rate[:], pid.integral[:] = (
+        out["error"],
+        out["error_rate"],
+        out["integral"],
+    )
+    ctrl._saturated, ctrl._ratio = bool(out["saturated"]), float(out["ratio"])
+    ctrl._deficit = None if out["deficit"] is None else np.array(out["deficit"])
+    ctrl._effort_ratio = float(out["effort_ratio"])
+    ctrl._d_tau = None if out["d_tau"] is None else np.array(out["d_tau"])
+    ctrl._tau, ctrl._J = np.array(out["tau"]), np.array(out["J"])
+    ctrl._k += steps
+    codes = np.asarray(out["codes"])
+    ctrl._events.extend((int(k), codes[k].copy()) for k in np.flatnonzero(codes.any(axis=1)))
+    if ctrl._shaper is not None:
+        ctrl._shaper.codes[:] = codes[-1]
+
+
+__all__ = ["LOOPS", "check_loop", "extension", "run_loop", "why_not_compiled"]
