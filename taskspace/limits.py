@@ -44,13 +44,18 @@ continuous joint) is not applied.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, TypedDict, cast
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
 
 from ._numerics import symmetric_from_upper
+
+if TYPE_CHECKING:
+    from .arm import Arm
 
 EFFORT, VELOCITY, POSITION = 1, 2, 4
 """Bits of a joint's limit-activity code: torque clipped, speed braked, position limit."""
@@ -66,7 +71,7 @@ VELOCITY_PERIODS = 2.0
 """``T_v`` in control periods: how fast the clamp brings a speed back into its window."""
 
 
-def dof_limits(arm: Any) -> tuple[np.ndarray, np.ndarray]:
+def dof_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     """Per-DOF position limits ``(lower, upper)`` (nv,) in joint angles [rad or m].
 
     From the URDF (``model.lower/upperPositionLimit``); ``∓inf`` for a continuous joint
@@ -85,9 +90,19 @@ def dof_limits(arm: Any) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def _positive_or_inf(values: Any, nv: int) -> np.ndarray:
+def _positive_or_inf(values: ArrayLike, nv: int) -> np.ndarray:
     arr = np.asarray(values, dtype=float).reshape(-1)[:nv]
     return np.where(np.isfinite(arr) & (arr > 0), arr, np.inf)
+
+
+class LimitsMeta(TypedDict):
+    """The JSON form of :class:`JointLimits` (``None`` for a missing limit)."""
+
+    lower: list[float | None]
+    upper: list[float | None]
+    velocity: list[float | None]
+    effort: list[float | None]
+    names: list[str]
 
 
 @dataclass(frozen=True)
@@ -113,7 +128,7 @@ class JointLimits:
     names: tuple[str, ...]
 
     @classmethod
-    def from_arm(cls, arm: Any) -> JointLimits:
+    def from_arm(cls, arm: Arm) -> JointLimits:
         """The URDF limits of ``arm`` (``model.effortLimit``, ``velocityLimit``, …)."""
         lo, hi = dof_limits(arm)
         nv = arm.nv
@@ -125,7 +140,7 @@ class JointLimits:
             tuple(_dof_names(arm)),
         )
 
-    def to_meta(self) -> dict[str, Any]:
+    def to_meta(self) -> LimitsMeta:
         """JSON-able form (``None`` for a missing limit), as kept in ``Result.meta``."""
 
         def plain(a: np.ndarray) -> list[float | None]:
@@ -140,22 +155,23 @@ class JointLimits:
         }
 
     @classmethod
-    def from_meta(cls, d: dict[str, Any]) -> JointLimits:
-        """Inverse of :meth:`to_meta`."""
+    def from_meta(cls, meta: Mapping[str, object]) -> JointLimits:
+        """Inverse of :meth:`to_meta` (``meta`` as read back from JSON: a :class:`LimitsMeta`)."""
+        d = cast(LimitsMeta, meta)
 
-        def arr(key: str, missing: float) -> np.ndarray:
-            return np.array([missing if v is None else float(v) for v in d[key]])
+        def arr(values: list[float | None], missing: float) -> np.ndarray:
+            return np.array([missing if v is None else float(v) for v in values])
 
         return cls(
-            arr("lower", -np.inf),
-            arr("upper", np.inf),
-            arr("velocity", np.inf),
-            arr("effort", np.inf),
+            arr(d["lower"], -np.inf),
+            arr(d["upper"], np.inf),
+            arr(d["velocity"], np.inf),
+            arr(d["effort"], np.inf),
             tuple(d.get("names", ())),
         )
 
 
-def _dof_names(arm: Any) -> list[str]:
+def _dof_names(arm: Arm) -> list[str]:
     names = []
     for jid in range(1, arm.model.njoints):
         nv = arm.model.joints[jid].nv
@@ -175,7 +191,7 @@ class LimitShaper:
         The limits; default :meth:`JointLimits.from_arm`.
     """
 
-    def __init__(self, arm: Any, limits: JointLimits | None = None) -> None:
+    def __init__(self, arm: Arm, limits: JointLimits | None = None) -> None:
         self.arm = arm
         self.limits = limits = JointLimits.from_arm(arm) if limits is None else limits
         lo, hi = limits.lower, limits.upper
@@ -211,7 +227,14 @@ class LimitShaper:
         self._lo_in_list, self._hi_in_list = self._lo_in.tolist(), self._hi_in.tolist()
         self._eff_list = self._eff.tolist()
 
-    def shape(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, J: Any, dt: float) -> np.ndarray:
+    def shape(
+        self,
+        q: NDArray[np.float64],
+        v: NDArray[np.float64],
+        tau: NDArray[np.float64],
+        J: NDArray[np.float64] | None,
+        dt: float,
+    ) -> NDArray[np.float64]:
         """Stages 1 and 2 (module docstring) on ``tau``; :meth:`clip` applies stage 3.
 
         Returns the new torque (``tau`` itself when no limit acts). :attr:`codes` holds
@@ -330,7 +353,9 @@ class LimitShaper:
         self.acted = True
         return spring - J.T @ (np.linalg.pinv(J.T) @ spring)  # Nᵀ τ_p, N = I − J⁺J
 
-    def clip(self, tau: np.ndarray, bias: Any = 0.0) -> tuple[np.ndarray, float]:
+    def clip(
+        self, tau: NDArray[np.float64], bias: NDArray[np.float64] | float = 0.0
+    ) -> tuple[np.ndarray, float]:
         """Effort saturation in place; the delivered share ``s`` (≤ 1) of ``τ − bias``.
 
         The torque beyond ``bias`` (the controller's ``g(q) − D q̇``) is scaled by the

@@ -23,18 +23,22 @@ drag of a plain ``joint_damping`` (−D q̇ acts on the task directions too).
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from .errors import DimensionError, ParameterError
 from .osc import THRESHOLD, TaskDynamics, task_inertia
 
+if TYPE_CHECKING:
+    from .arm import Arm
+
 Projector = Literal["auto", "kinematic", "dynamic"]
 
 
-def _gain(name: str, value: Any, nv: int | None = None) -> np.ndarray | float:
+def _gain(name: str, value: ArrayLike, nv: int | None = None) -> np.ndarray | float:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as err:
@@ -100,18 +104,25 @@ class Posture:
         self.projector: Projector = projector
 
     @classmethod
-    def mid_range(cls, arm: Any, kp: Any, kd: Any, **options: Any) -> Posture:
+    def mid_range(
+        cls,
+        arm: Arm,
+        kp: float | Sequence[float] | np.ndarray,
+        kd: float | Sequence[float] | np.ndarray,
+        *,
+        projector: Projector = "auto",
+    ) -> Posture:
         """A posture at the middle of each joint's position limits (neutral where unlimited)."""
         lo, hi = arm.model.lowerPositionLimit, arm.model.upperPositionLimit
         finite = np.isfinite(lo) & np.isfinite(hi) & (hi - lo < 1e10)
         q = np.where(finite, 0.5 * (lo + hi), arm.neutral())
-        return cls(q, kp, kd, **options)
+        return cls(q, kp, kd, projector=projector)
 
     def __repr__(self) -> str:
         q = np.round(self.q_ref, 4).tolist()
         return f"Posture(q_ref={q}, kp={self.kp}, kd={self.kd}, projector={self.projector!r})"
 
-    def bind(self, arm: Any, inverts: bool) -> str:
+    def bind(self, arm: Arm, inverts: bool) -> str:
         """Check the sizes against ``arm`` and resolve ``"auto"``; returns the projector used."""
         self.q_ref = arm.check_q(self.q_ref)
         self.kp, self.kd = _gain("kp", self.kp, arm.nv), _gain("kd", self.kd, arm.nv)
@@ -119,13 +130,13 @@ class Posture:
             return self.projector
         return "kinematic" if inverts else "dynamic"
 
-    def reference_torque(self, arm: Any, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    def reference_torque(self, arm: Arm, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``τ_0 = K_p (q_ref ⊖ q) − K_d q̇`` [N·m], before projection."""
         return self.kp * pin.difference(arm.model, q, self.q_ref) - self.kd * v
 
     def torque(
         self,
-        arm: Any,
+        arm: Arm,
         q: np.ndarray,
         v: np.ndarray,
         J: np.ndarray,

@@ -187,6 +187,9 @@ class PID:
     ) -> np.ndarray:
         """Advance the integral by one period and return the PID output ``v``.
 
+        (Over 60 lines for its parameter list; the body is one straight pass of ~30
+        lines in the order the compiled loop mirrors, kept whole on purpose.)
+
         Parameters
         ----------
         e :

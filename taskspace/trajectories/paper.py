@@ -180,6 +180,9 @@ def paper_two_link(
 ) -> PaperTwoLink:
     """Desired path of the paper's two-link simulation (section 6), in the x-y plane.
 
+    (Long for its docstring, which records how the path was reconstructed from the paper's
+    text; the body is one call.)
+
     The paper's Figs. 5–6 (X1(t), X2(t)) are not in our copy; only their properties are:
     det J "non zero all over the operating range" with "the lowest value at starting"
     (Fig. 7). This path is designed for them, for any link lengths (the text gives
