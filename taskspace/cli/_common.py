@@ -14,7 +14,7 @@ import textwrap
 import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn, TypeAlias
 
 import numpy as np
 
@@ -32,6 +32,9 @@ PROG = "taskspace"
 
 if TYPE_CHECKING:
     from ..arm import Arm
+
+Subparsers: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
+"""What ``add_parser(subparsers)`` of each subcommand module takes."""
 
 
 RUNTIME_ERRORS = (
@@ -72,7 +75,7 @@ class HelpFormatter(argparse.HelpFormatter):
 class Parser(argparse.ArgumentParser):
     """argparse with one-line errors: ``taskspace: error: ...; see `taskspace CMD --help```."""
 
-    def error(self, message: str) -> Any:  # argparse's signature is NoReturn
+    def error(self, message: str) -> NoReturn:
         self.exit(2, f"{PROG}: error: {message}; see `{self.prog} --help`\n")
 
 
@@ -178,7 +181,7 @@ class Renamed(argparse.Action):
         self,
         parser: argparse.ArgumentParser,
         namespace: argparse.Namespace,
-        values: Any,
+        values: object,
         option_string: str | None = None,
     ) -> None:
         if option_string in self.old:

@@ -16,15 +16,15 @@ import argparse
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
+from .._typing import JsonDict
 from ._common import UsageError
 
 CONFIG_COMMANDS = ("simulate", "compare", "sweep")
 """The subcommands that take ``--config``."""
 
 
-def _load_toml(path: Path) -> dict[str, Any]:
+def _load_toml(path: Path) -> JsonDict:
     if sys.version_info >= (3, 11):
         import tomllib
     else:  # pragma: no cover - Python 3.10
@@ -55,7 +55,7 @@ def _options(parser: argparse.ArgumentParser) -> dict[str, argparse.Action]:
     return out
 
 
-def _check_one(key: str, action: argparse.Action, value: Any, path: Path) -> Any:
+def _check_one(key: str, action: argparse.Action, value: object, path: Path) -> object:
     where = f"--config {path.name}: {key}"
     if action.nargs == "?" and isinstance(value, bool) and action.choices is not None:
         allowed = list(action.choices)  # --motors on|off: true is the bare flag, false "off"
@@ -71,7 +71,7 @@ def _check_one(key: str, action: argparse.Action, value: Any, path: Path) -> Any
         raise UsageError(f"{where} must be a number, got {value!r}")
     if kind is int and not isinstance(value, int):
         raise UsageError(f"{where} must be an integer, got {value!r}")
-    if kind is float:
+    if kind is float and isinstance(value, (int, float)):  # checked to be a number above
         value = float(value)
     elif callable(kind) and isinstance(value, str):
         try:
@@ -84,7 +84,7 @@ def _check_one(key: str, action: argparse.Action, value: Any, path: Path) -> Any
     return value
 
 
-def _check(key: str, action: argparse.Action, value: Any, path: Path) -> Any:
+def _check(key: str, action: argparse.Action, value: object, path: Path) -> object:
     if action.nargs in ("+", "*") or (isinstance(action.nargs, int) and action.nargs > 1):
         items = value if isinstance(value, list) else [value]
         if action.nargs == "+" and not items:
@@ -97,7 +97,7 @@ def _check(key: str, action: argparse.Action, value: Any, path: Path) -> Any:
 
 def config_defaults(
     parser: argparse.ArgumentParser, command: str, path_text: str, given: set[str]
-) -> dict[str, Any]:
+) -> dict[str, object]:
     """The checked option values of the file (``dest -> value``), minus those in ``given``."""
     path = Path(path_text).expanduser()
     data = _load_toml(path)
@@ -107,7 +107,7 @@ def config_defaults(
         values.update(table)
     unknown_tables = [k for k, v in data.items() if isinstance(v, dict) and k != command]
     options = _options(parser)
-    out: dict[str, Any] = {}
+    out: dict[str, object] = {}
     for key, value in values.items():
         dest = key.replace("-", "_")
         if dest not in options:
@@ -121,8 +121,9 @@ def config_defaults(
                 f"keys are its long options, e.g. {', '.join(sorted(options)[:6])}, …{hint}"
             )
         out[options[dest].dest] = _check(key, options[dest], value, path)
-    if isinstance(out.get("urdf"), str) and not Path(out["urdf"]).is_absolute():
-        out["urdf"] = str(path.parent / out["urdf"])
+    urdf = out.get("urdf")
+    if isinstance(urdf, str) and not Path(urdf).is_absolute():
+        out["urdf"] = str(path.parent / urdf)
     for group in parser._mutually_exclusive_groups:  # the command line's arm source wins
         dests = {a.dest for a in group._group_actions}
         if dests & given:

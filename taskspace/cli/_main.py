@@ -7,7 +7,6 @@ import os
 import sys
 import warnings
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -193,7 +192,9 @@ def _hint(err: TaskspaceError) -> str:
     return ""
 
 
-def _show_warning(message: Warning | str, category: type[Warning], *_: Any, **__: Any) -> None:
+def _show_warning(
+    message: Warning | str, category: type[Warning], *_: object, **__: object
+) -> None:
     """Warnings as one ``taskspace: warning: ...`` line (no source file and line)."""
     line = "; ".join(p.strip().removeprefix("- ") for p in str(message).splitlines() if p.strip())
     print(f"{PROG}: warning: {cli_syntax(line.replace(':; ', ': '))}", file=sys.stderr)

@@ -8,7 +8,7 @@ directions the arm can move at the start.
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -85,7 +85,7 @@ def _reachable_directions(
 
 
 def default_trajectory(
-    kind: str, arm: Arm, x0: np.ndarray, size: float, duration: float, q0: Any = None
+    kind: str, arm: Arm, x0: np.ndarray, size: float, duration: float, q0: np.ndarray | None = None
 ) -> Trajectory:
     """Circle through the start, line or step of ``size`` [m] towards the base."""
     from ..trajectories import Circle, Fixed, Line

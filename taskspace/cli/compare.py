@@ -6,7 +6,7 @@ import argparse
 import csv
 import warnings
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING
 
 from .._files import atomic_write, write_text
 from ..errors import (
@@ -17,6 +17,7 @@ from ._common import (
     MAPPING_CHOICES,
     HelpFormatter,
     Renamed,
+    Subparsers,
     add_joint_damping_option,
     add_limits_option,
     add_motors_option,
@@ -31,6 +32,10 @@ from ._common import (
 )
 from ._paths import start_configuration
 
+if TYPE_CHECKING:
+    from ..arm import Arm
+    from ..studies.compare import Comparison
+
 COMPARE_EPILOG = """\
 examples:
   taskspace compare --example panda --out results/compare
@@ -41,7 +46,7 @@ writes into --out:
 """
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``taskspace compare`` to ``subparsers``; return its parser."""
     p = subparsers.add_parser(
         "compare",
@@ -116,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _compare(args: argparse.Namespace, arm: Any, mappings: Sequence[str]) -> Any:
+def _compare(args: argparse.Namespace, arm: Arm, mappings: Sequence[str]) -> Comparison:
     from ..studies.compare import compare_mappings
 
     return compare_mappings(

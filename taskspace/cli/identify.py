@@ -10,13 +10,21 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 
 from .._files import write_text
 from ._arm import add_arm_options, load_arm
-from ._common import HelpFormatter, UsageError, add_output_options, input_file, out_dir, output_path
+from ._common import (
+    HelpFormatter,
+    Subparsers,
+    UsageError,
+    add_output_options,
+    input_file,
+    out_dir,
+    output_path,
+)
 
 if TYPE_CHECKING:
     from ..arm import Arm
@@ -147,7 +155,7 @@ writes into --out:
 """
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``taskspace identify`` to ``subparsers``; return its parser."""
     p = subparsers.add_parser(
         "identify",

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Any
 
-from ._common import HelpFormatter, UsageError, input_file, out_dir, show_progress
+from ._common import HelpFormatter, Subparsers, UsageError, input_file, out_dir, show_progress
 
 PAPER_EPILOG = """\
 examples:
@@ -29,7 +28,7 @@ writes into --out:
 """
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``taskspace paper`` to ``subparsers``; return its parser."""
     p = subparsers.add_parser(
         "paper",

@@ -6,7 +6,7 @@ import argparse
 import sys
 import warnings
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +17,7 @@ from ._common import (
     PROG,
     TRAJECTORY_CHOICES,
     HelpFormatter,
+    Subparsers,
     add_joint_damping_option,
     add_limits_option,
     add_motors_option,
@@ -51,7 +52,7 @@ writes into --out:
 """
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``taskspace simulate`` to ``subparsers``; return its parser."""
     p = subparsers.add_parser(
         "simulate",

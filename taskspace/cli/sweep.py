@@ -19,16 +19,29 @@ import itertools
 import re
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 from ..errors import ControlWarning, ParameterError, SimulationError, TaskspaceError, warn_renamed
 from ..mappings import MAPPING_NAMES
 from ..studies.sweep import DEFAULT_OUT, sweep, sweep_grid
-from ..studies.sweep_run import TRAJECTORIES
-from ._common import HelpFormatter, Renamed, UsageError, add_motors_option, make_out, show_progress
+from ..studies.sweep_run import TRAJECTORIES, RunSpec
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from ..arm import Arm
+from ._common import (
+    HelpFormatter,
+    Renamed,
+    Subparsers,
+    UsageError,
+    add_motors_option,
+    make_out,
+    show_progress,
+)
 
 
-def add_sweep_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_sweep_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add the ``sweep`` subcommand to an ``argparse`` subparsers object; return its parser."""
     p = subparsers.add_parser(
         "sweep",
@@ -231,7 +244,7 @@ def _gains(args: argparse.Namespace) -> list[tuple[float, float, float]] | None:
     return [tuple(g) for g in itertools.product(args.kp, args.ki, args.kd)]  # type: ignore[misc]
 
 
-def specs_from_args(args: argparse.Namespace) -> list[Any]:
+def specs_from_args(args: argparse.Namespace) -> list[RunSpec]:
     """The :class:`~taskspace.studies.sweep_run.RunSpec` list a parsed command line describes."""
     if args.seeds < 1:
         raise ParameterError(f"--seeds must be >= 1, got {args.seeds}")
@@ -261,13 +274,19 @@ def specs_from_args(args: argparse.Namespace) -> list[Any]:
         spec = specs[0].resolved()
         arm = nominal_arm(spec)
         q0 = start_and_path(spec, arm)[0]
-        grid: list[Any] = [None] if gains is None else list(gains)
+        grid: list[tuple[float, float, float] | None] = [None] if gains is None else list(gains)
         d = min(_auto_damping(arm, spec, q0, m, g) for m in args.mapping for g in grid)
         specs = [replace(s, joint_damping=d) for s in specs]
     return specs
 
 
-def _auto_damping(arm: Any, spec: Any, q0: Any, mapping: str, gains: Any) -> float:
+def _auto_damping(
+    arm: Arm,
+    spec: RunSpec,
+    q0: np.ndarray,
+    mapping: str,
+    gains: tuple[float, float, float] | None,
+) -> float:
     """gains.joint_damping for one mapping and its gains (suggested unless a grid is given)."""
     from ..errors import MappingError
     from ..gains import joint_damping, suggest
@@ -330,7 +349,7 @@ writes into --out:
 """
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``taskspace sweep`` to ``subparsers`` (its options: :func:`add_sweep_parser`)."""
     p = add_sweep_parser(subparsers)
     p.epilog = SWEEP_EPILOG

@@ -26,9 +26,10 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import positive
 from ..arm import Arm
@@ -46,6 +47,9 @@ from ..simulate import simulate
 from ..start import PRESETS, start_configuration
 from ..trajectories import Reference, Trajectory, min_jerk_profile
 from ._progress import progress_reporter
+
+if TYPE_CHECKING:
+    from ..plants.base import PlantProtocol
 
 MAPPINGS: tuple[str, ...] = tuple(n for n in MAPPING_NAMES if n != "osc")
 """The mappings compared by default: the paper's (names of :func:`taskspace.make_mapping`).
@@ -126,7 +130,7 @@ class _TimedController(Controller):
         self.last_t = 0.0
         self.output = inner.output
 
-    def reset(self, plant: Any) -> None:
+    def reset(self, plant: PlantProtocol) -> None:
         self.inner.reset(plant)
         self.output = self.inner.output
         self.times.clear()
@@ -237,7 +241,7 @@ def compare_mappings(
     dt: float = 1e-3,
     link_error_std: tuple[float, float] | float = (0.005, 0.005),
     seed: int = 0,
-    q0: Any = None,
+    q0: ArrayLike | None = None,
     trajectory: Trajectory | None = None,
     motors: bool = False,
     bandwidth: float = 10.0,
