@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 import pinocchio as pin
@@ -32,6 +33,7 @@ from ._bounds import sample_references
 from ._lockstep_control import BatchController
 from .controller import TaskSpaceController
 from .plant import Plant
+from .sensors import Sensors
 from .simulate import RunEnd, RunSetup
 from .stepper import Stepper
 
@@ -166,7 +168,7 @@ class LockStep:
         self.plants, self.setups = list(plants), list(setups)
         s0, n = setups[0], len(setups)
         self.n_steps, self.dt = s0.n_steps, s0.dt
-        self.plant = BatchPlant([s.stepper for s in setups])  # type: ignore[misc]
+        self.plant = BatchPlant([cast(Stepper, s.stepper) for s in setups])
         self.ctrl = BatchController(controllers, self.dt)
         p0, arm = plants[0], plants[0].arm
         self.nq, self.nv, self.m = p0.nq, p0.nv, arm.task_dim
@@ -293,7 +295,7 @@ class LockStep:
         t: float,
         Q: np.ndarray,
         V: np.ndarray,
-        sensors: Sequence[object],
+        sensors: Sequence[Sensors | None],
     ) -> tuple[np.ndarray, np.ndarray]:
         """Encoder and camera readings per run (each run's own sensors)."""
         Qm, Vm = Q.copy(), V.copy()
@@ -302,7 +304,7 @@ class LockStep:
             if sens is None:
                 self.XM[k, i] = self.Xc[i] = self.X[i]
                 continue
-            qm, vm = sens.measure_joints(Q[i], V[i])  # type: ignore[attr-defined]
+            qm, vm = sens.measure_joints(Q[i], V[i])
             if not math.isfinite(qm.dot(qm) + vm.dot(vm)):
                 message = (
                     f"the encoders gave a non-finite reading at t = {t:.6g} s: q = {qm}, v = {vm}"
@@ -311,7 +313,7 @@ class LockStep:
                 continue
             Qm[i], Vm[i] = qm, vm
             xm = self.XM[k, i]
-            xm[:] = sens.measure_task(t, self.X[i])  # type: ignore[attr-defined]
+            xm[:] = sens.measure_task(t, self.X[i])
             self.Xc[i] = xm
         return Qm, Vm
 

@@ -358,9 +358,9 @@ def _run_group(
 ) -> None:
     idx = [i for i, _ in members]
     setups = [s for _, s in members]
-    group_plants = [plants[i] for i in idx]
-    group_ctrls = [controllers[i] for i in idx]
-    ends = LockStep(group_plants, group_ctrls, setups).run()  # type: ignore[arg-type]
+    group_plants = [cast(Plant, plants[i]) for i in idx]  # lockstep_reason checked the types
+    group_ctrls = [cast(TaskSpaceController, controllers[i]) for i in idx]
+    ends = LockStep(group_plants, group_ctrls, setups).run()
     for i, setup, end in zip(idx, setups, ends, strict=True):
         out[i] = _finish(plants[i], controllers[i], setup, end, integrator, i, n)
 

@@ -157,8 +157,20 @@ def test_panda_with_limits_damping_and_mappings_is_bit_identical() -> None:
     _check(serial, batch)
 
 
-def test_panda_resting_on_a_stop_is_stepped_by_its_own_stepper() -> None:
+def test_panda_resting_on_a_stop_is_stepped_by_its_own_stepper(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """A joint on its stop takes the stepper's held-contact path; rows stay identical."""
+    from taskspace._lockstep import BatchPlant
+
+    own: list[int] = []
+    by_own = BatchPlant._by_own
+
+    def counted(self: BatchPlant, i: int, *args: object) -> None:
+        own.append(i)
+        by_own(self, i, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(BatchPlant, "_by_own", counted)
     arm = ts.Arm.from_example("panda")
     q_stop = start_and_path(RunSpec(arm="panda").resolved(), arm)[0].copy()
     q_stop[3] = arm.model.upperPositionLimit[3]  # elbow on its upper stop, at rest
@@ -169,6 +181,8 @@ def test_panda_resting_on_a_stop_is_stepped_by_its_own_stepper() -> None:
 
     serial, batch, _, _ = _both(make, 0.1)
     _check(serial, batch)
+    assert 0 in own, "run 0 (on its stop) must be stepped by its own stepper"
+    assert own.count(0) > own.count(1)
 
 
 def test_errors_are_those_of_the_serial_run() -> None:
@@ -329,3 +343,23 @@ def test_sweep_rows_from_lockstep_batches_equal_run_spec_rows() -> None:
     assert _physics(res.rows) == one
     with pytest.raises(ParameterError, match="batch must be a positive integer"):
         ts.sweep(specs, out=None, scheduler="serial", progress=False, batch=0)
+
+
+def test_benchmark_verdict_and_measurement() -> None:
+    """benchmarks/batch.py: the verdict comes from both ratios; a tiny measurement runs."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "batch.py"
+    spec = importlib.util.spec_from_file_location("bench_batch", path)
+    assert spec is not None and spec.loader is not None
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.verdict(6.0, 5.2).startswith("meets the goal")
+    assert bench.verdict(6.0, 4.9) == "misses the goal (4.90x < 5x)"
+    assert bench.verdict(4.0, 7.0) == "misses the goal (4.00x < 5x)"
+    specs = ts.sweep_grid(link_error=0.05, seed=range(3), duration=0.02)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        batch, one, n_one = bench.measure(specs, 2)
+    assert n_one == 2 and min(batch.wall, batch.cpu, one.wall, one.cpu) > 0

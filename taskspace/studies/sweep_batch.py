@@ -23,7 +23,7 @@ from ..result import Result
 from .sweep_rows import Row, finish_row, new_row
 from .sweep_run import RunInputs, RunSpec, build_run
 
-DEFAULT_BATCH = 64
+DEFAULT_BATCH = 256
 """Most specs :func:`taskspace.studies.sweep` hands one worker at a time."""
 
 

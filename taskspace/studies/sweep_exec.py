@@ -23,18 +23,17 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed, wait
 from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, cast
+from typing import TYPE_CHECKING, Protocol, cast
 
 import numpy as np
 
 from ..errors import ParameterError, SimulationWarning, TaskspaceWarning
+from .sweep_rows import Row
 from .sweep_run import RunSpec
 
 if TYPE_CHECKING:
     from distributed import Client
 
-Row = dict[str, Any]
-"""One summary row: JSON values (numbers, strings, lists, None) by field name."""
 
 Runner = Callable[[RunSpec], Row]
 """``spec → row`` (picklable for processes and Dask)."""
