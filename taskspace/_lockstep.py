@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._bounds import sample_references
+from ._drive import plant_output
 from ._lockstep_control import BatchController
 from .controller import TaskSpaceController
 from .plant import Plant
@@ -363,7 +364,7 @@ class LockStep:
         what = "a non-finite" if not np.isfinite(u).all() else "a float64-overflowing"
         ctrl, plant = self.ctrl.ctrls[i], self.plants[i]
         message = (
-            f"{type(ctrl).__name__} returned {what} {plant.input_name} command at "
+            f"{type(ctrl).__name__} returned {what} {plant_output(plant)} command at "
             f"t = {t:.6g} s: {u}"
         )
         self._stop(i, RunEnd(k, None, (message, t)))

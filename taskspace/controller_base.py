@@ -48,7 +48,7 @@ class Controller(ABC):
     ----------
     output :
         ``"torque"`` (command in N·m) or ``"voltage"`` (command in V); set in
-        :meth:`reset` to match ``plant.voltage_driven``.
+        :meth:`reset` to match ``plant.output`` (the command the plant takes).
     last_info :
         Optional (attribute or property) per-step diagnostics, e.g. ``'det_j'``,
         ``'manipulability'``, ``'saturated'``; the simulator does not require it.

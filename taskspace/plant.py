@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from ._drive import DeprecatedDriveNames
 from ._validation import as_vector, positive
 from .arm import Arm
 from .errors import ParameterError
@@ -47,7 +48,7 @@ from .motor import DCMotor, MotorArrays, stack_motors
 from .stepper import INTEGRATORS, PlantState, Stepper, is_additive
 
 
-class Plant:
+class Plant(DeprecatedDriveNames):
     """The true arm and (optionally) its motors.
 
     Parameters
@@ -128,14 +129,13 @@ class Plant:
         return {"true_arm": arm, "motors": self.motors, **self._switches}
 
     @property
-    def voltage_driven(self) -> bool:
-        """True when the input is motor voltages, False for joint torques."""
-        return self.motors is not None
+    def output(self) -> str:
+        """``"voltage"`` (with motors) or ``"torque"``: the controller output this plant takes.
 
-    @property
-    def input_name(self) -> str:
-        """``"voltage"`` or ``"torque"``: the controller output this plant expects."""
-        return "voltage" if self.voltage_driven else "torque"
+        ``voltage_driven`` (``output == "voltage"``) and ``input_name`` are deprecated
+        spellings of it.
+        """
+        return "voltage" if self.motors is not None else "torque"
 
     def __repr__(self) -> str:
         drive = f"{len(self.motors)} DC motors" if self.motors else "ideal torque drive"
@@ -150,7 +150,7 @@ class Plant:
         q = self.arm.neutral() if q0 is None else self.arm.check_q(q0).copy()
         self._check_inside_stops(q)
         v = np.zeros(self.nv) if v0 is None else as_vector("v0", v0, self.nv).copy()
-        ni = self.nv if self.voltage_driven else 0
+        ni = self.nv if self.motors is not None else 0
         i = np.zeros(ni) if current0 is None else as_vector("current0", current0, ni).copy()
         return PlantState(q, v, i)
 

@@ -148,7 +148,8 @@ class Recorder:
             "duration": float(self._t[n - 1] - self._t[0]) if n else 0.0,
             "arm": arm.name,
             "task_rows": [int(r) for r in arm.task_rows],
-            "voltage_driven": ma is not None,
+            "output": "torque" if ma is None else "voltage",
+            "voltage_driven": ma is not None,  # deprecated key: use "output"
             "source": "Recorder",
             **arm_labels(arm),
             **(meta or {}),

@@ -29,6 +29,7 @@ import numpy as np
 import pinocchio as pin
 
 from ._bounds import MAX_SAMPLES, allocate, check_run_size, sample_references
+from ._drive import plant_output
 from ._run_report import condition_meta, run_meta, warn_about_run
 from ._validation import positive
 from .compiled import check_loop, run_loop
@@ -227,11 +228,11 @@ def prepare_run(
     state0 = plant.state0(q0)
     controller.reset(plant)
     output = getattr(controller, "output", None)
-    if output != plant.input_name:
+    if output != plant_output(plant):
         raise ParameterError(
             f"{type(controller).__name__}.output is {output!r} but the plant expects "
-            f"{plant.input_name!r} commands (plant.voltage_driven = {plant.voltage_driven}); "
-            f"set controller.output in reset(plant) from plant.voltage_driven"
+            f"{plant_output(plant)!r} commands (plant.output); set controller.output in "
+            f"reset(plant) from plant.output"
         )
     stepper = plant.stepper(dt / int(substeps), int(substeps), integrator)
     stepper.set_state(state0)
@@ -278,7 +279,8 @@ def finish_run(
         "duration": duration,
         "arm": arm.name,
         "task_rows": [int(r) for r in arm.task_rows],
-        "voltage_driven": plant.voltage_driven,
+        "output": plant_output(plant),
+        "voltage_driven": plant_output(plant) == "voltage",  # deprecated key: use "output"
         "controller": repr(controller),
         **({} if loop is None else {"loop": loop}),
         **arm_labels(arm),
@@ -329,7 +331,7 @@ class _Log:
         m, nv = arm.task_dim, plant.nv
         self.plant = plant
         self.sensors = False
-        nq, ni = plant.nq, nv if plant.voltage_driven else 0
+        nq, ni = plant.nq, nv if plant_output(plant) == "voltage" else 0
         self.state = np.zeros((n, nq + nv + ni))  # rows [q, v, i]: one copy per sample
         self.q = self.state[:, :nq]
         self.v = self.state[:, nq : nq + nv]
@@ -495,12 +497,12 @@ class _Run:
         except (TypeError, ValueError) as err:
             raise DimensionError(
                 f"{type(self.controller).__name__}.step must return an ({nv},) array of "
-                f"{self.plant.input_name}s, got {type(u).__name__} at t = {t:.6g} s"
+                f"{plant_output(self.plant)}s, got {type(u).__name__} at t = {t:.6g} s"
             ) from err
         if arr.shape != (nv,):
             raise DimensionError(
                 f"{type(self.controller).__name__}.step must return an ({nv},) array of "
-                f"{self.plant.input_name}s, got shape {arr.shape} at t = {t:.6g} s"
+                f"{plant_output(self.plant)}s, got shape {arr.shape} at t = {t:.6g} s"
             )
         return arr
 
@@ -606,7 +608,7 @@ class _Run:
         what = "a non-finite" if not np.isfinite(u).all() else "a float64-overflowing"
         self.failure = (
             f"{type(self.controller).__name__} returned {what} "
-            f"{self.plant.input_name} command at t = {t:.6g} s: {u}",
+            f"{plant_output(self.plant)} command at t = {t:.6g} s: {u}",
             t,
         )
         return k

@@ -8,11 +8,12 @@ The integration scheme (semi-implicit, exact in the motor current; or RK4) is de
 from __future__ import annotations
 
 import math
-from typing import NamedTuple, Protocol
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
+from ._drive import plant_output
 from .errors import ParameterError
 from .impulses import Impulses
 from .joint_physics import JointPhysics, dynamics_functions, no_physics
@@ -37,18 +38,13 @@ carry the stick–slip friction and stops inside its stages; ten fast substeps c
 ten ABA calls (``benchmarks/physics.py``)."""
 
 
-class _Drive(Protocol):
-    @property
-    def voltage_driven(self) -> bool: ...
-
-
-def default_substeps(plant: _Drive, dt: float) -> int:
+def default_substeps(plant: object, dt: float) -> int:
     """Substeps per control period: ``h <= 0.5 ms`` with motors (at least 2), else ``h <= 0.1 ms``.
 
-    ``plant`` is anything with ``voltage_driven`` (a :class:`~taskspace.Plant`, a plant of
+    ``plant`` is anything with ``output`` (a :class:`~taskspace.Plant`, a plant of
     :mod:`taskspace.plants`); ``dt`` is the control period [s].
     """
-    if plant.voltage_driven:
+    if plant_output(plant) == "voltage":
         return max(2, math.ceil(dt / MOTOR_SUBSTEP - 1e-9))
     return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
 

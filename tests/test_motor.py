@@ -35,7 +35,7 @@ class ConstantVoltage(ts.Controller):
         self.volts = volts
 
     def reset(self, plant: ts.Plant) -> None:
-        self.output = plant.input_name
+        self.output = plant.output
         self.u = np.full(plant.nv, self.volts)
 
     def step(self, meas: ts.Measurement, ref: object, dt: float) -> np.ndarray:

@@ -20,7 +20,7 @@ class Constant(ts.Controller):
         self.u0 = u
 
     def reset(self, plant: ts.Plant) -> None:
-        self.output = plant.input_name
+        self.output = plant.output
         self.u = np.zeros(plant.nv) if self.u0 is None else np.asarray(self.u0, dtype=float)
 
     def step(self, meas: ts.Measurement, ref: object, dt: float) -> np.ndarray:
@@ -69,8 +69,8 @@ def test_rotor_inertia_is_folded_into_aba(arm: ts.Arm, motors: list[ts.DCMotor])
 
 def test_plant_properties_and_errors(arm: ts.Arm, motors: list[ts.DCMotor]) -> None:
     plant = ts.Plant(arm, motors)
-    assert plant.voltage_driven and plant.input_name == "voltage" and plant.nv == 2
-    assert not ts.Plant(arm).voltage_driven
+    assert plant.output == "voltage" and plant.nv == 2
+    assert ts.Plant(arm).output == "torque"
     assert len(ts.Plant(arm, motors[0]).motors or []) == 2  # one motor → one per joint
     with pytest.raises(ts.DimensionError, match=r"2 actuated joints .* 1 motors"):
         ts.Plant(arm, motors[:1])

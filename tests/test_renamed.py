@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import warnings
 
+import numpy as np
 import pytest
 
 import taskspace as ts
@@ -105,3 +106,57 @@ def test_runspec_hold_is_the_old_word_for_fixed() -> None:
     with pytest.warns(ts.TaskspaceDeprecationWarning, match="trajectory='fixed'"):
         old = RunSpec(trajectory="hold", duration=0.1)
     assert old == RunSpec(trajectory="fixed", duration=0.1)
+
+
+# -- the drive type: ``output`` ("torque" | "voltage") on controllers and plants ----------
+
+
+@pytest.mark.parametrize("motors", [False, True])
+def test_plant_voltage_driven_and_input_name_are_old_words_for_output(motors) -> None:
+    arm = ts.Arm.two_link()
+    plant = ts.Plant(arm, [ts.DCMotor.paper_default()] * arm.nv if motors else None)
+    assert plant.output == ("voltage" if motors else "torque")
+    with pytest.warns(ts.TaskspaceDeprecationWarning, match=r"Plant\.output == 'voltage'"):
+        assert plant.voltage_driven is motors
+    with pytest.warns(ts.TaskspaceDeprecationWarning, match=r"use Plant\.output"):
+        assert plant.input_name == plant.output
+
+
+class _OldStylePlant:
+    """A plant of the previous release: ``input_name`` or ``voltage_driven``, no ``output``."""
+
+    def __init__(self, plant: ts.Plant, spelling: str) -> None:
+        self._plant = plant
+        self.arm, self.nq, self.nv = plant.arm, plant.nq, plant.nv
+        self.motors, self.motor_arrays = plant.motors, plant.motor_arrays
+        setattr(self, spelling, "torque" if spelling == "input_name" else False)
+        self.state0, self.stepper = plant.state0, plant.stepper
+
+
+def _run(plant) -> ts.Result:
+    arm = plant.arm
+    ctrl = ts.TaskSpaceController(arm, ts.PID(kp=400.0, ki=0.0, kd=40.0), mapping="transpose")
+    q0 = np.array([0.3, 0.8])
+    return ts.simulate(plant, ctrl, arm.task_position(q0) + 0.01, duration=0.05, q0=q0)
+
+
+@pytest.mark.parametrize("spelling", ["input_name", "voltage_driven"])
+def test_a_plant_with_the_old_word_runs_the_same_and_warns(spelling) -> None:
+    plant = ts.Plant(ts.Arm.two_link())
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ts.TaskspaceDeprecationWarning)  # nothing old inside
+        new = _run(plant)
+    assert new.meta["output"] == "torque"
+    with pytest.warns(
+        ts.TaskspaceDeprecationWarning, match=rf"{spelling} .*use _OldStylePlant\.output"
+    ):
+        old = _run(_OldStylePlant(plant, spelling))
+    np.testing.assert_array_equal(old.q, new.q)
+    np.testing.assert_array_equal(old.torque, new.torque)
+
+
+def test_a_plant_without_any_drive_word_is_refused_by_name() -> None:
+    plant = _OldStylePlant(ts.Plant(ts.Arm.two_link()), "input_name")
+    del plant.input_name
+    with pytest.raises(ts.ParameterError, match="lacks output"):
+        _run(plant)

@@ -19,7 +19,7 @@ class TaskPD(ts.Controller):
 
     def reset(self, plant: ts.Plant) -> None:
         self.m = plant.motor_arrays
-        self.output = plant.input_name
+        self.output = plant.output
 
     def step(self, meas: ts.Measurement, ref: ts.Reference, dt: float) -> np.ndarray:
         x, J = self.arm.task_position_and_jacobian(meas.q)
@@ -35,7 +35,7 @@ class Recorder(ts.Controller):
         self.seen: list[ts.Measurement] = []
 
     def reset(self, plant: ts.Plant) -> None:
-        self.output = plant.input_name
+        self.output = plant.output
         self.u = np.zeros(plant.nv)
         self.seen = []
 
@@ -49,7 +49,7 @@ class Returns(ts.Controller):
         self.value, self.forced, self.after = value, output, after
 
     def reset(self, plant: ts.Plant) -> None:
-        self.output = self.forced or plant.input_name
+        self.output = self.forced or plant.output
         self.zero = np.zeros(plant.nv)
 
     def step(self, meas: ts.Measurement, ref: ts.Reference, dt: float) -> object:  # type: ignore[override]
@@ -145,7 +145,7 @@ def test_result_series_are_consistent(arm: ts.Arm, motor_plant: ts.Plant) -> Non
     )
     assert np.all(np.abs(res.voltage) <= 40.0)
     assert res.max_error() < 0.05
-    assert res.meta["voltage_driven"] is True
+    assert res.meta["output"] == "voltage" and res.meta["voltage_driven"] is True
 
 
 def test_torque_plant_logs_torque_and_nan_voltage(arm: ts.Arm) -> None:

@@ -9,7 +9,9 @@ uses exactly these members:
 * ``motors`` — ``None`` for a torque-driven plant (the controller's ``reset(plant)``
   reads it), ``motor_arrays`` — the stacked :class:`~taskspace.motor.MotorArrays` or
   ``None`` (voltage clipping and the logged torque ``N Km i − N² Bm q̇``),
-  ``voltage_driven``, ``input_name`` (``"voltage"`` or ``"torque"``);
+  ``output`` (``"voltage"`` or ``"torque"``: the controller output the plant takes; a
+  plant with the deprecated ``voltage_driven`` or ``input_name`` instead still works for
+  one release, with a :class:`~taskspace.TaskspaceDeprecationWarning`);
 * ``state0(q0)`` → :class:`~taskspace.PlantState`, the initial state at rest;
 * ``stepper(h, substeps, integrator)`` → a :class:`StepperProtocol` that advances one
   control period of ``substeps`` substeps of ``h`` [s] under a held input.
@@ -20,6 +22,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
+
+from .._drive import has_output
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
@@ -34,8 +38,7 @@ PLANT_MEMBERS = (
     "nv",
     "motors",
     "motor_arrays",
-    "voltage_driven",
-    "input_name",
+    "output",
     "state0",
     "stepper",
 )
@@ -73,13 +76,8 @@ class PlantProtocol(Protocol):
     motor_arrays: MotorArrays | None
 
     @property
-    def voltage_driven(self) -> bool:
-        """True when the input is motor voltages [V], False for joint torques [N·m]."""
-        ...
-
-    @property
-    def input_name(self) -> str:
-        """``"voltage"`` or ``"torque"``."""
+    def output(self) -> str:
+        """``"voltage"`` (motor voltages [V]) or ``"torque"`` (joint torques [N·m])."""
         ...
 
     def state0(self, q0: ArrayLike | None = None) -> PlantState:
@@ -92,8 +90,13 @@ class PlantProtocol(Protocol):
 
 
 def missing_members(plant: object) -> list[str]:
-    """The :data:`PLANT_MEMBERS` that ``plant`` lacks."""
-    return [name for name in PLANT_MEMBERS if not hasattr(plant, name)]
+    """The :data:`PLANT_MEMBERS` that ``plant`` lacks (``output`` may still be spelled
+    ``voltage_driven`` or ``input_name``, deprecated)."""
+    return [
+        name
+        for name in PLANT_MEMBERS
+        if not (has_output(plant) if name == "output" else hasattr(plant, name))
+    ]
 
 
 __all__ = ["PLANT_MEMBERS", "PlantProtocol", "StepperProtocol", "missing_members"]

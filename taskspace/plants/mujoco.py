@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike
 
+from .._drive import DeprecatedDriveNames
 from ..arm import Arm
 from ..errors import ParameterError
 from ..stepper import INTEGRATORS, PlantState
@@ -139,7 +140,7 @@ def mjcf(arm: Arm, *, damping: bool = True, friction: bool = True, limits: bool 
     ])  # fmt: skip
 
 
-class MuJoCoPlant:
+class MuJoCoPlant(DeprecatedDriveNames):
     """The true arm simulated by MuJoCo, torque-driven (plant protocol).
 
     Parameters
@@ -161,8 +162,12 @@ class MuJoCoPlant:
 
     motors = None
     motor_arrays = None
-    voltage_driven = False
-    input_name = "torque"
+
+    @property
+    def output(self) -> str:
+        """``"torque"``: MuJoCo's actuators take joint torques (``voltage_driven`` and
+        ``input_name`` are deprecated spellings)."""
+        return "torque"
 
     def __init__(
         self,
