@@ -34,10 +34,10 @@ selects classical Runge-Kutta 4 instead (explicit in the current: it refuses sub
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from ._drive import DeprecatedDriveNames
 from ._validation import as_vector, positive
@@ -119,7 +119,7 @@ class Plant(DeprecatedDriveNames):
             "stops": bool(stops),
         }
 
-    def spec_args(self) -> dict[str, Any]:
+    def spec_args(self) -> dict[str, object]:
         """Constructor arguments that rebuild this plant (:mod:`taskspace.provenance`).
 
         ``true_arm`` is the plant's arm with the armature it was given (the motors'
@@ -145,7 +145,12 @@ class Plant(DeprecatedDriveNames):
         physics = ", ".join(on) or "no joint physics"
         return f"Plant({self.arm.name!r}, nv={self.nv}, {drive}, {physics})"
 
-    def state0(self, q0: Any = None, v0: Any = None, current0: Any = None) -> PlantState:
+    def state0(
+        self,
+        q0: ArrayLike | None = None,
+        v0: ArrayLike | None = None,
+        current0: ArrayLike | None = None,
+    ) -> PlantState:
         """Initial state: ``q0`` (default neutral), at rest, motor currents zero."""
         q = self.arm.neutral() if q0 is None else self.arm.check_q(q0).copy()
         self._check_inside_stops(q)
@@ -210,7 +215,7 @@ class Plant(DeprecatedDriveNames):
         return Stepper(self.arm.model, self.motor_arrays, h, substeps, integrator, self.physics)
 
     def step(
-        self, state: PlantState, u: Any, h: float, integrator: str = "semi-implicit"
+        self, state: PlantState, u: ArrayLike, h: float, integrator: str = "semi-implicit"
     ) -> PlantState:
         """Advance ``state`` by one substep ``h`` [s] under the constant input ``u``.
 

@@ -21,49 +21,42 @@ Pinocchio once per substep (ABA) plus once per sample (frame Jacobian).
 
 from __future__ import annotations
 
-import math
-import warnings
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numpy as np
-import pinocchio as pin
+from numpy.typing import ArrayLike
 
-from ._bounds import MAX_SAMPLES, allocate, check_run_size, sample_references
+from ._bounds import MAX_SAMPLES, allocate, check_run_size
 from ._drive import plant_output
 from ._run_report import condition_meta, run_meta, warn_about_run
+from ._typing import JsonDict
 from ._validation import positive
 from .compiled import check_loop, run_loop
 from .controller_base import Controller, Measurement
-from .errors import (
-    DimensionError,
-    ParameterError,
-    SimulationError,
-    TaskspaceError,
-    ViewerWarning,
-)
+from .errors import ParameterError, SimulationError, TaskspaceError
 from .plant import PlantState
 from .plants.base import PlantProtocol, StepperProtocol, missing_members
 from .provenance import describe_run
 from .result import Result
 from .result_files import arm_labels
 from .sensors import Sensors, as_sensors
+from .simulate_log import _Log, _task_errors, _TaskKinematics
+from .simulate_loop import VIEWER_PERIOD, _References, _Run
 from .stepper import MOTOR_SUBSTEP, TORQUE_SUBSTEP, check_integrator, default_substeps
-from .trajectories import Reference, Trajectory, as_trajectory
+from .trajectories import Trajectory, as_trajectory
 from .viewer_base import Viewer
 
-VIEWER_PERIOD = 1.0 / 30.0
-"""Simulated time [s] between two viewer updates."""
-_ABSURD = 1e16  # |state|² beyond this (|q|, |q̇|, |i| ~ 1e8) counts as diverged
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+# the loop's pieces, importable from here as before (the Recorder, the compiled loop)
+_PRIVATE = (_References, _Run, _TaskKinematics, _task_errors)
 
 
 def simulate(
     plant: PlantProtocol,
     controller: Controller,
-    trajectory: Trajectory | Any,
+    trajectory: Trajectory | ArrayLike,
     duration: float,
     dt: float = 1e-3,
-    q0: Any = None,
+    q0: ArrayLike | None = None,
     *,
     substeps: int | None = None,
     sensors: Sensors | None = None,
@@ -137,6 +130,11 @@ def simulate(
         After the run, if the motor voltage sat at ``±max_voltage`` for 0.1 s or more in
         total, or the camera gave no finite reading at some instants (dropouts); the
         message gives the times.
+
+    Notes
+    -----
+    The function is long only by this docstring: its body is :func:`prepare_run`, the
+    loop and :func:`finish_run`.
     """
     check_loop(loop)
     setup = prepare_run(
@@ -176,23 +174,16 @@ class RunSetup(NamedTuple):
     substeps: int
 
 
-def prepare_run(
+def _check_run(
     plant: PlantProtocol,
     controller: Controller,
-    trajectory: Trajectory | Any,
     duration: float,
     dt: float,
-    q0: Any,
     substeps: int | None,
-    sensors: Sensors | None,
     integrator: str,
     max_samples: int | None,
-) -> RunSetup:
-    """Check a run's inputs, reset the controller and sensors, build the stepper and log.
-
-    Shared by :func:`simulate` and :func:`taskspace.simulate_batch` (same checks, same
-    errors). Raises as :func:`simulate` documents (ParameterError, DimensionError, ...).
-    """
+) -> tuple[float, float, int, int]:
+    """The checked ``(dt, duration, n_steps, substeps)`` of a run (errors as :func:`simulate`)."""
     missing = missing_members(plant)
     if missing:
         raise ParameterError(
@@ -220,6 +211,29 @@ def prepare_run(
         raise ParameterError(f"substeps must be a positive integer, got {substeps!r}")
     check_run_size(plant, n_steps, int(substeps), max_samples)
     check_integrator(integrator)
+    return dt, duration, n_steps, int(substeps)
+
+
+def prepare_run(
+    plant: PlantProtocol,
+    controller: Controller,
+    trajectory: Trajectory | ArrayLike,
+    duration: float,
+    dt: float,
+    q0: ArrayLike | None,
+    substeps: int | None,
+    sensors: Sensors | None,
+    integrator: str,
+    max_samples: int | None,
+) -> RunSetup:
+    """Check a run's inputs, reset the controller and sensors, build the stepper and log.
+
+    Shared by :func:`simulate` and :func:`taskspace.simulate_batch` (same checks, same
+    errors). Raises as :func:`simulate` documents (ParameterError, DimensionError, ...).
+    """
+    dt, duration, n_steps, substeps = _check_run(
+        plant, controller, duration, dt, substeps, integrator, max_samples
+    )
     arm = plant.arm
     traj = as_trajectory(trajectory, arm.task_dim)
     sens = as_sensors(sensors)
@@ -249,30 +263,21 @@ class RunEnd(NamedTuple):
     failure: tuple[str, float] | None  #: a failure message (divergence, bad command) and time
 
 
-def finish_run(
+def _meta(
     plant: PlantProtocol,
     controller: Controller,
     traj: Trajectory,
     sens: Sensors | None,
     state0: PlantState,
-    log: _Log,
-    end: RunEnd,
-    *,
     dt: float,
     duration: float,
     substeps: int,
     integrator: str,
-    loop: dict[str, str] | None = None,
-) -> Result:
-    """The :class:`Result` of a finished loop: meta, warnings, and the error if it stopped.
-
-    Shared by :func:`simulate` and :func:`taskspace.simulate_batch`, so a batch run's
-    result, warnings and exceptions are those of the same run simulated alone. ``loop``
-    is the record of which loop ran (:func:`taskspace.compiled.run_loop`), kept as
-    ``meta["loop"]``.
-    """
+    loop: dict[str, str] | None,
+) -> JsonDict:
+    """The run's ``Result.meta``: settings, labels and the description that reruns it."""
     arm = plant.arm
-    meta = {
+    return {
         "dt": dt,
         "substeps": substeps,
         "integrator": integrator,
@@ -296,6 +301,31 @@ def finish_run(
             integrator=integrator,
         ),
     }
+
+
+def finish_run(
+    plant: PlantProtocol,
+    controller: Controller,
+    traj: Trajectory,
+    sens: Sensors | None,
+    state0: PlantState,
+    log: _Log,
+    end: RunEnd,
+    *,
+    dt: float,
+    duration: float,
+    substeps: int,
+    integrator: str,
+    loop: dict[str, str] | None = None,
+) -> Result:
+    """The :class:`Result` of a finished loop: meta, warnings, and the error if it stopped.
+
+    Shared by :func:`simulate` and :func:`taskspace.simulate_batch`, so a batch run's
+    result, warnings and exceptions are those of the same run simulated alone. ``loop``
+    is the record of which loop ran (:func:`taskspace.compiled.run_loop`), kept as
+    ``meta["loop"]``.
+    """
+    meta = _meta(plant, controller, traj, sens, state0, dt, duration, substeps, integrator, loop)
     meta.update(run_meta(plant, end.raised, end.failure))
     result = log.result(end.last + 1, meta)
     result.meta.update(condition_meta(log.kinematics.condition[: len(result)], dt))
@@ -323,325 +353,11 @@ def finish_run(
     return result
 
 
-class _Log:
-    """Preallocated per-sample arrays."""
-
-    def __init__(self, plant: PlantProtocol, n: int) -> None:
-        arm = plant.arm
-        m, nv = arm.task_dim, plant.nv
-        self.plant = plant
-        self.sensors = False
-        nq, ni = plant.nq, nv if plant_output(plant) == "voltage" else 0
-        self.state = np.zeros((n, nq + nv + ni))  # rows [q, v, i]: one copy per sample
-        self.q = self.state[:, :nq]
-        self.v = self.state[:, nq : nq + nv]
-        self.i = self.state[:, nq + nv :] if ni else np.full((n, nv), np.nan)
-        self.kinematics = _TaskKinematics(arm, n)
-        self.x = self.kinematics.x
-        self.x_des = np.zeros((n, m))
-        self.x_measured = np.zeros((n, m))
-        self.u = np.full((n, nv), np.nan)
-
-    def result(self, n: int, meta: dict[str, Any]) -> Result:
-        plant, arm = self.plant, self.plant.arm
-        q, v, x, x_des = self.q[:n], self.v[:n], self.x[:n], self.x_des[:n]
-        error = _task_errors(arm, x_des, x)
-        kin = self.kinematics
-        kin.finish(n)
-        det_j, manip = kin.det_j[:n].copy(), kin.manipulability[:n].copy()
-        ma = plant.motor_arrays
-        torque: np.ndarray
-        voltage: np.ndarray
-        current: np.ndarray
-        if ma is None:
-            torque, voltage = self.u[:n].copy(), np.full((n, plant.nv), np.nan)
-            current = voltage.copy()
-        else:
-            current, voltage = self.i[:n].copy(), self.u[:n].copy()
-            torque = ma.torque(current, v)
-        return Result(
-            t=np.arange(n) * float(meta["dt"]),
-            q=q.copy(),
-            v=v.copy(),
-            x=x.copy(),
-            x_des=x_des.copy(),
-            error=error,
-            torque=torque,
-            voltage=voltage,
-            current=current,
-            det_j=det_j,
-            manipulability=manip,
-            x_measured=self.x_measured[:n].copy() if self.sensors else x.copy(),
-            meta=meta,
-        )
-
-
-def _task_errors(arm: Any, x_des: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``x_des ⊖ x`` row by row (vectorized for position rows)."""
-    if not arm.rows.has_angular:
-        return x_des - x
-    return np.array([arm.task_difference(a, b) for a, b in zip(x_des, x, strict=True)]).reshape(
-        x.shape
-    )
-
-
-class _TaskKinematics:
-    """The true arm's task position and Jacobian measures at every sample, in one pass.
-
-    :attr:`measure` ``(q, k)`` calls Pinocchio's frame Jacobian (its forward pass also
-    places the end effector), logs ``x(q)`` in row ``k`` of :attr:`x` and returns that
-    row; samples come in order and q is trusted (it comes from the integrator). The frame
-    Jacobians are kept for a block of samples; ``det J`` (square J only) and
-    ``sqrt(det(J Jᵀ))`` are computed per block, vectorized, into :attr:`det_j` and
-    :attr:`manipulability`; :meth:`finish` does the last block.
-    """
-
-    BLOCK = 256
-
-    def __init__(self, arm: Any, n: int) -> None:
-        model, data, frame = arm.model, arm.model.createData(), arm.ee_id
-        jacobian, place, lwa = pin.computeFrameJacobian, pin.updateFramePlacement, _LWA
-        rows = arm.task_rows
-        m, nv, size = len(rows), arm.nv, self.BLOCK
-        index = arm.rows.index
-        self.index, self.square = index, m == nv
-        self.det_j, self.manipulability = np.full(n, np.nan), np.full(n, np.nan)
-        self.condition = np.full(n, np.nan)  # σ_max/σ_min of J (of its nonzero part if m > nv)
-        self.wide = m > nv
-        self.frame_jacobians = J6 = np.empty((size, 6, nv))
-        rows_of = J6[:, :, 0] if nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
-        self.start = 0
-        if isinstance(index, slice) and rows[-1] < 3:  # x = rows of the frame translation
-            P = np.zeros((n, 3))
-            self.x = X = P[:, index]
-
-            def measure(q: np.ndarray, k: int) -> np.ndarray:
-                j = k - self.start
-                if j == size:
-                    self._reduce(k)
-                    self.start, j = k, 0
-                rows_of[j] = jacobian(model, data, q, frame, lwa)
-                P[k] = place(model, data, frame).translation
-                return X[k]
-
-        else:  # orientation rows or non-contiguous rows
-            self.x = X = np.zeros((n, m))
-            task_position = arm.task_position
-
-            def measure(q: np.ndarray, k: int) -> np.ndarray:
-                j = k - self.start
-                if j == size:
-                    self._reduce(k)
-                    self.start, j = k, 0
-                rows_of[j] = jacobian(model, data, q, frame, lwa)
-                xk = X[k]
-                xk[:] = task_position(q)
-                return xk
-
-        self.measure = measure
-
-    def _reduce(self, end: int) -> None:
-        start = self.start
-        Js = self.frame_jacobians[: end - start][:, self.index]
-        if self.square:
-            self.det_j[start:end] = np.linalg.det(Js)
-        JJt = Js @ Js.transpose(0, 2, 1)
-        gram = np.linalg.det(JJt)
-        self.manipulability[start:end] = np.sqrt(np.maximum(gram, 0.0))
-        small = Js.transpose(0, 2, 1) @ Js if self.wide else JJt
-        lam = np.linalg.eigvalsh(small)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            kappa = np.sqrt(lam[:, -1] / np.maximum(lam[:, 0], 0.0))
-        self.condition[start:end] = np.where(np.isfinite(kappa), kappa, np.inf)
-
-    def finish(self, n: int) -> None:
-        """Compute the measures of the samples ``start … n-1`` (the last block)."""
-        if n > self.start:
-            self._reduce(n)
-
-
-class _Run:
-    """The control loop (kept apart so :func:`simulate` stays readable)."""
-
-    def __init__(
-        self,
-        plant: PlantProtocol,
-        controller: Any,
-        traj: Trajectory,
-        dt: float,
-        stepper: StepperProtocol,
-        log: _Log,
-        sensors: Sensors | None,
-        viewer: Viewer | None,
-        progress: bool,
-    ) -> None:
-        self.plant, self.controller, self.traj, self.dt = plant, controller, traj, dt
-        self.stepper, self.log, self.sensors, self.viewer = stepper, log, sensors, viewer
-        self.progress = progress
-        self.failure: tuple[str, float] | None = None
-        self.raised: tuple[Exception, float] | None = None
-        self.view_every = max(1, round(VIEWER_PERIOD / dt))
-
-    def _bar(self, total: int) -> Any:
-        if not self.progress:
-            return None
-        from tqdm.auto import tqdm
-
-        return tqdm(total=total, unit="step", desc="simulate")
-
-    def _coerce(self, u: Any, t: float) -> np.ndarray:
-        """Validate an unusual controller output (list, wrong dtype, wrong shape)."""
-        nv = self.plant.nv
-        try:
-            arr = np.asarray(u, dtype=np.float64)
-        except (TypeError, ValueError) as err:
-            raise DimensionError(
-                f"{type(self.controller).__name__}.step must return an ({nv},) array of "
-                f"{plant_output(self.plant)}s, got {type(u).__name__} at t = {t:.6g} s"
-            ) from err
-        if arr.shape != (nv,):
-            raise DimensionError(
-                f"{type(self.controller).__name__}.step must return an ({nv},) array of "
-                f"{plant_output(self.plant)}s, got shape {arr.shape} at t = {t:.6g} s"
-            )
-        return arr
-
-    def _show(self, t: float, k: int) -> None:
-        log, viewer = self.log, self.viewer
-        if viewer is None:  # it failed before
-            return
-        try:
-            viewer.update(t, log.q[k].copy(), log.x[k].copy(), log.x_des[k].copy())
-        except Exception as err:
-            warnings.warn(
-                f"viewer.update failed at t = {t:.6g} s ({type(err).__name__}: {err}); "
-                f"the simulation goes on without the viewer",
-                ViewerWarning,
-                stacklevel=4,
-            )
-            self.viewer = None
-
-    def loop(self, n_steps: int) -> int:
-        """Run; return the index of the last good sample."""
-        bar = self._bar(n_steps)
-        try:
-            return self._loop(n_steps, bar)
-        finally:
-            if bar is not None:
-                bar.close()
-
-    def _loop(self, n_steps: int, bar: Any) -> int:
-        log, stepper, sens, nv = self.log, self.stepper, self.sensors, self.plant.nv
-        ctrl_step, dt, viewer = self.controller.step, self.dt, self.viewer
-        view_every = self.view_every
-        task_position = log.kinematics.measure
-        S, Q, V, XM, U = log.state, log.q, log.v, log.x_measured, log.u
-        refs = _References(self.traj, dt, n_steps + 1, log.x_des)
-        block, first, end = refs.block, 0, 0
-        advance, s = stepper.advance, stepper.physical_state()
-        ma = self.plant.motor_arrays
-        clip = ma is not None
-        vmax = ma.max_voltage if ma is not None else np.zeros(nv)
-        vmin = -vmax
-        shape, ndarray, isfinite = (nv,), np.ndarray, math.isfinite
-        minimum, maximum, new = np.minimum, np.maximum, tuple.__new__
-        chunk = max(1, n_steps // 100)
-        for k in range(n_steps + 1):
-            t = k * dt
-            S[k] = s
-            qk, vk = Q[k], V[k]
-            xk = task_position(qk, k)  # writes X[k] (and J of sample k)
-            if sens is None:
-                meas = new(Measurement, (t, qk, vk, xk))
-            else:
-                qm, vm = sens.measure_joints(qk, vk)
-                if not isfinite(qm.dot(qm) + vm.dot(vm)):
-                    self.failure = (
-                        f"the encoders gave a non-finite reading at t = {t:.6g} s: "
-                        f"q = {qm}, v = {vm}",
-                        t,
-                    )
-                    return k - 1
-                xm = XM[k]
-                xm[:] = sens.measure_task(t, xk)
-                meas = Measurement(t, qm, vm, xm)
-            if k == end:
-                block, first, end = refs.fill(k)
-            try:
-                u = ctrl_step(meas, block[k - first], dt)
-            except Exception as err:  # e.g. SingularJacobianError: re-raised with the time
-                self.raised = (err, t)
-                return k - 1
-            if u.__class__ is not ndarray or u.shape != shape:
-                u = self._coerce(u, t)
-            uk = U[k]
-            if clip:
-                minimum(maximum(u, vmin, out=uk), vmax, out=uk)
-            else:
-                uk[:] = u
-            if viewer is not None and k % view_every == 0:
-                self._show(t, k)
-                viewer = self.viewer  # None once it has failed
-            if k == n_steps:
-                if not isfinite(uk.dot(uk)):
-                    return self._bad_command(u, t, k)
-                break
-            s = advance(uk)  # a non-finite command makes the state non-finite: caught below
-            if not s.dot(s) < _ABSURD:
-                if not isfinite(uk.dot(uk)):
-                    return self._bad_command(u, t, k)
-                self.failure = (
-                    f"the simulation diverged between t = {t:.6g} s and t = {t + dt:.6g} s "
-                    f"(state {'NaN/Inf' if not np.isfinite(s).all() else 'beyond 1e8'}); "
-                    f"try a smaller dt or more substeps, or check the controller gains",
-                    t + dt,
-                )
-                return k
-            if bar is not None and (k + 1) % chunk == 0:
-                bar.update(chunk)
-        if bar is not None:
-            bar.update(n_steps - bar.n)
-        return n_steps
-
-    def _bad_command(self, u: Any, t: float, k: int) -> int:
-        u = np.asarray(u)
-        what = "a non-finite" if not np.isfinite(u).all() else "a float64-overflowing"
-        self.failure = (
-            f"{type(self.controller).__name__} returned {what} "
-            f"{plant_output(self.plant)} command at t = {t:.6g} s: {u}",
-            t,
-        )
-        return k
-
-
-class _References:
-    """The trajectory sampled ahead in blocks (``sample_many``): one ``Reference`` per step.
-
-    Sample ``k`` is the reference at ``t_k = k dt`` (``trajectory.sample(k * dt)``); its
-    ``x`` is a row of the log's ``x_des``, written here.
-    """
-
-    BLOCK = 256
-
-    def __init__(self, traj: Trajectory, dt: float, n: int, x_des: np.ndarray) -> None:
-        self.traj, self.dt, self.n, self.x_des = traj, dt, n, x_des
-        self.block: list[Reference] = []
-
-    def fill(self, k: int) -> tuple[list[Reference], int, int]:
-        """Sample ``t_k … t_k+BLOCK-1``: the references, ``k`` and the end index."""
-        end = min(k + self.BLOCK, self.n)
-        ref = sample_references(self.traj, np.arange(k, end) * self.dt, self.x_des.shape[1])
-        x = self.x_des[k:end]
-        x[:] = ref.x
-        new = tuple.__new__
-        self.block = [new(Reference, r) for r in zip(x, ref.xd, ref.xdd, strict=True)]
-        return self.block, k, end
-
-
 __all__ = [
     "MAX_SAMPLES",
     "MOTOR_SUBSTEP",
     "TORQUE_SUBSTEP",
+    "VIEWER_PERIOD",
     "Measurement",
     "PlantState",
     "default_substeps",

@@ -18,6 +18,16 @@ from .errors import ParameterError
 from .impulses import Impulses
 from .joint_physics import JointPhysics, dynamics_functions, no_physics
 from .motor import MotorArrays
+from .stepper_contact import (
+    StopPretest,
+    advance_hooked,
+    advance_locked,
+    clear_of_stops,
+    crossed_a_stop,
+    resting,
+)
+from .stepper_general import substep_general
+from .stepper_linear import buffer_slices, motor_coefficients, scheme_matrices
 
 MOTOR_SUBSTEP = 5e-4
 """Longest default physics substep [s] for voltage-driven plants (2 per 1 ms period).
@@ -49,8 +59,6 @@ def default_substeps(plant: object, dt: float) -> int:
     return max(1, math.ceil(dt / TORQUE_SUBSTEP - 1e-9))
 
 
-_ON_STOP = 1e-9  # [rad or m] a joint this close to its limit, at rest, sits on its stop
-
 INTEGRATORS = ("semi-implicit", "rk4")
 """Names accepted by ``integrator=``."""
 
@@ -81,6 +89,17 @@ class PlantState(NamedTuple):
 def is_additive(model: pin.Model) -> bool:
     """Is ``pin.integrate`` plain addition on every joint (revolute and prismatic only)?"""
     return all(j.shortname() in _ADDITIVE_JOINTS for j in model.joints[1:])
+
+
+def _check_rk4_substep(m: MotorArrays, h: float) -> None:
+    """RK4 is explicit in the current: stable only for ``h <= 2.5 L/R``."""
+    tau_e = float(np.min(m.inductance / m.resistance))
+    if h > 2.5 * tau_e:
+        raise ParameterError(
+            f"integrator='rk4' is explicit in the motor current and unstable for a "
+            f"substep h = {h:g} s > 2.5 L/R = {2.5 * tau_e:g} s; use more substeps or "
+            f"integrator='semi-implicit' (exact in the current)"
+        )
 
 
 def check_integrator(name: str) -> str:
@@ -133,40 +152,36 @@ class Stepper:
         ni = nv if motors is not None else 0
         self.nq, self.nv, self.ni = nq, nv, ni
         self.m = motors
+        if motors is not None and integrator == "rk4":
+            _check_rk4_substep(motors, h)
         self._damped = phys.has_damping
         self.nt = nv if (ni or self._damped) else 0  # a torque slot in the buffers
         self._friction = phys.has_friction
         self._friction_joints = np.flatnonzero(phys.friction > 0)
-        self._tau_c = np.zeros(nv)
+        self._tau_c = np.zeros(nv)  # the sliding friction -F sign(q̇_n) of a substep
         self.impulses = Impulses(phys, h, self.minv, self._tau_c)
         self._stops = phys.has_stops
         self._near_stop = False  # the last period ended close to a stop: go substep-wise
         self._clear = False  # the current state is provably clear of every stop
-        if self._stops:  # |q - mid| < half_in: farther than 2·_ON_STOP from both limits
-            mid, half = 0.5 * (phys.upper + phys.lower), 0.5 * (phys.upper - phys.lower)
-            self._stop_mid = mid
-            self._stop_half_in = half - (2.0 * _ON_STOP + 1e-12 * (1.0 + np.abs(mid) + half))
-            self._stop_gap = np.empty(len(phys.stop_q))
-            self._stop_inside = np.empty(len(phys.stop_q), dtype=bool)
-        if self.m is not None and integrator == "rk4":
-            tau_e = float(np.min(self.m.inductance / self.m.resistance))
-            if h > 2.5 * tau_e:
-                raise ParameterError(
-                    f"integrator='rk4' is explicit in the motor current and unstable for a "
-                    f"substep h = {h:g} s > 2.5 L/R = {2.5 * tau_e:g} s; use more substeps or "
-                    f"integrator='semi-implicit' (exact in the current)"
-                )
-        # buffer layout: q, v, i, qm, vm, tau, u, a (tau and u only with motors)
-        nt = self.nt
-        sizes = {"q": nq, "v": nv, "i": ni, "qm": nq, "vm": nv, "tau": nt, "u": nt, "a": nv}
-        self.sl: dict[str, slice] = {}
-        start = 0
-        for key, size in sizes.items():
-            self.sl[key] = slice(start, start + size)
-            start += size
-        self.nw = start
+        self._pretest = StopPretest(phys.lower, phys.upper)
+        self._allocate()
+        self._coef = None if motors is None else motor_coefficients(motors, h)  # fixed for h
+        self._fast = is_additive(model) and integrator == "semi-implicit" and self.fd is pin.aba
+        self._locked: dict[bytes, tuple[pin.Model, pin.Data]] = {}
+        self._limited = motors is not None and bool(np.isfinite(motors.max_current).any())
+        self._lockable = self._fast and self._stops and not self._friction and not self._limited
+        self.u = np.zeros(nv)
+        self._a_prev = np.zeros(nv)
+        self._primed = False
+        if self._fast:
+            self._build_matrices()
+
+    def _allocate(self) -> None:
+        """The two ping-pong buffers, their slot views and the fast loop's plans."""
+        self.sl, self.nw = buffer_slices(self.nq, self.nv, self.ni, self.nt)
         self.nout = self.sl["a"].start  # entries produced by G
-        self.ns = nq + nv + ni  # the physical state q, v, i
+        self.ns = self.nq + self.nv + self.ni  # the physical state q, v, i
+        self.a_slot = self.sl["a"]
         self.bufs = [np.zeros(self.nw), np.zeros(self.nw)]
         self.views = [self._views(b) for b in self.bufs]
         self._phys = [b[: self.ns] for b in self.bufs]
@@ -182,18 +197,21 @@ class Stepper:
             for c in (0, 1)
         ]
         self.cur = 0
-        self._coef = None if self.m is None else self._motor_coefficients()  # fixed for h
-        self._fast = is_additive(model) and integrator == "semi-implicit" and self.fd is pin.aba
-        self._locked: dict[bytes, tuple[pin.Model, pin.Data]] = {}
-        self._limited = self.m is not None and bool(np.isfinite(self.m.max_current).any())
-        self._lockable = self._fast and self._stops and not self._friction and not self._limited
-        self.u = np.zeros(nv)
-        self._a_prev = np.zeros(nv)
         self._saved = np.zeros(self.nw)
-        self._primed = False
-        self.a_slot = self.sl["a"]
-        if self._fast:
-            self._build_matrices()
+
+    def _build_matrices(self) -> None:
+        """``GT`` and ``TT`` for ``h`` (:func:`~taskspace.stepper_linear.scheme_matrices`)."""
+        damping = self.physics.damping if self._damped else None
+        self.GT, self.TT = scheme_matrices(self.sl, self.h, self.nv, self.m, self._coef, damping)
+        self._loop_constants = (
+            self.model,
+            self.data,
+            pin.aba,
+            np.dot,
+            self.GT,
+            self.a_slot,
+            self.substeps,
+        )
 
     def _views(self, b: np.ndarray) -> tuple[np.ndarray, ...]:
         s = self.sl
@@ -206,70 +224,6 @@ class Stepper:
             b[s["tau"]],
             b[s["u"]],
             b[: self.nout],
-        )
-
-    # ------------------------------------------------------------------ linear part
-    def _motor_coefficients(self) -> tuple[np.ndarray, ...]:
-        """``E = e^{-hR/L}``, ``F`` = mean of ``e^{-Rt/L}`` over the substep, gains."""
-        assert self.m is not None
-        m, h = self.m, self.h
-        lam_h = h * m.resistance / m.inductance
-        E = np.exp(-lam_h)
-        F = -np.expm1(-lam_h) / lam_h
-        # τ = Kt F i - (Kt (1-F) Kv / R + D) v_m + Kt (1-F) / R u
-        tau_i = m.torque_gain * F
-        tau_v = -(m.torque_gain * (1.0 - F) * m.back_emf_gain / m.resistance + m.reflected_friction)
-        tau_u = m.torque_gain * (1.0 - F) / m.resistance
-        return E, F, tau_i, tau_v, tau_u
-
-    def _build_matrices(self) -> None:
-        """``G`` (stored transposed, for ``w @ GT``) and ``TT`` (``τ = w @ TT``), for h."""
-        s, h, nv = self.sl, self.h, self.nv
-        eye = np.eye(nv)
-        G = np.zeros((self.nout, self.nw))
-        G[s["q"], s["q"]] = eye
-        G[s["q"], s["v"]] = h * eye
-        G[s["q"], s["a"]] = 0.5 * h * h * eye
-        G[s["v"], s["v"]] = eye
-        G[s["v"], s["a"]] = h * eye
-        G[s["qm"]] = G[s["q"]] + 0.5 * h * G[s["v"]]
-        G[s["vm"]] = G[s["v"]]
-        G[s["vm"], s["a"]] += 0.5 * h * eye
-        TT = np.zeros((self.nw, nv))  # τ of a buffer = w @ TT (motors or damping)
-        if self.m is None and self._damped:  # τ = u - D q̇ (trapezoidal, see joint_physics)
-            D = np.diag(self.physics.damping)
-            G[s["u"], s["u"]] = eye
-            G[s["tau"]] = -D @ G[s["v"]]
-            G[s["tau"], s["u"]] += eye
-            TT[s["v"]] = -D
-            TT[s["u"]] = eye
-        if self.m is not None:
-            m = self.m
-            assert self._coef is not None
-            E, _, tau_i, tau_v, tau_u = self._coef
-            G[s["i"], s["i"]] = np.diag(E)
-            G[s["i"], s["vm"]] = np.diag(-(1.0 - E) * m.back_emf_gain / m.resistance)
-            G[s["i"], s["u"]] = np.diag((1.0 - E) / m.resistance)
-            G[s["u"], s["u"]] = eye  # the held input is carried to the next substep
-            G[s["tau"]] = tau_i[:, None] * G[s["i"]] + tau_v[:, None] * G[s["vm"]]
-            G[s["tau"], s["u"]] += np.diag(tau_u)
-            TT[s["i"]] = np.diag(tau_i)
-            TT[s["vm"]] = np.diag(tau_v)
-            TT[s["u"]] = np.diag(tau_u)
-            if self._damped:
-                D = np.diag(self.physics.damping)
-                G[s["tau"]] -= D @ G[s["v"]]
-                TT[s["v"]] = -D
-        self.GT = np.ascontiguousarray(G.T)
-        self.TT = TT
-        self._loop_constants = (
-            self.model,
-            self.data,
-            pin.aba,
-            np.dot,
-            self.GT,
-            self.a_slot,
-            self.substeps,
         )
 
     # ------------------------------------------------------------------ state i/o
@@ -357,133 +311,25 @@ class Stepper:
             return self._advance_hooked(u)
         return self._phys[self.cur]
 
+    # the contact periods and stop tests live in stepper_contact, the general substep in
+    # stepper_general; these methods keep the stepper's own names for them
     def _clear_of_stops(self) -> bool:
-        """Is every joint farther than ``2 _ON_STOP`` from both its limits?
-
-        A cheap exact pre-test: then no joint has crossed a stop (:meth:`_crossed_a_stop`)
-        or sits on one (:meth:`_resting`), whatever the rounding of ``|q - mid|``, which the
-        margin's ``1e-12 (1 + |mid| + half)`` covers many times over.
-        """
-        q, gap = self.views[self.cur][0], self._stop_gap
-        np.subtract(
-            q if self.impulses._all_stops else q[self.physics.stop_q], self._stop_mid, out=gap
-        )
-        np.abs(gap, out=gap)
-        return bool(np.less(gap, self._stop_half_in, out=self._stop_inside).all())
+        return clear_of_stops(self)
 
     def _resting(self) -> np.ndarray | None:
-        """Stops (a mask over ``physics.stop_*``) whose joint sits on its limit at rest."""
-        p, (q, v) = self.physics, self.views[self.cur][:2]
-        qs, vs = q[p.stop_q], v[p.stop_v]
-        mask = (vs == 0.0) & ((qs >= p.upper - _ON_STOP) | (qs <= p.lower + _ON_STOP))
-        return mask if mask.any() else None
-
-    def _advance_locked(self, u: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        """A period with the joints resting on their stops held there (a resting contact).
-
-        The fast scheme runs on a copy of the model whose resting joints carry a huge
-        armature ``A`` (1e9 × the largest ``M_ii``): they stay put to ~1e-9 and the others
-        move as with those joints locked. The sign of a held joint's tiny drift is the sign
-        of the force on it: outwards, the stop holds (the joint is put back at rest where it
-        was); inwards, the joint leaves its stop, and, as when another joint crosses a stop,
-        the period is redone substep by substep with the impulses (:meth:`_advance_hooked`),
-        so the joint leaves at the right substep.
-        """
-        p, cur0 = self.physics, self.cur
-        self._saved[:] = self.bufs[cur0]
-        model, data = self._locked_model(mask)
-        self._advance_fast(u, model, data)
-        w, (q, v, _, qm, vm, tau, _, _) = self.bufs[self.cur], self.views[self.cur]
-        qs = q[p.stop_q]
-        vs = v[p.stop_v]
-        on_up = mask & (qs >= p.upper - _ON_STOP) & (vs >= 0.0)
-        on_low = mask & (qs <= p.lower + _ON_STOP) & (vs <= 0.0)
-        held = on_up | on_low
-        crossed = ((qs > p.upper) | (qs < p.lower)) & ~mask
-        if crossed.any() or (mask & ~held).any():  # a stop hit, or a held joint released
-            self.cur = cur0
-            self.bufs[cur0][:] = self._saved
-            return self._advance_hooked(u)
-        if held.any():  # pushed outwards: back where it rested (never moved inwards)
-            iq, iv = p.stop_q[held], p.stop_v[held]
-            q[iq] = qm[iq] = self._saved[self.sl["q"]][iq]
-            v[iv] = vm[iv] = 0.0
-        if self.nt:
-            np.dot(w, self.TT, tau)
-        self._near_stop = True
-        return self._phys[self.cur]
-
-    def _locked_model(self, mask: np.ndarray) -> tuple[pin.Model, pin.Data]:
-        key = mask.tobytes()
-        if key not in self._locked:
-            model = self.model.copy()
-            scale = float(np.max(np.diag(pin.crba(model, self.data, self.q))))
-            armature = np.asarray(model.armature, dtype=float).copy()
-            armature[self.physics.stop_v[mask]] += 1e9 * max(scale, 1e-12)
-            model.armature = armature
-            self._locked[key] = (model, model.createData())
-        return self._locked[key]
+        return resting(self)
 
     def _crossed_a_stop(self) -> bool:
-        p, q = self.physics, self.views[self.cur][0]
-        qs = q[p.stop_q]
-        return bool((qs > p.upper).any() or (qs < p.lower).any())
+        return crossed_a_stop(self)
+
+    def _advance_locked(self, u: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        return advance_locked(self, u, mask)
 
     def _advance_hooked(self, u: np.ndarray) -> np.ndarray:
-        """The fast scheme one substep at a time, with the friction and stop impulses.
+        return advance_hooked(self, u)
 
-        Used for a period that a plain fast pass would end beyond a stop, while a joint
-        stays near a stop, and for arms with Coulomb friction. The sliding friction
-        ``-F sign(q̇_n)`` is added to the substep's torque; where a frictional joint is
-        stuck or would reverse, or a joint would cross a stop, the velocity after the
-        substep is replaced by :func:`~taskspace.impulses.project_velocities`' and
-        the acceleration slot by ``(q̇_{n+1} - q̇_n)/h``, so ``G`` carries on consistently
-        (``q_{n+1} = q_n + (h/2)(q̇_n + q̇_{n+1})``).
-        """
-        cur, h, n = self.cur, self.h, self.substeps
-        model, data, GT, TT, a_slot = self.model, self.data, self.GT, self.TT, self.a_slot
-        friction, tau_c = self.physics.friction, self._tau_c
-        needed, velocity = self.impulses.needed, self.impulses.velocity
-        if self.nt:
-            self.views[cur][6][:] = u
-            np.dot(self.bufs[cur], TT, self.views[cur][5])
-        for _ in range(n):
-            w, (q, v, _, qm, vm, tau, _, _) = self.bufs[cur], self.views[cur]
-            tau_in = tau if self.nt else u
-            if self._friction:
-                np.multiply(-friction, np.sign(v), out=tau_c)
-                tau_in = tau_in + tau_c
-            a = pin.aba(model, data, qm, vm, tau_in)
-            v_next = v + h * a
-            impulse = needed(q, v, v_next)
-            if impulse:
-                a_smooth = a
-                v_new = velocity(model, data, qm, q, v, v_next)
-                a = (v_new - v) * (1.0 / h)
-            w[a_slot] = a
-            cur ^= 1
-            nxt, head = self.bufs[cur], self.views[cur][7]
-            np.dot(w, GT, head)
-            if impulse:
-                # the next midpoint velocity extrapolates the smooth acceleration (not the
-                # impulse's), zero for a joint the impulses stopped
-                self.views[cur][4][:] = v_new + (0.5 * h) * np.where(v_new == 0.0, 0.0, a_smooth)
-                if self.m is not None:
-                    np.dot(nxt, TT, self.views[cur][5])
-                if self.m is None and not v.any() and not v_new.any():
-                    break  # held still under a held torque: the other substeps are this one
-            if self._limited:
-                assert self.m is not None
-                i = self.views[cur][2]
-                np.clip(i, -self.m.max_current, self.m.max_current, out=i)
-                np.dot(nxt, TT, self.views[cur][5])
-        self.cur = cur
-        if self._stops:
-            p, (q, v) = self.physics, self.views[cur][:2]
-            margin = np.abs(v[p.stop_v]) * (2.0 * h * n) + 1e-6
-            qs = q[p.stop_q]
-            self._near_stop = bool((qs > p.upper - margin).any() or (qs < p.lower + margin).any())
-        return self._phys[cur]
+    def _substep_general(self) -> None:
+        substep_general(self)
 
     def _advance_fast(
         self, u: np.ndarray, model: pin.Model | None = None, data: pin.Data | None = None
@@ -525,76 +371,6 @@ class Stepper:
             np.minimum(np.maximum(i, -imax, out=i), imax, out=i)
             dot(self.bufs[cur], TT, out=tau)
         self.cur = cur
-
-    def _derivative(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> tuple[np.ndarray, ...]:
-        """RK4's right-hand side (damping explicit, sliding friction held over the substep)."""
-        tau = self._tau_c - self.physics.damping * v
-        if self.m is None:
-            a = self.fd(self.model, self.data, q, v, self.u + tau)
-            return v, a, i
-        m = self.m
-        tau += m.torque(i, v)
-        a = self.fd(self.model, self.data, q, v, tau)
-        di = m.di_dt(self.u, i, v)
-        return v, a, di
-
-    def _substep_general(self) -> None:
-        """One substep on any joints (``pin.integrate``), with friction and stops.
-
-        The smooth step (the default scheme or RK4, with the sliding friction
-        ``-F sign(q̇_n)`` as a torque) gives ``v_free``. If a frictional joint is stuck or
-        would reverse, or a joint would cross a stop, the friction and stop impulses are
-        found instead (:func:`~taskspace.impulses.project_velocities`) and the
-        position follows the trapezoidal rule with the corrected velocity.
-        """
-        q, v, i = self.views[self.cur][:3]
-        h, model = self.h, self.model
-        tau_c = self._tau_c
-        if len(self._friction_joints):
-            np.multiply(-self.physics.friction, np.sign(v), out=tau_c)
-        q_old, v_old = q.copy(), v.copy()
-        if self.integrator == "rk4":
-            self._substep_rk4(q, v, i)
-            q_at, a = q_old, None
-        else:
-            q_at = qm = pin.integrate(model, q, 0.5 * h * v)
-            vm = v + 0.5 * h * self._a_prev
-            tau = tau_c - self.physics.damping * v
-            if self.m is None:
-                tau += self.u
-            else:
-                assert self._coef is not None
-                E, _, tau_i, tau_v, tau_u = self._coef
-                tau += tau_i * i + tau_v * vm + tau_u * self.u
-                m = self.m
-                i[:] = E * i + (1.0 - E) * (self.u - m.back_emf_gain * vm) / m.resistance
-            a = self.fd(model, self.data, qm, vm, tau)
-            v[:] = v + h * a
-            q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
-            self._a_prev[:] = a
-        if self.impulses.needed(q_old, v_old, v):
-            v[:] = self.impulses.velocity(model, self.data, q_at, q_old, v_old, v.copy())
-            q[:] = pin.integrate(model, q_old, 0.5 * h * (v_old + v))
-        if self._limited:
-            assert self.m is not None
-            np.clip(i, -self.m.max_current, self.m.max_current, out=i)
-
-    def _substep_rk4(self, q: np.ndarray, v: np.ndarray, i: np.ndarray) -> None:
-        h, model = self.h, self.model
-        k1 = self._derivative(q, v, i)
-        k2 = self._derivative(
-            pin.integrate(model, q, 0.5 * h * k1[0]), v + 0.5 * h * k1[1], i + 0.5 * h * k1[2]
-        )
-        k3 = self._derivative(
-            pin.integrate(model, q, 0.5 * h * k2[0]), v + 0.5 * h * k2[1], i + 0.5 * h * k2[2]
-        )
-        k4 = self._derivative(pin.integrate(model, q, h * k3[0]), v + h * k3[1], i + h * k3[2])
-        dq, dv, di = (
-            (a + 2.0 * b + 2.0 * c + d) / 6.0 for a, b, c, d in zip(k1, k2, k3, k4, strict=True)
-        )
-        q[:] = pin.integrate(model, q, h * dq)
-        v += h * dv
-        i += h * di
 
 
 __all__ = [

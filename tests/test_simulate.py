@@ -434,3 +434,26 @@ def test_non_finite_command_at_the_last_instant(arm: ts.Arm) -> None:
     ) as info:
         ts.simulate(ts.Plant(arm), ctrl, np.zeros(2), 0.01, q0=[0.3, 0.5])
     assert len(info.value.result) == 11
+
+
+@pytest.mark.parametrize("task", ["pose", "position"])
+def test_one_kinematic_pass_logs_the_arms_own_task_position(task: str) -> None:
+    """x logged from the Jacobian's pass equals arm.task_position(q) bit for bit, and the
+    task error equals arm.task_difference row by row (pose rows without re-validation)."""
+    arm = ts.Arm.from_example("panda", task=task)
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.6, 0.8])
+    x0 = arm.task_position(q0)
+    target = x0.copy()
+    target[:3] += [0.02, -0.01, 0.01]
+    if task == "pose":
+        target[3:] += [0.05, -0.03, 0.02]
+    pid = ts.gains.suggest(arm, "transpose")
+    ctrl = ts.TaskSpaceController(arm, pid, mapping="transpose", joint_damping=2.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        res = ts.simulate(ts.Plant(arm), ctrl, target, 0.05, q0=q0, substeps=2)
+    x = np.array([arm.task_position(q) for q in res.q])
+    assert np.array_equal(res.x, x)
+    error = np.array([arm.task_difference(a, b) for a, b in zip(res.x_des, res.x, strict=True)])
+    assert np.array_equal(res.error, error)
+    assert np.abs(res.error).max() > 0.01  # a real error, not a zero that always matches
