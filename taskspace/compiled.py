@@ -100,7 +100,7 @@ _REFERENCE = {
     ),
     "stepper": (
         "Stepper.__init__",
-        "Stepper._motor_coefficients",
+        "Stepper._allocate",
         "Stepper._build_matrices",
         "Stepper.set_state",
         "Stepper._prime",
@@ -109,6 +109,14 @@ _REFERENCE = {
         "Stepper._resting",
         "Stepper._crossed_a_stop",
         "Stepper._advance_fast",
+    ),
+    "stepper_linear": ("motor_coefficients", "buffer_slices", "scheme_matrices", "_motor_rows"),
+    "stepper_contact": (
+        "StopPretest.__init__",
+        "StopPretest.clear",
+        "clear_of_stops",
+        "resting",
+        "crossed_a_stop",
     ),
 }
 """The Python code whose every step the C++ loop reproduces: module -> qualified names."""
@@ -255,16 +263,18 @@ def run_loop(run: _Run, n_steps: int, loop: str, integrator: str) -> tuple[int, 
             )
         return run.loop(n_steps), {"kind": "python", "reason": reason}
     assert module is not None
+    ctrl = run.controller
+    assert isinstance(ctrl, TaskSpaceController)  # why_not_compiled checked its exact type
     try:
         refs = _sample(run, n_steps)
     except TaskspaceError:  # the Python loop raises the same error at the same block
         return run.loop(n_steps), {"kind": "python", "reason": "the trajectory failed to sample"}
-    out = module.run(_plant_config(run), _controller_config(run.controller), refs)
+    out = module.run(_plant_config(run), _controller_config(ctrl), refs)
     if out["handover"]:
         why = f"handed over at t = {out['time']:.6g} s: {out['reason']}; rerun by the Python loop"
         return run.loop(n_steps), {"kind": "python", "reason": why}
     _fill_log(run, out, refs, n_steps)
-    _sync_controller(run.controller, out, n_steps + 1)
+    _sync_controller(ctrl, out, n_steps + 1)
     return n_steps, {"kind": "compiled", "reason": "the built-in controller and plant"}
 
 
