@@ -10,6 +10,7 @@ from abc import ABC, abstractmethod
 from typing import Any, NamedTuple, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import positive, real
 from ..errors import TrajectoryError
@@ -39,11 +40,11 @@ class Reference(NamedTuple):
     xdd: np.ndarray
 
 
-def _time(t: Any) -> float:
+def _time(t: float) -> float:
     return real("time t [s]", t, error=TrajectoryError)
 
 
-def _times(ts: Any) -> np.ndarray:
+def _times(ts: ArrayLike) -> np.ndarray:
     try:
         arr = np.asarray(ts, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as err:
@@ -53,7 +54,7 @@ def _times(ts: Any) -> np.ndarray:
     return arr
 
 
-def _positive(name: str, value: Any, owner: str) -> float:
+def _positive(name: str, value: float, owner: str) -> float:
     return positive(f"{owner}: {name}", value, error=TrajectoryError)
 
 
@@ -76,7 +77,7 @@ class Trajectory(ABC):
     def sample(self, t: float) -> Reference:
         """Return the reference at time ``t`` [s] as three ``(dim,)`` arrays."""
 
-    def sample_many(self, ts: Any) -> Reference:
+    def sample_many(self, ts: ArrayLike) -> Reference:
         """Return the reference at the times ``ts`` [s] as three ``(N, dim)`` arrays.
 
         The base implementation loops over :meth:`sample`; subclasses vectorise it.
@@ -160,7 +161,7 @@ class Fixed(Trajectory):
         _time(t)
         return Reference(self.x, self._zero, self._zero)
 
-    def sample_many(self, ts: Any) -> Reference:
+    def sample_many(self, ts: ArrayLike) -> Reference:
         n = _times(ts).shape[0]
         zero = np.zeros((n, self.dim))
         return Reference(np.tile(self.x, (n, 1)), zero, zero.copy())

@@ -6,6 +6,7 @@ import math
 from typing import Any, Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .._validation import as_vector
 from ..errors import TrajectoryError
@@ -139,7 +140,7 @@ class PaperTwoLink(Trajectory):
             np.array([a_r * c - a_t * s, a_r * s + a_t * c]),
         )
 
-    def sample_many(self, ts: Any) -> Reference:
+    def sample_many(self, ts: ArrayLike) -> Reference:
         r, rd, rdd, th, thd, thdd = self._polar(_times(ts))
         c, s = np.cos(th), np.sin(th)
         a_r, a_t = rdd - r * thd * thd, r * thdd + 2.0 * rd * thd
@@ -149,7 +150,7 @@ class PaperTwoLink(Trajectory):
             np.column_stack([a_r * c - a_t * s, a_r * s + a_t * c]),
         )
 
-    def det_j(self, ts: Any, elbow: Elbow = "down") -> np.ndarray:
+    def det_j(self, ts: ArrayLike, elbow: Elbow = "down") -> np.ndarray:
         """``det J`` [m²] (eq. 13) along the path at times ``ts`` [s], elbow-down (> 0) or up."""
         r = self._polar(_times(ts))[0]
         l1, l2 = self.l1, self.l2

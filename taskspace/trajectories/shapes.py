@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from .._validation import as_matrix, as_vector
@@ -73,7 +74,7 @@ class MinJerk(Trajectory):
             x[self._ang] = pin.log3(pin.exp3(s * self._delta[self._ang]) @ R0)
         return Reference(x, sd * self._delta, sdd * self._delta)
 
-    def sample_many(self, ts: Any) -> Reference:
+    def sample_many(self, ts: ArrayLike) -> Reference:
         s, sd, sdd = min_jerk_profile(_times(ts), self._T)
         d = self._delta
         x = self.start + np.outer(s, d)
@@ -254,7 +255,7 @@ class Circle(Trajectory):
             self._turn(x[None], xd[None], xdd[None])
         return Reference(x, xd, xdd)
 
-    def sample_many(self, ts: Any) -> Reference:
+    def sample_many(self, ts: ArrayLike) -> Reference:
         phi, phid, phidd = self._angle(_times(ts))
         c, s = np.cos(phi)[:, None], np.sin(phi)[:, None]
         R = self.radius

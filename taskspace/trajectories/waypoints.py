@@ -7,6 +7,7 @@ from bisect import bisect_right
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from .._validation import as_matrix, as_vector
@@ -53,7 +54,7 @@ class Waypoints(Trajectory):
         three of 6-D points).
     """
 
-    def __init__(self, points: Any, times: Any, *, orientation: bool | None = None) -> None:
+    def __init__(self, points: Any, times: ArrayLike, *, orientation: bool | None = None) -> None:
         from scipy.interpolate import make_interp_spline
 
         self.points = as_matrix("Waypoints points", task_points("Waypoints points", points))
@@ -128,7 +129,7 @@ class Waypoints(Trajectory):
         ref = self._on_so3(x[None], xd[None], xdd[None])
         return Reference(ref.x[0], ref.xd[0], ref.xdd[0])
 
-    def sample_many(self, ts: Any) -> Reference:
+    def sample_many(self, ts: ArrayLike) -> Reference:
         t = np.clip(_times(ts), self.times[0], self.times[-1])
         i = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self._knots) - 2)
         P = self._powers(t - self.times[i])  # (3, 6, N)
