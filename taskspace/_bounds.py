@@ -11,11 +11,15 @@ not a 29 TiB allocation or numpy's "maximum allowed dimension exceeded".
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, TypeVar
 
 import numpy as np
 
 from .errors import ParameterError, TaskspaceError, TrajectoryError
+
+if TYPE_CHECKING:
+    from .plants.base import PlantProtocol
+    from .trajectories import Reference, Trajectory
 
 MAX_SAMPLES = 2_000_000
 """Default most samples one ``simulate`` call logs (``duration / dt + 1``): 33 min at 1 kHz,
@@ -37,7 +41,9 @@ def allocate(make: Callable[[], _T], samples: int) -> _T:
         ) from None
 
 
-def check_run_size(plant: Any, n_steps: int, substeps: int, max_samples: Any) -> None:
+def check_run_size(
+    plant: PlantProtocol, n_steps: int, substeps: int, max_samples: int | None
+) -> None:
     """Refuse a run whose log or substep count is unbounded (ParameterError)."""
     limit = MAX_SAMPLES if max_samples is None else max_samples
     if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 2:
@@ -59,7 +65,7 @@ def check_run_size(plant: Any, n_steps: int, substeps: int, max_samples: Any) ->
         )
 
 
-def sample_references(traj: Any, times: np.ndarray, dim: int) -> Any:
+def sample_references(traj: Trajectory, times: np.ndarray, dim: int) -> Reference:
     """``traj.sample_many(times)``, checked: three finite (N, dim) arrays (TrajectoryError).
 
     A trajectory that raises a non-taskspace error, returns the wrong shape or NaN/Inf is

@@ -9,14 +9,18 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._typing import JsonDict
 from .errors import LimitWarning, SimulationWarning
 from .joints import joint_layout
 from .limits import EFFORT, POSITION, VELOCITY, JointLimits
 from .result import Result
+
+if TYPE_CHECKING:
+    from .plants.base import PlantProtocol
 
 SATURATION_WARNING_TIME = 0.1
 """Total time [s] at the voltage limit from which a run warns (shorter transients are routine)."""
@@ -81,11 +85,15 @@ def dropout_message(x_measured: np.ndarray, t: np.ndarray, dt: float) -> str | N
     )
 
 
-def run_meta(plant: Any, raised: Any, failure: Any) -> dict[str, Any]:
+def run_meta(
+    plant: PlantProtocol,
+    raised: tuple[BaseException, float] | None,
+    failure: tuple[str, float] | None,
+) -> JsonDict:
     """``meta`` entries for the verdict: URDF limits, joint layout, where the run stopped."""
     arm = plant.arm
     ma = plant.motor_arrays
-    stopped: dict[str, Any] | None = None
+    stopped: JsonDict | None = None
     if raised is not None:
         err, time = raised
         stopped = {
@@ -104,7 +112,7 @@ def run_meta(plant: Any, raised: Any, failure: Any) -> dict[str, Any]:
     }
 
 
-def condition_meta(condition: np.ndarray, dt: float) -> dict[str, Any]:
+def condition_meta(condition: np.ndarray, dt: float) -> JsonDict:
     """Largest condition number σ_max/σ_min of the true arm's J over the run and its time."""
     finite = np.where(np.isnan(condition), -1.0, condition)
     if finite.size == 0 or finite.max() < 0:
