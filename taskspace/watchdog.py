@@ -49,7 +49,7 @@ class Watchdog(Controller):
     Parameters
     ----------
     controller :
-        Any controller (``reset`` / ``step``).
+        The wrapped :class:`~taskspace.Controller` (any object with ``reset`` / ``step``).
     max_age :
         Oldest acceptable measurement [s], e.g. ``2 * dt``.
     clock :
