@@ -48,6 +48,10 @@ _AbaArgs = tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, np.ndarray, np.nda
 """A run's ``(model, data, q_m, v_m, τ, q̈-slot)`` views into one of the batch buffers."""
 
 
+_KinArgs = tuple[pin.Model, pin.Data, int, np.ndarray, pin.Model, pin.Data, int, np.ndarray]
+"""A run's true-arm (model, data, frame, Jacobian block), model-arm (model, data, frame), q row."""
+
+
 class BatchPlant:
     """The steppers of N runs, their fast scheme stepped together (module docstring)."""
 
@@ -188,13 +192,26 @@ class LockStep:
         self.live = list(range(n))
         self.same_traj = all(s.traj is s0.traj for s in setups)
         self.index = arm.rows.index
-        self.kin_args = []
+        self.Q = np.zeros((n, self.nq))
+        self.P = np.zeros((n, 3))
+        self.J6 = np.zeros((n, 6, self.nv))
+        self.kin_args: list[_KinArgs] = []
         for p, s, c in zip(plants, setups, controllers, strict=True):
             J6 = s.log.kinematics.frame_jacobians
             blocks = J6[:, :, 0] if self.nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
             pa, ca = p.arm, c.arm
+            q_row = self.Q[len(self.kin_args)]
             self.kin_args.append(
-                (pa.model, pa.model.createData(), pa.ee_id, blocks, ca.model, ca.data, ca.ee_id)
+                (
+                    pa.model,
+                    pa.model.createData(),
+                    pa.ee_id,
+                    blocks,
+                    ca.model,
+                    ca.data,
+                    ca.ee_id,
+                    q_row,
+                )
             )
 
     def _rebind_logs(self) -> None:
@@ -273,22 +290,24 @@ class LockStep:
                 kin._reduce(k)
                 kin.start = k
             j = 0
-        jac, place, lwa, X, JC = (
+        jac, place, lwa, P, J6 = (
             pin.computeFrameJacobian,
             pin.updateFramePlacement,
             _LWA,
-            self.X,
-            self.ctrl.J,
+            self.P,
+            self.J6,
         )
-        index, rows = self.index, self.ctrl.rows
+        self.Q[:] = Q  # each run's q: a fixed row view (no view made per run and step)
         for i in self.live:
-            model, data, frame, blocks, cm, cd, ce = self.kin_args[i]
-            q = Q[i]
+            model, data, frame, blocks, cm, cd, ce, q = self.kin_args[i]
             blocks[j] = jac(model, data, q, frame, lwa)
-            X[i] = place(model, data, frame).translation[index]
+            P[i] = place(model, data, frame).translation
             if controller_too:
-                JC[i] = jac(cm, cd, q, ce, lwa)[rows]
-        self.XL[k] = X
+                J6[i] = jac(cm, cd, q, ce, lwa)
+        self.X[:] = P[:, self.index]
+        if controller_too:
+            self.ctrl.J[:] = J6[:, self.ctrl.rows]
+        self.XL[k] = self.X
 
     def _sense(
         self,

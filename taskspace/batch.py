@@ -18,7 +18,11 @@ scheme and stops, the kind of gains and mapping, the limits); each group is one
 lock-step batch. Any other run — a custom controller or plant, the operational-space
 mapping, a null-space posture, a pose task, back-calculation anti-windup, a motor current
 limit in the controller — is simulated on its own by :func:`~taskspace.simulate`, and
-:attr:`BatchResults.reasons` says why. Either way the result is the same.
+:attr:`BatchResults.reasons` says why. Either way the result is the same: that of the
+Python loop (``simulate(..., loop="python")``; with the compiled extension installed,
+``loop="auto"`` may take the compiled loop, equal to it to 1e-12). ``meta["loop"]`` of
+a lock-step run says ``{"kind": "lockstep", ...}``; every other field of the result is the
+serial one.
 """
 
 from __future__ import annotations
@@ -361,8 +365,12 @@ def _run_group(
     group_plants = [cast(Plant, plants[i]) for i in idx]  # lockstep_reason checked the types
     group_ctrls = [cast(TaskSpaceController, controllers[i]) for i in idx]
     ends = LockStep(group_plants, group_ctrls, setups).run()
+    record = {
+        "kind": "lockstep",
+        "reason": f"simulate_batch stepped {len(idx)} runs together, bit for bit the Python loop",
+    }
     for i, setup, end in zip(idx, setups, ends, strict=True):
-        out[i] = _finish(plants[i], controllers[i], setup, end, integrator, i, n)
+        out[i] = _finish(plants[i], controllers[i], setup, end, (integrator, record), i, n)
 
 
 def _finish(
@@ -370,10 +378,11 @@ def _finish(
     controller: Controller,
     setup: RunSetup,
     end: RunEnd,
-    integrator: str,
+    how: tuple[str, dict[str, str]],
     i: int,
     n: int,
 ) -> Result | TaskspaceError:
+    integrator, record = how
     try:
         return finish_run(
             plant,
@@ -387,6 +396,7 @@ def _finish(
             duration=setup.duration,
             substeps=setup.substeps,
             integrator=integrator,
+            loop=record,
         )
     except TaskspaceError as err:
         return _noted(err, i, n)

@@ -95,10 +95,12 @@ def _same(a: ts.Result, b: ts.Result) -> None:
     for f in FIELDS:
         x, y = getattr(a, f), getattr(b, f)
         assert np.array_equal(x, y, equal_nan=True), (f, np.nanmax(np.abs(x - y)))
-    # the serial run records which loop it took (meta["loop"]); a lock-step row has no record
-    assert {k: v for k, v in a.meta.items() if k != "loop"} == {
-        k: v for k, v in b.meta.items() if k != "loop"
-    }
+    # meta["loop"] records which loop ran: the serial reference the Python loop, a batch
+    # run the lock-step batch (or the Python loop when it was simulated on its own)
+    ma, mb = dict(a.meta), dict(b.meta)
+    assert ma.pop("loop")["kind"] == "python"
+    assert mb.pop("loop")["kind"] in ("lockstep", "python")
+    assert ma == mb
 
 
 def _check(serial: list[object], batch: ts.BatchResults) -> None:
@@ -327,9 +329,18 @@ def _physics(rows: Sequence[dict[str, object]]) -> list[dict[str, object]]:
 
 
 @pytest.mark.filterwarnings("ignore::taskspace.errors.SimulationWarning")
-def test_sweep_rows_from_lockstep_batches_equal_run_spec_rows() -> None:
+def test_sweep_rows_from_lockstep_batches_equal_run_spec_rows(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import functools
+
+    from taskspace.studies import sweep_run
     from taskspace.studies.sweep_batch import run_specs
     from taskspace.studies.sweep_run import run_spec
+
+    # the reference: one run at a time on the Python loop (the compiled one, where it is
+    # installed, is equal to it to 1e-12, not bit for bit)
+    monkeypatch.setattr(sweep_run, "simulate", functools.partial(ts.simulate, loop="python"))
 
     specs = ts.sweep_grid(
         mapping=["transpose", "inverse"], link_error=[0.0, 0.05], seed=[0, 1], duration=0.1
