@@ -112,13 +112,15 @@ def _same_meta(a: Any, b: Any) -> None:
         assert a == b
 
 
-def _two_link(mapping: str, motors: bool, **ctrl_kw: Any) -> Any:
+def _two_link(mapping: str, motors: bool, nominal: Any = None, **ctrl_kw: Any) -> Any:
+    """The two-link arm on the paper's path; ``nominal``: the controller's motor models."""
+
     def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
         arm = _arm("two_link")
         m = [ts.DCMotor.paper_default()] * 2 if motors else None
         plant = ts.Plant(arm, motors=m)
         pid = ctrl_kw.pop("pid", None) or ts.PID(400.0, 200.0, 40.0)
-        ctrl = ts.TaskSpaceController(arm, pid, mapping, **ctrl_kw)
+        ctrl = ts.TaskSpaceController(arm, pid, mapping, motors=nominal, **ctrl_kw)
         ctrl_kw["pid"] = pid
         return plant, ctrl, paper_two_link(1.0, 0.5, 2.0)
 
@@ -149,6 +151,20 @@ def test_pmdc_plant_with_saturated_voltages_equals_python_loop(
     fast, slow = _both(make, 0.3, q0=q0)
     _assert_equal(fast, slow)
     assert np.any(np.abs(fast.voltage) >= 40.0 * (1 - 1e-12))  # the rail was hit: anti-windup
+
+
+@needs_ext
+def test_nominal_current_limit_and_transpose_back_calculation_equal_python_loop() -> None:
+    """The controller's motor models clip the current (ratio) and Jᵀ maps Δτ back by lstsq."""
+    import dataclasses
+
+    limited = [dataclasses.replace(ts.DCMotor.paper_default(), max_current=2.0)] * 2
+    pid = ts.PID(2000.0, 10000.0, 100.0, anti_windup="back_calculation")
+    q0 = paper_two_link_start_q(1.0, 0.5) + np.array([0.2, -0.3])
+    make = _two_link("transpose", True, pid=pid, limits=False, nominal=limited)
+    fast, slow = _both(make, 0.3, q0=q0)
+    _assert_equal(fast, slow)
+    assert 1.9 < np.abs(fast.current).max() < 2.1  # held near the 2 A the models allow
 
 
 def _panda(mapping: str, limits: Any = True) -> Any:

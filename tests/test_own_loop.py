@@ -50,7 +50,13 @@ def test_ten_seconds_at_1khz_against_a_threaded_robot_equal_simulate(ur5: ts.Arm
     pid = ts.gains.suggest(ur5, "transpose", dt=dt)
     traj = circle(ur5)
     sim = ts.simulate(
-        ts.Plant(ur5), ts.TaskSpaceController(ur5, pid), traj, duration, dt, q0=Q0_UR5
+        ts.Plant(ur5),
+        ts.TaskSpaceController(ur5, pid),
+        traj,
+        duration,
+        dt,
+        q0=Q0_UR5,
+        loop="python",  # bit for bit: the Python loop (the compiled one agrees to 1e-12)
     )
     ctrl = ts.TaskSpaceController(ur5, pid)
     ctrl.reset(output="torque")  # no plant
@@ -70,7 +76,13 @@ def test_voltage_output_with_motors_and_no_plant() -> None:
     pid = ts.PID(kp=400.0, ki=100.0, kd=40.0)
     target, q0, dt, n = np.array([1.0, 0.6]), np.array([0.3, 0.9]), 1e-3, 300
     sim = ts.simulate(
-        ts.Plant(arm, motors), ts.TaskSpaceController(arm, pid), target, n * dt, dt, q0=q0
+        ts.Plant(arm, motors),
+        ts.TaskSpaceController(arm, pid),
+        target,
+        n * dt,
+        dt,
+        q0=q0,
+        loop="python",
     )
     ctrl = ts.TaskSpaceController(arm, pid)
     ctrl.reset(output="voltage", motors=motors)
@@ -171,7 +183,9 @@ def test_watchdog_trips_and_checks_time() -> None:
 def test_watchdog_is_transparent_in_simulate() -> None:
     arm = ts.Arm.two_link()
     args = (np.array([1.0, 0.6]), 0.2, 1e-3)
-    plain = ts.simulate(ts.Plant(arm), ts.TaskSpaceController(arm, ts.PID(kp=50.0)), *args)
+    plain = ts.simulate(
+        ts.Plant(arm), ts.TaskSpaceController(arm, ts.PID(kp=50.0)), *args, loop="python"
+    )  # the Watchdog wraps the controller: the Python loop, compared bit for bit
     dog = ts.Watchdog(ts.TaskSpaceController(arm, ts.PID(kp=50.0)), 1.5e-3)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ts.WatchdogWarning)
