@@ -91,7 +91,10 @@ def test_simulated_result_round_trip(tmp_path: Path) -> None:
     res = ts.simulate(plant, Hold(), np.zeros(2), 0.05, q0=[0.3, 0.5])
     back = ts.Result.load(res.save(tmp_path / "sim"))  # suffix added by numpy
     np.testing.assert_array_equal(back.current, res.current)
-    assert back.meta["substeps"] == 10
+    # motor plants: h <= MOTOR_SUBSTEP (0.5 ms) per 1 ms period, so two substeps
+    assert back.meta["substeps"] == res.meta["substeps"] == ts.stepper.default_substeps(plant, 1e-3)
+    assert back.meta["substeps"] == 2
+    assert back.meta["output"] == "voltage"
 
 
 def test_plot_writes_a_figure(tmp_path: Path) -> None:
