@@ -127,6 +127,22 @@ def _api_directives() -> dict[str, list[str] | None]:
     return found
 
 
+def _lists(members: list[str] | None, qualname: str) -> bool:
+    """A ``:::`` module directive with these ``members`` renders ``qualname``."""
+    return members is None or qualname in members
+
+
+def _reexports(directive: str, qualname: str, obj: object) -> bool:
+    """``directive`` names a module that re-exports ``obj`` in its ``__all__``."""
+    import importlib
+
+    try:
+        module = importlib.import_module(directive)
+    except ImportError:
+        return False
+    return qualname in getattr(module, "__all__", ()) and getattr(module, qualname, None) is obj
+
+
 def test_api_reference_covers_the_public_api() -> None:
     """Every name in ``taskspace.__all__`` is rendered by some ``:::`` directive."""
     import inspect
@@ -144,9 +160,9 @@ def test_api_reference_covers_the_public_api() -> None:
                 missing.append(name)
             continue
         module, qualname = obj.__module__, obj.__qualname__
-        members = directives.get(module, [])
-        if f"{module}.{qualname}" not in directives and (
-            module not in directives or (members is not None and qualname not in members)
+        homes = [module] + [d for d in directives if _reexports(d, qualname, obj)]
+        if f"{module}.{qualname}" not in directives and not any(
+            home in directives and _lists(directives[home], qualname) for home in homes
         ):
             missing.append(f"{name} ({module}.{qualname})")
     assert not missing, f"not in the API reference (docs/api/*.md): {missing}"

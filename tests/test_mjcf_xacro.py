@@ -85,7 +85,8 @@ def test_commented_out_xacro_is_plain_urdf(tmp_path: Path) -> None:
     (tmp_path / "arm.urdf").write_text(text)
     for source in (text, tmp_path / "arm.urdf"):
         assert ts.Arm.from_urdf(source).nq == 2
-    with pytest.raises(ts.UrdfError, match="is a xacro file"):  # outside the comment it is xacro
+    # outside the comment it is xacro: refused as text, whether or not xacrodoc is installed
+    with pytest.raises(ts.UrdfError, match=r"is a xacro file|xacro given as text"):
         ts.Arm.from_urdf(text.replace("<!-- <xacro", "<xacro").replace("/> -->", "/>"))
 
 
