@@ -271,8 +271,15 @@ def run_spec(spec: RunSpec) -> Row:
     value: Result | TaskspaceError
     try:
         run = build_run(spec, row)
-        value = simulate(
-            run.plant, run.controller, run.path, spec.duration, spec.dt, run.q0, sensors=run.sensors
+        value = simulate(  # the Python loop: rows bit for bit those of the lock-step batches
+            run.plant,
+            run.controller,
+            run.path,
+            spec.duration,
+            spec.dt,
+            run.q0,
+            sensors=run.sensors,
+            loop="python",
         )
     except TaskspaceError as err:
         value = err
