@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.resources
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -88,12 +89,20 @@ def test_two_link_mass_matrix_is_analytic(two_link: ts.Arm) -> None:
     np.testing.assert_allclose(two_link.mass_matrix(q), [[m11, m12], [m12, m22]], atol=1e-9)
 
 
+def _shipped_two_link() -> Path:
+    """``taskspace.urdf/two_link.urdf`` as installed; the repository's ``urdf/`` (the source
+    of that package data) when taskspace is imported from a source tree, where the
+    ``taskspace.urdf`` -> ``urdf/`` mapping of pyproject.toml does not apply."""
+    try:
+        return Path(str(importlib.resources.files("taskspace.urdf") / "two_link.urdf"))
+    except ModuleNotFoundError:
+        return Path(ts.__file__).resolve().parents[1] / "urdf" / "two_link.urdf"
+
+
 def test_shipped_two_link_urdf_equals_template() -> None:
-    shipped = importlib.resources.files("taskspace.urdf").joinpath("two_link.urdf").read_text()
-    assert shipped == two_link_urdf()
-    arm = ts.Arm.from_urdf(
-        str(importlib.resources.files("taskspace.urdf") / "two_link.urdf"), "tip", "xy"
-    )
+    shipped = _shipped_two_link()
+    assert shipped.read_text() == two_link_urdf()
+    arm = ts.Arm.from_urdf(str(shipped), "tip", "xy")
     np.testing.assert_allclose(arm.gravity_vector, [0, -G, 0])
     q = np.array([0.4, 0.2])
     np.testing.assert_allclose(arm.gravity(q), ts.Arm.two_link().gravity(q), atol=1e-12)
