@@ -301,7 +301,7 @@ def test_update_docs_rewrites_only_the_block(tmp_path, quick):
 
 # ----------------------------------------------------------------- docs/paper.md = the study
 @pytest.mark.slow
-@pytest.mark.timeout(1800)  # the whole study: about a minute on 2 idle cores, ~10 min loaded
+@pytest.mark.timeout(1800)  # the whole study: under a minute on 2 idle cores, ~8 min loaded
 def test_docs_page_is_the_studys_output(tmp_path):
     """docs/paper.md's generated block is what `taskspace paper` computes today."""
     study = run_paper_study(tmp_path, figures=False, workers=2)

@@ -128,6 +128,9 @@ def run_paper_study(
 ) -> PaperStudy:
     """Run the study and write its figures and tables under ``out_dir``.
 
+    (Over 60 lines only by its signature and the docs of its keywords: the body plans
+    with :func:`study_plan` and runs with :mod:`~taskspace.studies.paper_schedule`.)
+
     Parameters
     ----------
     out_dir :
