@@ -28,18 +28,13 @@ loop produced the result and why.
 
 from __future__ import annotations
 
-import ast
-import hashlib
-import importlib
-import inspect
-import textwrap
-from functools import cache
 from types import ModuleType
 from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from ._bounds import sample_references
+from ._loop_fingerprint import reference_fingerprint
 from .controller import TaskSpaceController
 from .errors import ParameterError, TaskspaceError
 from .mappings import DampedLeastSquares, Inverse, PseudoInverse, Transpose
@@ -64,93 +59,6 @@ CHECKED = "270c53a5098c4741"
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
 and this value is updated (the test prints the new one)."""
-
-
-_REFERENCE = {
-    "simulate": ("_Run._loop", "_TaskKinematics.__init__", "_References.fill"),
-    "controller": (
-        "TaskSpaceController.reset",
-        "TaskSpaceController._clear",
-        "TaskSpaceController.joint_torque",
-        "TaskSpaceController._kinematics",
-        "TaskSpaceController._task_command",
-        "TaskSpaceController._add_bias",
-        "TaskSpaceController._limited",
-        "TaskSpaceController.step",
-        "TaskSpaceController._effort_saturation",
-        "TaskSpaceController._voltage",
-        "TaskSpaceController._task_deficit",
-        "TaskSpaceController._map_back",
-    ),
-    "_controller_drive": ("motor_voltage", "map_back"),
-    "pid": ("PID.update",),
-    "mappings": (
-        "Transpose.task_to_joint",
-        "Inverse.task_to_joint",
-        "PseudoInverse.task_to_joint",
-        "DampedLeastSquares.task_to_joint",
-        "DampedLeastSquares.damping_squared",
-    ),
-    "limits": ("LimitShaper.__init__", "LimitShaper.shape", "LimitShaper.clip"),
-    "motor": (
-        "MotorArrays.torque",
-        "MotorArrays.current_for_torque",
-        "MotorArrays.voltage_for_current",
-        "MotorArrays.torque_for_voltage",
-    ),
-    "stepper": (
-        "Stepper.__init__",
-        "Stepper._allocate",
-        "Stepper._build_matrices",
-        "Stepper.set_state",
-        "Stepper._prime",
-        "Stepper.advance",
-        "Stepper._clear_of_stops",
-        "Stepper._resting",
-        "Stepper._crossed_a_stop",
-        "Stepper._advance_fast",
-    ),
-    "stepper_linear": ("motor_coefficients", "buffer_slices", "scheme_matrices", "_motor_rows"),
-    "stepper_contact": (
-        "StopPretest.__init__",
-        "StopPretest.clear",
-        "clear_of_stops",
-        "resting",
-        "crossed_a_stop",
-    ),
-}
-"""The Python code whose every step the C++ loop reproduces: module -> qualified names."""
-
-
-def _code_of(module: str, qualname: str) -> str:
-    """The code of one function, without docstrings and comments (its AST)."""
-    try:
-        obj: Any = importlib.import_module(f"{__package__}.{module}")
-        for part in qualname.split("."):
-            obj = getattr(obj, part)
-        tree = ast.parse(textwrap.dedent(inspect.getsource(obj)))
-    except (ImportError, AttributeError, OSError, TypeError, SyntaxError):
-        return f"missing {module}.{qualname}"
-    for node in ast.walk(tree):
-        body = getattr(node, "body", None)
-        if (
-            isinstance(body, list)
-            and body
-            and isinstance(body[0], ast.Expr)
-            and isinstance(body[0].value, ast.Constant)
-            and isinstance(body[0].value.value, str)
-        ):
-            node.body = body[1:] or [ast.Pass()]  # type: ignore[attr-defined]
-    return ast.dump(tree)
-
-
-@cache
-def reference_fingerprint() -> str:
-    """SHA-256 (16 hex digits) of the code (not the docstrings) of the Python loop."""
-    text = "\n".join(
-        _code_of(module, name) for module, names in _REFERENCE.items() for name in names
-    )
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def check_loop(loop: str) -> str:

@@ -1,0 +1,103 @@
+"""The fingerprint of the Python loop that the compiled loop reproduces.
+
+:data:`taskspace.compiled.CHECKED` holds the value measured when ``tests/test_compiled.py``
+last confirmed that the C++ loop equals the Python loop; :func:`reference_fingerprint` is
+the value of the code as it is now. ``loop="auto"`` takes the compiled loop only while the
+two agree, so a change to the Python loop can never leave the two loops silently different.
+"""
+
+from __future__ import annotations
+
+import ast
+import hashlib
+import importlib
+import inspect
+import textwrap
+from functools import cache
+
+_REFERENCE = {
+    "simulate": ("_Run._loop", "_TaskKinematics.__init__", "_References.fill"),
+    "controller": (
+        "TaskSpaceController.reset",
+        "TaskSpaceController._clear",
+        "TaskSpaceController.joint_torque",
+        "TaskSpaceController._kinematics",
+        "TaskSpaceController._task_command",
+        "TaskSpaceController._add_bias",
+        "TaskSpaceController._limited",
+        "TaskSpaceController.step",
+        "TaskSpaceController._effort_saturation",
+        "TaskSpaceController._voltage",
+        "TaskSpaceController._task_deficit",
+        "TaskSpaceController._map_back",
+    ),
+    "_controller_drive": ("motor_voltage", "map_back"),
+    "pid": ("PID.update",),
+    "mappings": (
+        "Transpose.task_to_joint",
+        "Inverse.task_to_joint",
+        "PseudoInverse.task_to_joint",
+        "DampedLeastSquares.task_to_joint",
+        "DampedLeastSquares.damping_squared",
+    ),
+    "limits": ("LimitShaper.__init__", "LimitShaper.shape", "LimitShaper.clip"),
+    "motor": (
+        "MotorArrays.torque",
+        "MotorArrays.current_for_torque",
+        "MotorArrays.voltage_for_current",
+        "MotorArrays.torque_for_voltage",
+    ),
+    "stepper": (
+        "Stepper.__init__",
+        "Stepper._allocate",
+        "Stepper._build_matrices",
+        "Stepper.set_state",
+        "Stepper._prime",
+        "Stepper.advance",
+        "Stepper._clear_of_stops",
+        "Stepper._resting",
+        "Stepper._crossed_a_stop",
+        "Stepper._advance_fast",
+    ),
+    "stepper_linear": ("motor_coefficients", "buffer_slices", "scheme_matrices", "_motor_rows"),
+    "stepper_contact": (
+        "StopPretest.__init__",
+        "StopPretest.clear",
+        "clear_of_stops",
+        "resting",
+        "crossed_a_stop",
+    ),
+}
+"""The Python code whose every step the C++ loop reproduces: module -> qualified names."""
+
+
+def _code_of(module: str, qualname: str) -> str:
+    """The code of one function, without docstrings and comments (its AST)."""
+    try:
+        obj: object = importlib.import_module(f"{__package__}.{module}")
+        for part in qualname.split("."):
+            obj = getattr(obj, part)
+        source = inspect.getsource(obj)  # type: ignore[arg-type]
+        tree = ast.parse(textwrap.dedent(source))
+    except (ImportError, AttributeError, OSError, TypeError, SyntaxError):
+        return f"missing {module}.{qualname}"
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(body, list)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            node.body = body[1:] or [ast.Pass()]  # type: ignore[attr-defined]
+    return ast.dump(tree)
+
+
+@cache
+def reference_fingerprint() -> str:
+    """SHA-256 (16 hex digits) of the code (not the docstrings) of the Python loop."""
+    text = "\n".join(
+        _code_of(module, name) for module, names in _REFERENCE.items() for name in names
+    )
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
