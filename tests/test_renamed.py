@@ -137,7 +137,10 @@ def _run(plant) -> ts.Result:
     arm = plant.arm
     ctrl = ts.TaskSpaceController(arm, ts.PID(kp=400.0, ki=0.0, kd=40.0), mapping="transpose")
     q0 = np.array([0.3, 0.8])
-    return ts.simulate(plant, ctrl, arm.task_position(q0) + 0.01, duration=0.05, q0=q0)
+    # the Python loop on both sides: an old-style plant is not a ts.Plant, so "auto" would
+    # give the real one the compiled loop (equal to 1e-12, not bit for bit)
+    target = arm.task_position(q0) + 0.01
+    return ts.simulate(plant, ctrl, target, duration=0.05, q0=q0, loop="python")
 
 
 @pytest.mark.parametrize("spelling", ["input_name", "voltage_driven"])
