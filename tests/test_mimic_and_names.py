@@ -11,6 +11,11 @@ import pinocchio as pin
 import pytest
 
 import taskspace as ts
+from taskspace.description import load
+
+needs_mimic = pytest.mark.skipif(
+    not load.PIN_HAS_MIMIC, reason=f"pin {pin.__version__} builds no mimic joints"
+)
 
 MULTIPLIER, OFFSET = -2.0, 0.01
 
@@ -38,6 +43,7 @@ def gripper_urdf(
 </robot>"""
 
 
+@needs_mimic
 def test_mimic_finger_moves_as_the_urdf_says() -> None:
     arm = ts.Arm.from_urdf(gripper_urdf(), ee="right")
     assert arm.nq == arm.nv == 2 and arm.joint_names == ["shoulder", "finger_left"]
@@ -53,6 +59,7 @@ def test_mimic_finger_moves_as_the_urdf_says() -> None:
         np.testing.assert_allclose(arm.task_position(q), data.oMf[arm.ee_id].translation)
 
 
+@needs_mimic
 def test_mimic_dynamics_equal_the_constrained_full_model() -> None:
     """q̈ = (SᵀMS)⁻¹ Sᵀ(τ_full - b(q_full, v_full)), S = ∂q_full/∂q, on the 3-joint model."""
     arm = ts.Arm.from_urdf(gripper_urdf(), ee="right")
@@ -71,6 +78,7 @@ def test_mimic_dynamics_equal_the_constrained_full_model() -> None:
         np.testing.assert_allclose(arm.mass_matrix(q), S.T @ M @ S, rtol=1e-12)
 
 
+@needs_mimic
 def test_mimic_plant_conserves_energy_and_obeys_stops() -> None:
     arm = ts.Arm.from_urdf(gripper_urdf(), ee="right")
     plant = ts.Plant(arm, stops=False)  # the fingers fall freely along gravity
@@ -108,12 +116,32 @@ def test_mimic_of_a_fixed_joint_is_an_error() -> None:
         ts.Arm.from_urdf(text, ee="right")
 
 
+@needs_mimic
 def test_locking_the_leader_locks_its_mimic() -> None:
     arm = ts.Arm.from_urdf(gripper_urdf(), ee="right", lock_joints={"finger_left": 0.03})
     assert arm.joint_names == ["shoulder"]
     np.testing.assert_allclose(
         arm.task_position([0.0]), [0.4, 0.0, MULTIPLIER * 0.03 + OFFSET], atol=1e-12
     )
+
+
+def test_a_pinocchio_without_mimic_joints_refuses_a_mimic_by_name(monkeypatch) -> None:
+    """pin 3.3's parser has no mimic option: a moving follower is refused, never freed."""
+    fixed = gripper_urdf("").replace(
+        '<joint name="finger_right" type="prismatic">',
+        '<joint name="finger_right" type="fixed"><mimic joint="finger_left"/>',
+    )
+    with pytest.warns(ts.UrdfWarning, match="is fixed: its <mimic>"):
+        expected = ts.Arm.from_urdf(fixed, ee="right").joint_names  # with this pin's parser
+    monkeypatch.setattr(load, "PIN_HAS_MIMIC", False)
+    with pytest.raises(
+        ts.UrdfError, match=r"'finger_right' mimics 'finger_left'.*has no mimic joints.*lock both"
+    ):
+        ts.Arm.from_urdf(gripper_urdf(), ee="right")
+    arm = ts.Arm.from_urdf(gripper_urdf(), ee="right", lock_joints=["finger_right", "finger_left"])
+    assert arm.joint_names == ["shoulder"]
+    with pytest.warns(ts.UrdfWarning, match="is fixed: its <mimic>"):
+        assert ts.Arm.from_urdf(fixed, ee="right").joint_names == expected
 
 
 SAME_NAME = """<robot name="samename">

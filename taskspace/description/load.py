@@ -78,6 +78,10 @@ def load_urdf(path_or_text: str | Path, package_dirs: Sequence[str] | None = Non
 
 
 _MIMIC = re.compile(r"<\s*mimic\b")
+_NO_MIMIC = (
+    "Pinocchio {version} has no mimic joints: its URDF parser takes no mimic option; "
+    "a newer pin has them (taskspace is tested with pin 4.1)"
+)
 
 
 def _build_model(text: str, source: str) -> tuple[pin.Model, tuple[tuple[str, str], ...], str]:
@@ -113,10 +117,17 @@ def _build_model(text: str, source: str) -> tuple[pin.Model, tuple[tuple[str, st
     return model, unbuilt, mimic_error
 
 
+PIN_HAS_MIMIC = "mimic" in (pin.buildModelFromXML.__doc__ or "")
+"""Whether this Pinocchio's URDF parser builds ``<mimic>`` joints (its ``mimic=`` option;
+pin 3.3 has none): without it every real mimic joint is refused unless locked."""
+
+
 def _parse(text: str, mimic: bool) -> tuple[pin.Model | None, Exception | None, str]:
     """Pinocchio's model (or its exception) and what urdfdom printed meanwhile."""
     model: pin.Model | None = None
     failure: Exception | None = None
+    if mimic and not PIN_HAS_MIMIC:
+        return None, RuntimeError(_NO_MIMIC.format(version=pin.__version__)), ""
     with _captured_output() as output:
         try:
             model = (

@@ -147,6 +147,8 @@ def _check_unbuilt_mimics(
     model: pin.Model, to_lock: set[int], pairs: Sequence[tuple[str, str]], reason: str
 ) -> None:
     for follower, leader in pairs:
+        if not model.existJointName(follower):
+            continue  # a fixed joint: its <mimic> is ignored (the loader warns), nothing moves
         ids = [model.getJointId(n) for n in (follower, leader) if model.existJointName(n)]
         if any(j not in to_lock for j in ids):
             raise UrdfError(
