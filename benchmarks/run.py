@@ -340,7 +340,12 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a smoke run: 0.1 s runs, 1 round")
     parser.add_argument("--repeat", type=int, default=5, help="interleaved rounds (median)")
-    parser.add_argument("--duration", type=float, default=10.0, help="simulated time per run [s]")
+    parser.add_argument(
+        "--duration",
+        type=float,
+        default=4.0,
+        help="simulated time per run [s] (the Panda path reaches a joint stop after 7 s)",
+    )
     parser.add_argument(
         "--rtb-duration", type=float, default=0.02, help="roboticstoolbox's run [s] (it is slow)"
     )
