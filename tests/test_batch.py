@@ -19,23 +19,10 @@ from taskspace.errors import (
     SingularJacobianError,
     TaskspaceError,
 )
+from taskspace.result import _ARRAYS, _OPTIONAL
 from taskspace.studies.sweep_run import RunSpec, start_and_path
 
-FIELDS = (
-    "t",
-    "q",
-    "v",
-    "x",
-    "x_des",
-    "error",
-    "torque",
-    "voltage",
-    "current",
-    "det_j",
-    "manipulability",
-    "x_measured",
-    "limit_activity",
-)
+FIELDS = _ARRAYS + _OPTIONAL  # every series a Result logs
 
 Run = tuple[ts.Plant, ts.Controller, ts.Trajectory, np.ndarray]
 

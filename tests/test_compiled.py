@@ -18,6 +18,7 @@ import taskspace as ts
 import taskspace.compiled as compiled
 from taskspace.compiled import check_loop, extension, reference_fingerprint
 from taskspace.limits import JointLimits
+from taskspace.result import _ARRAYS
 from taskspace.trajectories import MinJerk, paper_two_link, paper_two_link_start_q
 
 _MODULE, _WHY = extension()
@@ -25,20 +26,7 @@ REQUIRED = os.environ.get("TASKSPACE_REQUIRE_COMPILED") == "1"
 needs_ext = pytest.mark.skipif(
     _MODULE is None and not REQUIRED, reason=f"compiled loop unavailable: {_WHY}"
 )
-SERIES = (
-    "t",
-    "q",
-    "v",
-    "x",
-    "x_des",
-    "error",
-    "torque",
-    "voltage",
-    "current",
-    "det_j",
-    "manipulability",
-    "x_measured",
-)
+SERIES = _ARRAYS  # every series a Result logs
 _ARMS: dict[str, ts.Arm] = {}
 _CHECKED = compiled.CHECKED  # before the fixture below replaces it
 
