@@ -31,7 +31,9 @@ endif()
 find_library(PINOCCHIO_LIB pinocchio_default PATHS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH REQUIRED)
 find_library(BOOST_SER_LIB boost_serialization PATHS "${CMEEL_PREFIX}/lib" NO_DEFAULT_PATH REQUIRED)
 
-nanobind_add_module(_loop NB_STATIC src/loop.cpp)
+# The Pinocchio calls sit in their own translation units (pin_ops.hpp): editing the loop
+# then rebuilds only loop.cpp (tens of seconds instead of minutes).
+nanobind_add_module(_loop NB_STATIC src/loop.cpp src/pin_alg.cpp src/pin_io.cpp)
 target_include_directories(_loop SYSTEM PRIVATE "${CMEEL_PREFIX}/include" "${EIGEN_INCLUDE}")
 # The definitions pinocchio's CMake config gives its users (explicit template
 # instantiation in libpinocchio_default: the algorithms are not recompiled here).

@@ -22,12 +22,7 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
-#include "pinocchio/algorithm/aba.hpp"
-#include "pinocchio/algorithm/frames.hpp"
-#include "pinocchio/algorithm/jacobian.hpp"
-#include "pinocchio/algorithm/rnea.hpp"
-#include "pinocchio/multibody.hpp"
-#include "pinocchio/serialization.hpp"
+#include "pin_ops.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -90,7 +85,7 @@ struct Controller {
   Eigen::Matrix<int8_t, Eigen::Dynamic, 1> codes;
 
   void load(const nb::dict& c) {
-    pinocchio::serialization::loadFromString(model, get<std::string>(c, "model"));
+    ops::load_model(model, get<std::string>(c, "model"));
     data = Data(model);
     ee = get<int>(c, "ee");
     rows = get<IVec>(c, "rows");
@@ -264,7 +259,7 @@ struct Controller {
     }
     double inv_tp = 1.0 / (20.0 * dt);  // POSITION_TIME_PERIODS
     double t_v = 2.0 * dt;              // VELOCITY_PERIODS
-    const Vec& a = pinocchio::aba(model, data, q, v, tq, pinocchio::Convention::LOCAL);
+    const Vec& a = ops::aba(model, data, q, v, tq);
     for (int i = 0; i < nv; ++i) {
       double th = q[q_all[i]];
       double v_max = std::min(vel[i], (hi_all[i] - th) * inv_tp);
@@ -307,7 +302,7 @@ struct Controller {
   // TaskSpaceController.step on the true task position x; false: hand over.
   bool step(const Vec& q, const Vec& v, const Vec& x, const Vec& xr, const Vec& xdr, double dt,
             Vec& u, std::string& why) {
-    pinocchio::computeFrameJacobian(model, data, q, ee, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+    ops::frame_jacobian(model, data, q, ee, pinocchio::LOCAL_WORLD_ALIGNED, J6);
     for (int r = 0; r < m; ++r) J.row(r) = J6.row(rows[r]);
     e = xr - x;
     edot = xdr - J * v;
@@ -315,7 +310,7 @@ struct Controller {
     if (!map(f, tau, why)) return false;
     Vec bias = Vec::Zero(nv);
     if (gravity) {
-      const Vec& g = pinocchio::computeGeneralizedGravity(model, data, q);
+      const Vec& g = ops::gravity(model, data, q);
       tau += g;
       bias = g;
     }
@@ -425,7 +420,7 @@ struct Plant {
   bool primed = false;
 
   void load(const nb::dict& c) {
-    pinocchio::serialization::loadFromString(model, get<std::string>(c, "model"));
+    ops::load_model(model, get<std::string>(c, "model"));
     data = Data(model);
     ee = get<int>(c, "ee");
     nq = model.nq;
@@ -474,7 +469,7 @@ struct Plant {
   void prime(const Vec& u) {  // Stepper._prime
     Vec now = motors ? Vec(torque_gain.cwiseProduct(i) - refl_friction.cwiseProduct(v)) : u;
     now = now - D.cwiseProduct(v);
-    const Vec& a0 = pinocchio::aba(model, data, q, v, now, pinocchio::Convention::LOCAL);
+    const Vec& a0 = ops::aba(model, data, q, v, now);
     vm = v + (0.5 * h) * a0;
     primed = true;
   }
@@ -505,7 +500,7 @@ struct Plant {
     torque(u);
     const double hh = 0.5 * h * h, half = 0.5 * h;
     for (int n = 0; n < substeps; ++n) {
-      a = pinocchio::aba(model, data, qm, vm, tq, pinocchio::Convention::LOCAL);
+      a = ops::aba(model, data, qm, vm, tq);
       if (motors) i = E.cwiseProduct(i) + gi_v.cwiseProduct(vm) + gi_u.cwiseProduct(u);
       q += h * v + hh * a;
       v += h * a;
@@ -549,9 +544,9 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
     state.row(k).head(nq) = plant.q.transpose();
     state.row(k).segment(nq, nv) = plant.v.transpose();
     if (ni) state.row(k).tail(ni) = plant.i.transpose();
-    pinocchio::computeFrameJacobian(plant.model, plant.data, plant.q, plant.ee,
-                                    pinocchio::LOCAL_WORLD_ALIGNED, J6);
-    pinocchio::updateFramePlacement(plant.model, plant.data, plant.ee);
+    ops::frame_jacobian(plant.model, plant.data, plant.q, plant.ee, pinocchio::LOCAL_WORLD_ALIGNED,
+                        J6);
+    ops::update_frame_placement(plant.model, plant.data, plant.ee);
     const auto& p = plant.data.oMf[plant.ee].translation();
     for (int r = 0; r < m; ++r) x[r] = p[rows[r]];
     for (int c = 0; c < 6; ++c) J6s.row(k).segment(c * nv, nv) = J6.row(c);
@@ -607,8 +602,8 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
 // The model as this module reads it back (to check the hand-over of a pin.Model).
 std::string roundtrip(const std::string& text) {
   Model model;
-  pinocchio::serialization::loadFromString(model, text);
-  return pinocchio::serialization::saveToString(model);
+  ops::load_model(model, text);
+  return ops::save_model(model);
 }
 
 }  // namespace
