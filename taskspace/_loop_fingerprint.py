@@ -46,6 +46,7 @@ _REFERENCE = {
         "MotorArrays.current_for_torque",
         "MotorArrays.voltage_for_current",
         "MotorArrays.torque_for_voltage",
+        "MotorArrays.di_dt",
     ),
     "stepper": (
         "Stepper.__init__",
@@ -58,7 +59,9 @@ _REFERENCE = {
         "Stepper._resting",
         "Stepper._crossed_a_stop",
         "Stepper._advance_fast",
+        "Stepper._advance_limited",
     ),
+    "stepper_general": ("derivative", "substep_general", "substep_rk4"),
     "stepper_linear": ("motor_coefficients", "buffer_slices", "scheme_matrices", "_motor_rows"),
     "stepper_contact": (
         "StopPretest.__init__",

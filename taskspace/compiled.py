@@ -10,8 +10,10 @@ the controller's law
 
 (:mod:`taskspace.controller`; ``T`` one of J⁻¹, J⁺, DLS, Jᵀ; the PID with its
 anti-windup; the URDF effort clip; the nominal-motor voltages ``u = R i* + K_b N q̇``
-clipped at ``±max_voltage``), then the plant's default semi-implicit substeps
-(:mod:`taskspace.plant`), exact in the motor current, with the plant's joint damping.
+clipped at ``±max_voltage``, the current ``i*`` at ``±max_current``), then the plant's
+substeps (:mod:`taskspace.plant`): the default semi-implicit scheme, exact in the motor
+current, or ``integrator="rk4"``, with the plant's joint damping and its motors' current
+limit (``|i| <= max_current`` after each substep).
 The references are sampled beforehand, in the same blocks and at the same times
 ``t_k = k dt`` as the Python loop samples them.
 
@@ -19,11 +21,11 @@ The references are sampled beforehand, in the same blocks and at the same times
 extension is importable and the run is one it covers (:func:`why_not_compiled`), the
 Python loop otherwise; ``loop="python"`` always takes the Python loop (the reference);
 ``loop="compiled"`` raises :class:`~taskspace.ParameterError` with the reason when the
-run is not covered. If a covered run reaches, mid-way, a case the compiled loop does not
-compute (a limit brake acting, a joint reaching its stop, a near-singular J for J⁻¹, a
-diverging state, ...), it hands over: the whole run is redone by the Python loop, which
-also produces the error a diverging run raises. ``Result.meta["loop"]`` records which
-loop produced the result and why.
+run is not covered (e.g. a plant with Coulomb joint friction). If a covered run reaches,
+mid-way, a case the compiled loop does not compute (a limit brake acting, a joint reaching
+its stop, a near-singular J for J⁻¹, a diverging state, ...), it hands over: the whole
+run is redone by the Python loop, which also produces the error a diverging run raises.
+``Result.meta["loop"]`` records which loop produced the result and why.
 """
 
 from __future__ import annotations
@@ -54,7 +56,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "270c53a5098c4741"
+CHECKED = "2433b57a8565c249"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -99,7 +101,6 @@ def why_not_compiled(run: _Run, integrator: str) -> str:
         (run.sensors is not None, "sensor models (noise, quantisation, camera) are on"),
         (run.viewer is not None, "a viewer is attached"),
         (run.progress, "a progress bar was asked for"),
-        (integrator != "semi-implicit", f"integrator={integrator!r}"),
     )
     for failed, reason in checks:
         if failed:
@@ -117,9 +118,6 @@ def _plant_reason(plant: Plant, stepper: Any) -> str:
         return "the arm has mimic joints"
     if plant.physics.has_friction:
         return "the plant has Coulomb joint friction"
-    m = plant.motor_arrays
-    if m is not None and bool(np.isfinite(m.max_current).any()):
-        return "the plant's motors have a current limit"
     return ""
 
 
@@ -217,6 +215,8 @@ def _plant_config(run: _Run) -> dict[str, Any]:
         "damped": bool(phys.has_damping),
         "motors": m is not None,
         "stops": bool(phys.has_stops),
+        "rk4": stepper.integrator == "rk4",
+        "limited": bool(stepper._limited),
         "stop_q": np.asarray(phys.stop_q, dtype=np.int32),
         "stop_v": np.asarray(phys.stop_v, dtype=np.int32),
         "lower": _vec(phys.lower, len(phys.stop_q)),
@@ -238,6 +238,10 @@ def _plant_config(run: _Run) -> dict[str, Any]:
             torque_gain=m.torque_gain,
             reflected_friction=m.reflected_friction,
             max_voltage=m.max_voltage,
+            max_current=m.max_current,
+            resistance=m.resistance,
+            inductance=m.inductance,
+            back_emf_gain=m.back_emf_gain,
         )
     return cfg
 

@@ -243,7 +243,6 @@ def test_a_users_controller_runs_in_python_with_the_reason() -> None:
     ("change", "reason"),
     [
         ({"sensors": ts.Sensors(camera_noise=1e-3, seed=1)}, "sensor models"),
-        ({"integrator": "rk4"}, "integrator='rk4'"),
     ],
 )
 def test_unsupported_features_fall_back_with_the_reason(change: dict, reason: str) -> None:

@@ -23,6 +23,7 @@
 #include <Eigen/SVD>
 
 #include "pin_ops.hpp"
+#include "plant_extras.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -418,6 +419,7 @@ struct Plant {
   Vec lower, upper;
   Vec q, v, i, qm, vm, tq, a;
   bool primed = false;
+  extras::PlantExtras extra;  // current limit, RK4 (plant_extras.hpp)
 
   void load(const nb::dict& c) {
     ops::load_model(model, get<std::string>(c, "model"));
@@ -441,6 +443,7 @@ struct Plant {
       refl_friction = get<Vec>(c, "reflected_friction");
       vmax = get<Vec>(c, "max_voltage");
     }
+    extra.load(c, motors);
     stops = get<bool>(c, "stops");
     stop_q = get<IVec>(c, "stop_q");
     stop_v = get<IVec>(c, "stop_v");
@@ -493,6 +496,7 @@ struct Plant {
 
   bool advance(const Vec& u, std::string& why) {
     if (!primed) prime(u);
+    if (extra.rk4) return extras::rk4_period(*this, u, why);
     if (stops && resting()) {
       why = "a joint rests on its position stop";
       return false;
@@ -506,6 +510,7 @@ struct Plant {
       v += h * a;
       qm = q + half * v;
       vm = v + half * a;
+      extra.clip_current(i);
       torque(u);
     }
     if (stops && crossed()) {
