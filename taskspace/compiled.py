@@ -15,7 +15,10 @@ substeps (:mod:`taskspace.plant`): the default semi-implicit scheme, exact in th
 current, or ``integrator="rk4"``, with the plant's joint damping and its motors' current
 limit (``|i| <= max_current`` after each substep).
 The references are sampled beforehand, in the same blocks and at the same times
-``t_k = k dt`` as the Python loop samples them.
+``t_k = k dt`` as the Python loop samples them. The sensor models (:mod:`taskspace.sensors`:
+encoder quantisation, camera noise, rate, latency, dropout) are computed in C++, with the
+camera's random draws made beforehand by the run's own Generator, in the Python loop's
+order (:mod:`taskspace._compiled_sense`).
 
 :func:`run_loop` chooses the loop. ``loop="auto"`` takes the compiled one when the
 extension is importable and the run is one it covers (:func:`why_not_compiled`), the
@@ -35,6 +38,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
+from . import _compiled_sense as sensing
 from ._bounds import sample_references
 from ._loop_fingerprint import reference_fingerprint
 from .controller import TaskSpaceController
@@ -56,7 +60,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "2433b57a8565c249"
+CHECKED = "425998b483923c11"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -98,7 +102,6 @@ def why_not_compiled(run: _Run, integrator: str) -> str:
             type(ctrl) is not TaskSpaceController,
             f"the controller is a {type(ctrl).__name__}, not a taskspace.TaskSpaceController",
         ),
-        (run.sensors is not None, "sensor models (noise, quantisation, camera) are on"),
         (run.viewer is not None, "a viewer is attached"),
         (run.progress, "a progress bar was asked for"),
     )
@@ -175,11 +178,15 @@ def run_loop(run: _Run, n_steps: int, loop: str, integrator: str) -> tuple[int, 
         refs = _sample(run, n_steps)
     except TaskspaceError:  # the Python loop raises the same error at the same block
         return run.loop(n_steps), {"kind": "python", "reason": "the trajectory failed to sample"}
+    sens, saved = run.sensors, sensing.snapshot(run.sensors)
+    refs["sensors"] = sensing.config(sens, n_steps + 1, run.dt, run.plant.arm.task_dim)
     out = module.run(_plant_config(run), _controller_config(ctrl), refs)
     if out["handover"]:
+        sensing.restore(sens, saved)
         why = f"handed over at t = {out['time']:.6g} s: {out['reason']}; rerun by the Python loop"
         return run.loop(n_steps), {"kind": "python", "reason": why}
     _fill_log(run, out, refs, n_steps)
+    sensing.finish(sens, out, run.log.x[: n_steps + 1])
     _sync_controller(ctrl, out, n_steps + 1)
     return n_steps, {"kind": "compiled", "reason": "the built-in controller and plant"}
 
@@ -308,6 +315,8 @@ def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int
     log.x[:n] = out["x"]
     log.x_des[:n] = refs["x_des"]
     log.u[:n] = out["u"]
+    if "x_measured" in out:
+        log.x_measured[:n] = out["x_measured"]
     kin = log.kinematics
     J6 = np.asarray(out["frame_jacobians"]).reshape(n, 6, nv)
     for start in range(0, n, kin.BLOCK):  # the measures per block, as the Python loop does

@@ -242,7 +242,7 @@ def test_a_users_controller_runs_in_python_with_the_reason() -> None:
 @pytest.mark.parametrize(
     ("change", "reason"),
     [
-        ({"sensors": ts.Sensors(camera_noise=1e-3, seed=1)}, "sensor models"),
+        ({"progress": True}, "a progress bar was asked for"),
     ],
 )
 def test_unsupported_features_fall_back_with_the_reason(change: dict, reason: str) -> None:

@@ -24,6 +24,7 @@
 
 #include "pin_ops.hpp"
 #include "plant_extras.hpp"
+#include "sensors.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -305,7 +306,7 @@ struct Controller {
             Vec& u, std::string& why) {
     ops::frame_jacobian(model, data, q, ee, pinocchio::LOCAL_WORLD_ALIGNED, J6);
     for (int r = 0; r < m; ++r) J.row(r) = J6.row(rows[r]);
-    e = xr - x;
+    e = xr - sense::or_model_fk(x, data.oMf[ee].translation(), rows);  // a camera dropout
     edot = xdr - J * v;
     Vec f = pid(dt);
     if (!map(f, tau, why)) return false;
@@ -541,6 +542,9 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
       Eigen::Matrix<int8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>::Zero(n, nv);
   Eigen::Matrix<double, 6, Eigen::Dynamic> J6 = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nv);
   Vec x(m), u(nv), xr(m), xdr(m);
+  sense::Sensors sens;
+  sens.load(run_cfg, dt, m);
+  RowMat xms = RowMat::Zero(sens.on ? n : 0, m);
   std::string why;
   double t_stop = -1.0;
   int k = 0;
@@ -558,7 +562,11 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
     xs.row(k) = x.transpose();
     xr = X.row(k).transpose();
     xdr = XD.row(k).transpose();
-    if (!ctrl.step(plant.q, plant.v, x, xr, xdr, dt, u, why)) {
+    if (!sens.measure(k, plant.q, plant.v, xs, xms, why)) {
+      t_stop = t;
+      break;
+    }
+    if (!ctrl.step(sens.q(plant.q), sens.v(plant.v), sens.x(x), xr, xdr, dt, u, why)) {
       t_stop = t;
       break;
     }
@@ -588,6 +596,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   out["time"] = t_stop;
   out["state"] = state;
   out["x"] = xs;
+  sens.report(out, xms);
   out["frame_jacobians"] = J6s;
   out["u"] = us;
   out["codes"] = codes;

@@ -1,0 +1,115 @@
+"""The compiled loop with sensor models and acting joint limits equals the Python loop.
+
+Sensors: encoder quantisation, camera noise, rate, latency and dropout; the noise is drawn
+by the run's Generator beforehand, so both loops see the same draws and the Generator and
+the frame queue end in the same state. Limits: the speed/position brake and the null-space
+spring of :class:`~taskspace.limits.LimitShaper` act. What the compiled loop still does not
+cover falls back to the Python loop with the reason in ``Result.meta["loop"]``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+import taskspace as ts
+from taskspace.trajectories import paper_two_link, paper_two_link_start_q
+from tests.test_compiled import _arm, _assert_equal, _close, _current_reference, needs_ext
+
+__all__ = ["_current_reference"]  # the fixture of test_compiled applies here too
+
+_CAMERA = {"camera_noise": 1e-3, "camera_rate": 200.0, "camera_latency": 0.0035, "seed": 5}
+SENSORS = {
+    "encoders": {"encoder_resolution": 2 * np.pi / 4096, "seed": 2},
+    "noise": {"camera_noise": 1e-3, "seed": 3},
+    "latency": {"camera_latency": 0.002, "seed": 4},
+    "rate_latency_noise": _CAMERA,
+    "dropout": {"camera_dropout": 0.3, "seed": 1},
+    "all": {**_CAMERA, "camera_dropout": 0.2, "encoder_resolution": 2 * np.pi / 65536},
+}
+
+
+def _two_link(mapping: str, motors: bool = False) -> Any:
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = _arm("two_link")
+        m = [ts.DCMotor.paper_default()] * 2 if motors else None
+        ctrl = ts.TaskSpaceController(arm, ts.PID(400.0, 200.0, 40.0), mapping, joint_damping=0.3)
+        return ts.Plant(arm, motors=m), ctrl, paper_two_link(1.0, 0.5, 2.0)
+
+    return make
+
+
+def _sensed_pair(make: Any, settings: dict[str, Any], duration: float, **kw: Any) -> Any:
+    """Both loops with fresh, equal sensors; the results and the sensors after the runs."""
+    fast_s, slow_s = ts.Sensors(**settings), ts.Sensors(**settings)
+    plant, ctrl, traj = make()
+    fast = ts.simulate(plant, ctrl, traj, duration, loop="compiled", sensors=fast_s, **kw)
+    plant, ctrl, traj = make()
+    slow = ts.simulate(plant, ctrl, traj, duration, loop="python", sensors=slow_s, **kw)
+    return fast, slow, fast_s, slow_s
+
+
+def _same_sensor_state(a: ts.Sensors, b: ts.Sensors) -> None:
+    """The Generator, the frame queue, the held frame and the encoders' last reading."""
+    assert a._rng.bit_generator.state == b._rng.bit_generator.state
+    assert (a._step, a._next_frame) == (b._step, b._next_frame)
+    assert [due for due, _ in a._queue] == [due for due, _ in b._queue]
+    for (_, fa), (_, fb) in zip(a._queue, b._queue, strict=True):
+        _close("queued frame", fa, fb)
+    assert (a._held is None) == (b._held is None)
+    if b._held is not None:
+        _close("held frame", a._held, b._held)
+    assert (a._q_prev is None) == (b._q_prev is None)
+    if b._q_prev is not None:
+        _close("encoder q", a._q_prev, b._q_prev)
+
+
+@needs_ext
+@pytest.mark.filterwarnings("ignore:camera gave no finite")
+@pytest.mark.parametrize("name", list(SENSORS))
+def test_sensor_models_equal_python_loop(name: str) -> None:
+    settings = SENSORS[name]
+    q0 = paper_two_link_start_q(1.0, 0.5) + np.array([0.05, -0.04])
+    fast, slow, fs, ss = _sensed_pair(_two_link("transpose"), settings, 0.3, q0=q0)
+    _assert_equal(fast, slow)
+    _same_sensor_state(fs, ss)
+    if "camera_dropout" in settings:
+        assert np.isnan(fast.x_measured).any()  # frames were lost: the model FK was used
+    if "camera_noise" in settings:
+        assert not np.allclose(fast.x_measured, fast.x, equal_nan=True)  # the noise is in
+
+
+@needs_ext
+@pytest.mark.filterwarnings("ignore:camera gave no finite")
+@pytest.mark.parametrize("mapping", ["inverse", "dls"])
+def test_sensors_on_pmdc_plant_equal_python_loop(mapping: str) -> None:
+    """Voltage-driven: the measured speed also feeds the back-EMF term of the voltages."""
+    q0 = paper_two_link_start_q(1.0, 0.5) + np.array([0.05, -0.04])
+    fast, slow, fs, ss = _sensed_pair(_two_link(mapping, True), SENSORS["all"], 0.2, q0=q0)
+    _assert_equal(fast, slow)
+    _same_sensor_state(fs, ss)
+
+
+@needs_ext
+def test_a_handover_redraws_the_same_noise() -> None:
+    """A run handed over mid-way is redone by the Python loop with the Generator put back."""
+    arm = _arm("panda")
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 2.85])  # joint 7 0.05 rad below its stop
+    target = arm.task_position(q0)
+    runs = []
+    for loop in ("auto", "python"):
+        ctrl = ts.TaskSpaceController(arm, ts.PID(0.0), "transpose", gravity=False, limits=False)
+        sens = ts.Sensors(camera_noise=1e-3, seed=7)
+        runs.append(ts.simulate(ts.Plant(arm), ctrl, target, 0.3, q0=q0, loop=loop, sensors=sens))
+    fast, slow = runs
+    assert "position stop; rerun by the Python loop" in fast.meta["loop"]["reason"]
+    np.testing.assert_array_equal(fast.x_measured, slow.x_measured)
+
+
+@needs_ext
+def test_auto_takes_the_compiled_loop_with_sensors_on() -> None:
+    plant, ctrl, traj = _two_link("transpose")()
+    res = ts.simulate(plant, ctrl, traj, 0.05, sensors=ts.Sensors(camera_noise=1e-3, seed=1))
+    assert res.meta["loop"] == {"kind": "compiled", "reason": "the built-in controller and plant"}
