@@ -41,7 +41,16 @@ _REFERENCE = {
         "DampedLeastSquares.task_to_joint",
         "DampedLeastSquares.damping_squared",
     ),
-    "limits": ("LimitShaper.__init__", "LimitShaper.shape", "LimitShaper.clip"),
+    "limits": (
+        "LimitShaper.__init__",
+        "LimitShaper.shape",
+        "LimitShaper._brake",
+        "LimitShaper._clamp",
+        "LimitShaper._null_space_spring",
+        "LimitShaper.clip",
+        "_worst",
+    ),
+    "_numerics": ("symmetric_from_upper",),
     "motor": (
         "MotorArrays.torque",
         "MotorArrays.current_for_torque",

@@ -9,7 +9,8 @@ the controller's law
 .. math:: \\tau = T(J)\\,\\mathrm{PID}(e) + g(q) - D\\dot q
 
 (:mod:`taskspace.controller`; ``T`` one of J⁻¹, J⁺, DLS, Jᵀ; the PID with its
-anti-windup; the URDF effort clip; the nominal-motor voltages ``u = R i* + K_b N q̇``
+anti-windup; the URDF limits of :mod:`taskspace.limits`: the null-space spring,
+the speed/position brake and the effort clip; the nominal-motor voltages ``u = R i* + K_b N q̇``
 clipped at ``±max_voltage``, the current ``i*`` at ``±max_current``), then the plant's
 substeps (:mod:`taskspace.plant`): the default semi-implicit scheme, exact in the motor
 current, or ``integrator="rk4"``, with the plant's joint damping and its motors' current
@@ -25,9 +26,10 @@ extension is importable and the run is one it covers (:func:`why_not_compiled`),
 Python loop otherwise; ``loop="python"`` always takes the Python loop (the reference);
 ``loop="compiled"`` raises :class:`~taskspace.ParameterError` with the reason when the
 run is not covered (e.g. a plant with Coulomb joint friction). If a covered run reaches,
-mid-way, a case the compiled loop does not compute (a limit brake acting, a joint reaching
-its stop, a near-singular J for J⁻¹, a diverging state, ...), it hands over: the whole
-run is redone by the Python loop, which also produces the error a diverging run raises.
+mid-way, a case the compiled loop does not compute (a joint reaching its stop, a
+near-singular J for J⁻¹, a non-finite acceleration in the limits' brake, a diverging
+state, ...), it hands over: the whole run is redone by the Python loop, which also
+produces the error a diverging run raises.
 ``Result.meta["loop"]`` records which loop produced the result and why.
 """
 
@@ -60,7 +62,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "425998b483923c11"
+CHECKED = "62b3bd757f63faef"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -293,6 +295,10 @@ def _controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
             hi_in=_vec(shaper._hi_in, len(shaper._pos_q)),
             q_all=np.asarray(shaper._q_all, dtype=np.int32),
             pos_q=np.asarray(shaper._pos_q, dtype=np.int32),
+            pos_v=np.asarray(shaper._pos_v, dtype=np.int32),
+            zone=_vec(shaper._zone, len(shaper._pos_q)),
+            lo=_vec(shaper._lo, len(shaper._pos_q)),
+            hi=_vec(shaper._hi, len(shaper._pos_q)),
         )
     motors = ctrl._motor_arrays
     if motors is not None:

@@ -15,8 +15,9 @@ import numpy as np
 import pytest
 
 import taskspace as ts
+from taskspace.limits import JointLimits
 from taskspace.trajectories import paper_two_link, paper_two_link_start_q
-from tests.test_compiled import _arm, _assert_equal, _close, _current_reference, needs_ext
+from tests.test_compiled import _arm, _assert_equal, _both, _close, _current_reference, needs_ext
 
 __all__ = ["_current_reference"]  # the fixture of test_compiled applies here too
 
@@ -113,3 +114,68 @@ def test_auto_takes_the_compiled_loop_with_sensors_on() -> None:
     plant, ctrl, traj = _two_link("transpose")()
     res = ts.simulate(plant, ctrl, traj, 0.05, sensors=ts.Sensors(camera_noise=1e-3, seed=1))
     assert res.meta["loop"] == {"kind": "compiled", "reason": "the built-in controller and plant"}
+
+
+def _panda_near(q0: np.ndarray, move: np.ndarray, limits: Any = True) -> Any:
+    """The Panda from ``q0`` to ``x(q0) + move`` in 0.2 s; the controller's joint limits on."""
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = _arm("panda")
+        x0 = arm.task_position(q0)
+        traj = ts.trajectories.MinJerk(x0, x0 + move, 0.2)
+        ctrl = ts.TaskSpaceController(
+            arm, ts.PID(300.0, 50.0, 30.0), "dls", joint_damping=2.0, limits=limits
+        )
+        return ts.Plant(arm), ctrl, traj
+
+    return make
+
+
+@needs_ext
+def test_null_space_spring_equals_python_loop() -> None:
+    """Joint 7 starts inside the zone of its upper limit: the spring pushes it out."""
+    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 2.75])
+    fast, slow = _both(_panda_near(q0, np.array([0.05, -0.04, 0.03])), 0.25, q0=q0)
+    _assert_equal(fast, slow)
+    assert np.any(fast.limit_activity[:, 6] == 4)  # POSITION on joint 7
+    assert fast.q[-1, 6] < q0[6]  # pushed away from the limit
+
+
+@needs_ext
+def test_speed_brake_equals_python_loop() -> None:
+    """A low URDF speed limit on a stiff two-link move: the brake clamps both joints."""
+    arm = _arm("two_link")
+    base = JointLimits.from_arm(arm)
+    slow_joints = JointLimits(base.lower, base.upper, np.array([0.5, 0.6]), base.effort, base.names)
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        ctrl = ts.TaskSpaceController(
+            arm, ts.PID(400.0, 200.0, 40.0), "inverse", limits=slow_joints
+        )
+        return ts.Plant(arm), ctrl, paper_two_link(1.0, 0.5, 2.0)
+
+    q0 = paper_two_link_start_q(1.0, 0.5) + np.array([0.2, -0.2])
+    fast, slow = _both(make, 0.3, q0=q0)
+    _assert_equal(fast, slow)
+    assert np.any(fast.limit_activity == 2)  # VELOCITY acted
+    assert np.abs(fast.v).max() < 0.7
+
+
+@needs_ext
+@pytest.mark.filterwarnings("ignore::taskspace.SimulationWarning")
+def test_panda_circle_reaching_a_joint_limit_stays_compiled() -> None:
+    """The 10 cm circle about the Panda's home pose: its limits start acting after ~5 s."""
+    arm = _arm("panda")
+    home = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+    center = arm.task_position(home) - np.array([0.1, 0.0, 0.0])
+    circle = ts.trajectories.Circle(center=center, radius=0.1, period=2.0, plane="xy")
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        pid = ts.gains.suggest(arm, "transpose")
+        ctrl = ts.TaskSpaceController(arm, pid, "transpose", joint_damping=2.0, limits=True)
+        return ts.Plant(arm), ctrl, circle
+
+    fast, slow = _both(make, 5.3, q0=home)
+    _assert_equal(fast, slow)
+    codes = fast.limit_activity
+    assert np.any(codes == 2) and np.any(codes == 4)  # the speed and the position brake

@@ -25,6 +25,7 @@
 #include "pin_ops.hpp"
 #include "plant_extras.hpp"
 #include "sensors.hpp"
+#include "brake.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -75,6 +76,7 @@ struct Controller {
   bool shaper = false, shaper_on = false, eff_on = false, redundant = false;
   Vec eff, vel, lo_all, hi_all, lo_in, hi_in;
   IVec q_all, pos_q;
+  brake::Limits limits;  // the acting stages
   // nominal motors (output = voltage)
   bool voltage = false, current_limited = false;
   Vec R, tg, kb, rf, vmax, imax;
@@ -120,6 +122,7 @@ struct Controller {
       hi_in = get<Vec>(c, "hi_in");
       q_all = get<IVec>(c, "q_all");
       pos_q = get<IVec>(c, "pos_q");
+      limits.load(c);
     }
     voltage = get<bool>(c, "voltage");
     if (voltage) {
@@ -245,8 +248,8 @@ struct Controller {
     return svd.matrixV() * y;
   }
 
-  // LimitShaper.shape (stages 1-2): only the case where no limit acts is computed here.
-  bool shape(const Vec& q, const Vec& v, const Vec& tq, double dt, std::string& why) {
+  // LimitShaper.shape (stages 1-2); the acting stages are in brake.hpp.
+  bool shape(const Vec& q, const Vec& v, Vec& tq, double dt, std::string& why) {
     codes.setZero();
     if (!shaper_on) return true;
     const int npos = static_cast<int>(pos_q.size());
@@ -254,8 +257,8 @@ struct Controller {
       for (int r = 0; r < npos; ++r) {
         double th = q[pos_q[r]];
         if (th < lo_in[r] || th > hi_in[r]) {
-          why = "a joint entered the zone of its position limit (null-space spring)";
-          return false;
+          limits.spring(model, data, q, v, J, dt, tq, codes);
+          break;
         }
       }
     }
@@ -267,10 +270,8 @@ struct Controller {
       double v_max = std::min(vel[i], (hi_all[i] - th) * inv_tp);
       double v_min = std::max(-vel[i], (lo_all[i] - th) * inv_tp);
       double reach = v[i] + t_v * a[i];
-      if (reach > v_max || reach < v_min) {
-        why = "the limits' speed/position brake acted";
-        return false;
-      }
+      if (reach > v_max || reach < v_min)
+        return limits.brake(model, data, q, v, a, dt, tq, codes, why);
     }
     return true;
   }
