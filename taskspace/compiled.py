@@ -54,7 +54,7 @@ if TYPE_CHECKING:
 
 LOOPS = ("auto", "python", "compiled")
 """Values accepted by ``simulate(..., loop=...)``."""
-ABI = 1
+ABI = 2
 """The version of the extension's interface this module speaks."""
 BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
 _MAPPINGS: dict[type, int] = {Transpose: 0, Inverse: 1, PseudoInverse: 2, DampedLeastSquares: 3}

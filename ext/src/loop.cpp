@@ -627,5 +627,5 @@ NB_MODULE(_loop, mod) {
   mod.doc() = "taskspace's compiled closed loop (see taskspace.compiled)";
   mod.def("run", &run, nb::arg("plant"), nb::arg("controller"), nb::arg("run"));
   mod.def("roundtrip", &roundtrip, nb::arg("text"));
-  mod.attr("ABI") = 1;
+  mod.attr("ABI") = 2;  // 2: the plant config carries "rk4", "limited" and the motor arrays
 }
