@@ -14,7 +14,11 @@ PID gains, joint damping, control period and substeps), so that the taskspace ru
   ``gains.suggest`` per row, 1 kHz physics;
 * ``pmdc``: the PMDC paper case, the two-link arm on the paper's motors, PID (2000,
   10000, 100), voltages through the nominal motor model (clipped at ±max_voltage, with
-  the PID's conditional anti-windup), ``default_substeps`` (10 kHz physics).
+  the PID's conditional anti-windup), ``default_substeps`` (10 kHz physics);
+* ``panda_osc``: the Panda position task of ``panda`` through the operational-space
+  mapping (``mapping="osc"``: ``τ = Jᵀ Λ (ẍ_d + PID − J̇ q̇) + C q̇ + D_urdf q̇ + g``, the
+  controller's joint damping on the self-motion only), PID of ``gains.suggest(arm,
+  "osc")``, 1 kHz physics.
 
 Every case runs with ``limits=False``: a hand-written loop has no joint-limit shaping;
 ``run.py`` also times the default (``limits=True``) Python loop on its own row.
@@ -38,7 +42,7 @@ HOME = {
 
 
 class Case(NamedTuple):
-    """One closed loop: Jᵀ PID + g(q) - D q̇ on ``plant`` along ``traj``."""
+    """One closed loop: ``mapping`` of the task PID + g(q) - D q̇ on ``plant`` along ``traj``."""
 
     name: str
     label: str
@@ -53,6 +57,7 @@ class Case(NamedTuple):
     dt: float
     substeps: int
     goal: float  # × real time
+    mapping: str = "transpose"  # "transpose" (Jᵀ) or "osc"
 
     @property
     def pose(self) -> bool:
@@ -72,8 +77,9 @@ def _suggested(
     q0: np.ndarray,
     damping: float,
     goal: float,
+    mapping: str = "transpose",
 ) -> Case:
-    pid = ts.gains.suggest(arm, "transpose")
+    pid = ts.gains.suggest(arm, mapping)
     m = arm.task_dim
     return Case(
         name,
@@ -89,6 +95,7 @@ def _suggested(
         1e-3,
         1,
         goal,
+        mapping,
     )
 
 
@@ -101,7 +108,11 @@ def _circle_about(arm: ts.Arm, q0: np.ndarray) -> ts.trajectories.Circle:
 
 
 def cases() -> list[Case]:
-    """The four benchmark cases (goals: 150×, 80×, none stated for the pose task, 60×)."""
+    """The benchmark cases (goals: 150×, 80×, none stated for the pose task, 60×, 80×).
+
+    The OSC case takes the Panda's 80× goal: the issue states goals per arm, not per
+    mapping.
+    """
     two = ts.Arm.two_link()
     q_two = paper_two_link().start_q()
     panda = ts.Arm.from_example("panda")
@@ -145,14 +156,34 @@ def cases() -> list[Case]:
             60.0,
         )
     )
+    out.append(
+        _suggested(
+            "panda_osc",
+            "Panda OSC position, 1 kHz",
+            panda,
+            _circle_about(panda, HOME["panda"]),
+            HOME["panda"].copy(),
+            2.0,
+            80.0,
+            "osc",
+        )
+    )
     return out
 
 
+def case_named(name: str) -> Case:
+    """The case of :func:`cases` called ``name`` (e.g. ``"panda_osc"``)."""
+    for case in cases():
+        if case.name == name:
+            return case
+    raise KeyError(f"no benchmark case {name!r}")
+
+
 def controller(case: Case, limits: bool = False) -> ts.TaskSpaceController:
-    """The case's ``TaskSpaceController`` (Jᵀ, g(q), joint damping; limits off by default)."""
+    """The case's ``TaskSpaceController`` (its mapping, g(q), joint damping; limits off)."""
     pid = ts.PID(case.kp.copy(), case.ki.copy(), case.kd.copy(), anti_windup="conditional")
     return ts.TaskSpaceController(
-        case.arm, pid, "transpose", joint_damping=case.damping.copy(), limits=limits
+        case.arm, pid, case.mapping, joint_damping=case.damping.copy(), limits=limits
     )
 
 

@@ -10,7 +10,10 @@
 // on motors u = a tau + b qdot clipped at +-vmax with the conditional anti-windup, and the
 // plant's scheme per substep (midpoint state, exact armature current, ABA with the
 // trapezoidal URDF damping folded into the plant model's armature), logging q, v, i, x,
-// u and e per sample and det J, sqrt(det J J^T), cond(J) after the loop.
+// u and e per sample and det J, sqrt(det J J^T), cond(J) after the loop. With spec.osc the
+// law is the operational-space one (lean_osc.py):
+//   tau = J^T Lam (xdd_d + f - Jdot qdot) + C qdot + D_urdf qdot + g - (I - J^T Lam J M^-1) D qdot,
+// Lam = (J M^-1 J^T)^-1 damped on its Jacobi scaling, f the PID output above.
 
 #include <cmath>
 #include <cstring>
@@ -20,6 +23,8 @@
 #include <Eigen/Dense>
 
 #include "pinocchio/algorithm/aba.hpp"
+#include "pinocchio/algorithm/crba.hpp"
+#include "pinocchio/algorithm/kinematics.hpp"
 #include "pinocchio/algorithm/frames.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/multibody.hpp"
@@ -48,6 +53,9 @@ struct Spec {
   Motors mot;
   const long *stop_q;
   const double *lower, *upper;
+  int osc;                // 1: the operational-space law (torque drives, position rows)
+  double eps;             // the damped inverse's threshold
+  const double *xd_ddot;  // (n + 1) x m desired accelerations (osc)
 };
 
 struct Log {  // row-major (n + 1) x width arrays
@@ -65,6 +73,7 @@ struct ModelSpec {
   const double *gravity;      // 3
   int frame_joint;            // the end-effector frame: parent joint and placement (12)
   const double *frame_placement;
+  const double *damping;      // nv: the URDF viscous joint damping (the OSC's D_urdf)
 };
 
 static pinocchio::SE3 placement(const double *a) {
@@ -96,6 +105,7 @@ static pinocchio::Model build(const ModelSpec &s) {
         pinocchio::Inertia(in[0], Eigen::Vector3d(in[1], in[2], in[3]), pinocchio::Symmetric3(I));
   }
   model.armature = Map<const VectorXd>(s.armature, model.nv);
+  model.damping = Map<const VectorXd>(s.damping, model.nv);
   model.gravity.linear(Eigen::Vector3d(s.gravity[0], s.gravity[1], s.gravity[2]));
   model.addFrame(pinocchio::Frame("ee", s.frame_joint, placement(s.frame_placement),
                                   pinocchio::OP_FRAME));
@@ -119,6 +129,48 @@ int floor_frame(void *handle) {
 }
 
 void floor_free(void *handle) { delete static_cast<Models *>(handle); }
+
+// A^-1 of the SPD A = J M^-1 J^T, damped on D^-1/2 A D^-1/2 (D = diag A): scaled
+// eigenvalues below eps are divided by eps^2 instead of inverted (taskspace.osc).
+static MatrixXd damped_inverse(const MatrixXd &A, double eps) {
+  VectorXd d = A.diagonal().cwiseMax(1e-300).cwiseSqrt();
+  MatrixXd dd = d * d.transpose();
+  Eigen::SelfAdjointEigenSolver<MatrixXd> eig(A.cwiseQuotient(dd));
+  const VectorXd &s = eig.eigenvalues();
+  VectorXd inv(s.size());
+  for (long r = 0; r < s.size(); ++r)
+    inv(r) = s(r) >= eps ? 1.0 / std::max(s(r), eps) : std::max(s(r), 0.0) / (eps * eps);
+  const MatrixXd &W = eig.eigenvectors();
+  return (W * inv.asDiagonal() * W.transpose()).cwiseQuotient(dd);
+}
+
+// The operational-space torque at (q, v) for the PID output f (spec.osc; comment at the top).
+static VectorXd osc_torque(Models &M, const Spec &s, const MatrixXd &J, const VectorXd &q,
+                           const VectorXd &v, const VectorXd &f, const VectorXd &xdd) {
+  const long nv = J.cols(), m = J.rows();
+  pinocchio::crba(M.control, M.control_data, q);
+  MatrixXd Mq = M.control_data.M;
+  Mq.triangularView<Eigen::StrictlyLower>() = Mq.transpose();
+  MatrixXd MinvJt = Mq.partialPivLu().solve(J.transpose());
+  MatrixXd Lam = damped_inverse(J * MinvJt, s.eps);
+  const VectorXd zero = VectorXd::Zero(nv);
+  pinocchio::forwardKinematics(M.control, M.control_data, q, v, zero);
+  const auto acc = pinocchio::getFrameClassicalAcceleration(
+      M.control, M.control_data, s.ee, pinocchio::LOCAL_WORLD_ALIGNED);
+  VectorXd jdot_v(m);
+  for (long r = 0; r < m; ++r) jdot_v(r) = acc.toVector()(s.rows[r]);
+  VectorXd tau = J.transpose() * (Lam * (f + xdd - jdot_v));
+  const VectorXd g = pinocchio::computeGeneralizedGravity(M.control, M.control_data, q);
+  const VectorXd c = pinocchio::rnea(M.control, M.control_data, q, v, zero);
+  tau += c - g + M.control.damping.cwiseProduct(v) + g;
+  Map<const VectorXd> D(s.damping, nv);
+  if (D.any()) {
+    VectorXd dv = D.cwiseProduct(v);
+    dv -= J.transpose() * (Lam * (MinvJt.transpose() * dv));
+    tau -= dv;
+  }
+  return tau;
+}
 
 static void measures(const std::vector<MatrixXd> &Js, const Spec &s, const Log &log) {
   for (int k = 0; k <= s.n; ++k) {
@@ -146,6 +198,7 @@ int floor_run(void *handle, const Spec *sp, const Log *lp) {
       Dp(s.plant_damping, nv);
   const bool damped = Dp.any(), ctrl_damped = D.any(), motors = s.motors != 0;
   Map<const RowMajor> XD(s.xd, n + 1, m), XDD(s.xd_dot, n + 1, m);
+  Map<const RowMajor> XDDD(s.osc ? s.xd_ddot : s.xd, n + 1, m);
   Map<RowMajor> Q(log.q, n + 1, nv), V(log.v, n + 1, nv), I(log.i, n + 1, nv),
       X(log.x, n + 1, m), U(log.u, n + 1, nv), ERR(log.e, n + 1, m);
   std::vector<Eigen::Matrix3d> RD;
@@ -186,8 +239,13 @@ int floor_run(void *handle, const Spec *sp, const Log *lp) {
     integral += step;
     f = kp.cwiseProduct(e) + ki.cwiseProduct(integral) +
         kd.cwiseProduct(XDD.row(k).transpose() - J * v);
-    tau = J.transpose() * f + pinocchio::computeGeneralizedGravity(M.control, M.control_data, q);
-    if (ctrl_damped) tau -= D.cwiseProduct(v);
+    if (s.osc) {
+      tau = osc_torque(M, s, J, q, v, f, XDDD.row(k).transpose());
+    } else {
+      tau = J.transpose() * f +
+            pinocchio::computeGeneralizedGravity(M.control, M.control_data, q);
+      if (ctrl_damped) tau -= D.cwiseProduct(v);
+    }
     if (motors) {
       saturated = false;
       for (int j = 0; j < nv; ++j) {

@@ -35,6 +35,7 @@ import numpy as np
 import pinocchio as pin
 from cases import Case  # type: ignore[import-not-found]
 from lean import _motor_constants, _plant_model  # type: ignore[import-not-found]
+from lean_osc import EPS as OSC_EPS  # type: ignore[import-not-found]
 
 HERE = Path(__file__).resolve().parent
 SOURCE = HERE / "floor.cpp"
@@ -60,6 +61,7 @@ class _Spec(ctypes.Structure):
         *((name, _P) for name in ("kp", "ki", "kd", "damping", "plant_damping", "q0", "xd",
                                   "xd_dot")),
         ("mot", _Motors), ("stop_q", _L), ("lower", _P), ("upper", _P),
+        ("osc", _I), ("eps", ctypes.c_double), ("xd_ddot", _P),
     ]  # fmt: skip
 
 
@@ -68,6 +70,7 @@ class _ModelSpec(ctypes.Structure):
         ("njoints", _I), ("types", ctypes.POINTER(ctypes.c_int)),
         ("parents", ctypes.POINTER(ctypes.c_int)), ("placements", _P), ("inertias", _P),
         ("armature", _P), ("gravity", _P), ("frame_joint", _I), ("frame_placement", _P),
+        ("damping", _P),
     ]  # fmt: skip
 
 
@@ -111,6 +114,7 @@ def model_spec(model: pin.Model, frame: int, keep: list[np.ndarray]) -> _ModelSp
         arr(model.gravity.linear).ctypes.data_as(_P),
         int(f.parentJoint),
         arr(_se3(f.placement)).ctypes.data_as(_P),
+        arr(model.damping).ctypes.data_as(_P),
     )  # fmt: skip
 
 
@@ -197,6 +201,9 @@ class Floor:
             bad = unsupported(case.arm.model)
             if bad:
                 raise ValueError(f"the C++ floor cannot rebuild joints of types {bad}")
+            if case.mapping == "osc" and (case.pose or case.plant.motor_arrays is not None):
+                raise ValueError("the C++ floor's OSC law is written for position tasks on "
+                                 "torque drives")  # fmt: skip
             plant_model, _ = _plant_model(case)
             keep: list[np.ndarray] = []
             control = model_spec(case.arm.model, case.arm.ee_id, keep)
@@ -249,6 +256,7 @@ class Floor:
             ptr(case.kp), ptr(case.ki), ptr(case.kd), ptr(case.damping), ptr(d_plant),
             ptr(case.q0), ptr(ref[0]), ptr(ref[1]), _Motors(*(ptr(a) for a in mot)),
             ptr(phys.stop_q, np.int64), ptr(phys.lower), ptr(phys.upper),
+            int(case.mapping == "osc"), OSC_EPS, ptr(ref[2]),
         )  # fmt: skip
 
 

@@ -40,8 +40,17 @@ def load() -> dict[str, Any] | None:
 
 
 def supports(case: Case) -> bool:
-    """roboticstoolbox runs the ideal-drive cases (no motor model)."""
-    return case.plant.motor_arrays is None
+    """roboticstoolbox runs the ideal-drive Jᵀ cases (no motor model, no OSC loop here)."""
+    return case.plant.motor_arrays is None and case.mapping == "transpose"
+
+
+def why_not(case: Case) -> str:
+    """Why :func:`supports` is False for ``case`` (empty when it is True)."""
+    if case.plant.motor_arrays is not None:
+        return "no motor model in this roboticstoolbox loop"
+    if case.mapping != "transpose":
+        return f"no {case.mapping!r} loop written for roboticstoolbox (only Jᵀ)"
+    return ""
 
 
 def _robot(robots: dict[str, Any], case: Case) -> Any:

@@ -81,14 +81,18 @@ def bench_cases() -> ModuleType:
 
 
 @pytest.mark.parametrize(
-    ("index", "variant"),
-    [(0, "lean_run"), (0, "lean_run_floats"), (1, "lean_run"), (2, "lean_run"),
-     (3, "lean_run"), (3, "lean_run_floats")],
+    ("name", "module", "variant"),
+    [("two_link", "lean", "lean_run"), ("two_link", "lean", "lean_run_floats"),
+     ("panda", "lean", "lean_run"), ("ur5_pose", "lean", "lean_run"),
+     ("pmdc", "lean", "lean_run"), ("pmdc", "lean", "lean_run_floats"),
+     ("panda_osc", "lean_osc", "lean_run_osc")],
 )  # fmt: skip
-def test_lean_loop_does_the_same_work(bench_cases: ModuleType, index: int, variant: str) -> None:
+def test_lean_loop_does_the_same_work(
+    bench_cases: ModuleType, name: str, module: str, variant: str
+) -> None:
     """The lean hand loops reproduce taskspace's run: state, command, log and measures."""
-    lean = _load("lean")
-    case = bench_cases.cases()[index]
+    lean = _load(module)
+    case = bench_cases.case_named(name)
     res = bench_cases.taskspace_run(case, 0.05)
     out = getattr(lean, variant)(case, 0.05)
     motors = case.plant.motor_arrays is not None
@@ -108,7 +112,34 @@ def test_lean_loop_does_the_same_work(bench_cases: ModuleType, index: int, varia
 
 def test_floats_loop_refuses_other_arms(bench_cases: ModuleType) -> None:
     with pytest.raises(ValueError, match="two joints"):
-        _load("lean").lean_run_floats(bench_cases.cases()[1], 0.01)
+        _load("lean").lean_run_floats(bench_cases.case_named("panda"), 0.01)
+
+
+def test_lean_osc_loop_refuses_other_laws(bench_cases: ModuleType) -> None:
+    with pytest.raises(ValueError, match="OSC position task"):
+        _load("lean_osc").lean_run_osc(bench_cases.case_named("panda"), 0.01)
+
+
+def test_osc_case_runs_the_osc_law(bench_cases: ModuleType) -> None:
+    """The OSC case differs from the Jᵀ case on the same path (it is not the Jᵀ loop)."""
+    osc, jt = bench_cases.case_named("panda_osc"), bench_cases.case_named("panda")
+    assert osc.mapping == "osc" and jt.mapping == "transpose"
+    a, b = (bench_cases.taskspace_run(c, 0.05, loop="python") for c in (osc, jt))
+    assert np.abs(a.torque - b.torque).max() > 1e-3
+
+
+def test_lean_damped_inverse_is_taskspace_s() -> None:
+    """The lean OSC loop's Λ: taskspace's damped inverse, near and far from singular."""
+    from taskspace.osc import damped_inverse
+
+    lean_osc = _load("lean_osc")
+    rng = np.random.default_rng(3)
+    for scale in (1.0, 1e-4, 1e-7):
+        B = rng.standard_normal((3, 3))
+        A = B @ B.T + np.diag([1.0, 1.0, scale])
+        np.testing.assert_allclose(
+            lean_osc.damped_inverse(A), damped_inverse(A), rtol=1e-10, atol=0
+        )
 
 
 def test_lean_loop_differs_when_the_work_differs(bench_cases: ModuleType) -> None:
@@ -141,11 +172,22 @@ def test_quick_table(tmp_path: Path) -> None:
             for ln in lines[2:]]  # fmt: skip
     labels = {r["case"] for r in rows}
     assert labels == {"two-link, 1 kHz", "Panda position, 1 kHz", "UR5 6-D pose, 1 kHz",
-                      "PMDC paper case"}  # fmt: skip
-    goals = {"two-link, 1 kHz": 150.0, "Panda position, 1 kHz": 80.0, "PMDC paper case": 60.0}
+                      "PMDC paper case", "Panda OSC position, 1 kHz"}  # fmt: skip
+    goals = {"two-link, 1 kHz": 150.0, "Panda position, 1 kHz": 80.0, "PMDC paper case": 60.0,
+             "Panda OSC position, 1 kHz": 80.0}  # fmt: skip
+    for label in labels:  # every case has a compiled row: timed, or not covered and why
+        compiled = [r for r in rows if r["case"] == label and "compiled" in r["loop"]]
+        assert len(compiled) == 1, label
+        assert compiled[0]["loop"] == "taskspace compiled" or (
+            compiled[0]["loop"].startswith("taskspace compiled, not covered: ")
+            and compiled[0]["×RT wall"] == "—"
+            and compiled[0]["goal vs lean"] == "≥ 1.5× not measured"
+        )
     for r in rows:
         if not r["loop"].startswith("taskspace"):
             assert r["goal ×RT"] == r["goal vs lean"] == ""
+            continue
+        if r["×RT wall"] == "—":
             continue
         wall, cpu = float(r["×RT wall"]), float(r["×RT CPU"])
         if r["case"] in goals and _clear(goals[r["case"]], wall, cpu):
@@ -156,11 +198,14 @@ def test_quick_table(tmp_path: Path) -> None:
             assert r["goal vs lean"] == f"≥ 1.5× {verdicts.verdict(lean_w, lean_c, 1.5)}"
     assert "the agreement with the taskspace Python run" in done.stdout
     assert "Which loop ran the taskspace rows" in done.stdout
+    assert "- taskspace compiled: " in done.stdout and " goals met" in done.stdout
+    mc = [line for line in done.stdout.splitlines() if line.startswith("- Monte Carlo, ")]
+    assert len(mc) == 2 and all("goal ≥ 5×: " in line for line in mc)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("index", [0, 1, 2, 3])
-def test_cpp_floor_does_the_same_work(bench_cases: ModuleType, index: int) -> None:
+@pytest.mark.parametrize("name", ["two_link", "panda", "ur5_pose", "pmdc", "panda_osc"])
+def test_cpp_floor_does_the_same_work(bench_cases: ModuleType, name: str) -> None:
     """The C++ floor reproduces taskspace's run (skipped without g++).
 
     Building floor.cpp takes minutes on a small machine: the test builds it only when
@@ -175,7 +220,7 @@ def test_cpp_floor_does_the_same_work(bench_cases: ModuleType, index: int) -> No
     built = floor.build()
     if isinstance(built, str):
         pytest.skip(built)
-    case = bench_cases.cases()[index]
+    case = bench_cases.case_named(name)
     res = bench_cases.taskspace_run(case, 0.05)
     out = built.run(case, 0.05)
     motors = case.plant.motor_arrays is not None
