@@ -196,7 +196,7 @@ def test_quick_table(tmp_path: Path) -> None:
         lean_w, lean_c = (float(x) for x in r["speed vs lean wall / CPU"].split(" / "))
         if _clear(1.5, lean_w, lean_c):
             assert r["goal vs lean"] == f"≥ 1.5× {verdicts.verdict(lean_w, lean_c, 1.5)}"
-    assert "the agreement with the taskspace Python run" in done.stdout
+    assert "The agreement with the taskspace Python run" in done.stdout
     assert "Which loop ran the taskspace rows" in done.stdout
     assert "- taskspace compiled: " in done.stdout and " goals met" in done.stdout
     mc = [line for line in done.stdout.splitlines() if line.startswith("- Monte Carlo, ")]
