@@ -9,13 +9,13 @@ for a pose) and its rate ``ė = ẋ_d − J q̇``, and the PID's output.
 from __future__ import annotations
 
 from math import isfinite as _isfinite
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import pinocchio as pin
 from numpy.typing import NDArray
 
-from ._controller_setup import check_measured_x
+from ._controller_setup import check_measured_x, same_kinematics
 from .arm import Arm
 from .pid import PID
 
@@ -40,12 +40,33 @@ class Sensing:
     _saturated: bool
     _ratio: float
     _deficit: NDArray[np.float64] | None
+    _shared: _SharedPass | None
+
+    def _share_measurement(self, kinematics: _SharedPass, true_arm: Arm) -> bool:
+        """Take ``J`` from the simulation's measurement pass over ``true_arm``, if it can.
+
+        ``kinematics`` is the loop's measurement of the true arm (it holds the frame
+        Jacobian of the sample and the sample's ``Measurement``); when the model arm has
+        the same kinematics (:func:`~taskspace._controller_setup.same_kinematics`), a
+        step given exactly that measurement uses that Jacobian (the same numbers as a
+        second pass) and skips the input checks: the loop's state is finite (checked
+        every period) and its ``x`` is the forward kinematics of it. Cleared by
+        ``reset``. Returns whether it shares.
+        """
+        share = same_kinematics(self.arm, true_arm)
+        self._shared = kinematics if share else None
+        self._shared_arm = self.arm
+        return share
 
     def _kinematics(
         self, q: NDArray[np.float64], v: NDArray[np.float64], x: NDArray[np.float64] | None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Checked ``q``, ``v``, the task position ``x`` (model FK on a dropout) and ``J``."""
-        arm = self.arm
+        arm, shared = self.arm, self._shared
+        if shared is not None and arm is self._shared_arm:  # the loop's own measurement
+            _, q_m, v_m, x_m = shared.meas
+            if q is q_m and v is v_m and x is x_m:
+                return q, v, x, shared.frame_jacobian[self._rows]
         if not (  # fast path: finite float64 vectors of the right sizes (one test for both)
             q.__class__ is np.ndarray
             and v.__class__ is np.ndarray
@@ -93,6 +114,13 @@ class Sensing:
         np.dot(J, v, out=Jv)
         np.subtract(ref.xd, Jv, out=e_dot)  # ė = ẋ_d − J q̇ (model J, measured q̇)
         return pid.update(e, e_dot, dt, self._saturated, self._ratio, self._deficit)
+
+
+class _SharedPass(Protocol):
+    """The simulation's measurement pass (``simulate_log._TaskKinematics``) as seen here."""
+
+    meas: tuple[float, NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
+    frame_jacobian: NDArray[np.float64]  # the 6 x nv frame Jacobian of that sample
 
 
 __all__ = ["Sensing"]

@@ -27,6 +27,22 @@ def check_task(arm: Arm, mapping: Mapping) -> None:
         warnings.warn(underactuated_message(arm), ControlWarning, stacklevel=3)
 
 
+def same_kinematics(a: Arm, b: Arm) -> bool:
+    """Do ``a`` and ``b`` give the same task Jacobian and position at every ``q``, bit for bit?
+
+    True when their Pinocchio models are equal (``==``: joints, placements, frames, every
+    parameter) once ``b``'s armature is set to ``a``'s (a plant's motors add ``N² Jm`` to
+    it; the kinematics never reads it), with the same end-effector frame and task rows.
+    """
+    if a is b:
+        return True
+    if a.ee_id != b.ee_id or a.rows != b.rows or a.model.nv != b.model.nv:
+        return False
+    model = b.model.copy()
+    model.armature = np.array(a.model.armature, dtype=float)
+    return bool(model == a.model)
+
+
 def underactuated_message(arm: Arm) -> str:
     """Why a task with more rows m than joints n cannot be tracked: rank J ≤ n < m."""
     m, n = arm.task_dim, arm.nv

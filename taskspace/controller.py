@@ -190,6 +190,7 @@ class TaskSpaceController(Sensing, Drive, Controller):
         self._k = 0
         self._effort_ratio = 1.0
         self._d_tau: NDArray[np.float64] | None = None
+        self._shared = None  # the loop's measurement pass, while simulate shares it
 
     def __repr__(self) -> str:
         return (

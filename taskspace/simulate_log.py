@@ -114,6 +114,8 @@ class _TaskKinematics:
         self.frame_jacobians = J6 = np.empty((size, 6, nv))
         rows_of = J6[:, :, 0] if nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
         self.start = 0
+        self.frame_jacobian = np.zeros((6, nv))  # the last sample's (Pinocchio's array)
+        self.meas: tuple[float, object, object, object] = (np.nan, None, None, None)
         if isinstance(index, slice) and rows[-1] < 3:  # x = rows of the frame translation
             P = np.zeros((n, 3))
             self.x = X = P[:, index]
@@ -123,7 +125,7 @@ class _TaskKinematics:
                 if j == size:
                     self._reduce(k)
                     self.start, j = k, 0
-                rows_of[j] = jacobian(model, data, q, frame, lwa)
+                self.frame_jacobian = rows_of[j] = jacobian(model, data, q, frame, lwa)
                 P[k] = place(model, data, frame).translation
                 return X[k]
 
@@ -136,7 +138,7 @@ class _TaskKinematics:
                 if j == size:
                     self._reduce(k)
                     self.start, j = k, 0
-                rows_of[j] = jacobian(model, data, q, frame, lwa)
+                self.frame_jacobian = rows_of[j] = jacobian(model, data, q, frame, lwa)
                 xk = X[k]
                 xk[:] = coordinates(place(model, data, frame))
                 return xk

@@ -19,7 +19,7 @@ from .controller_base import Controller, Measurement
 from .errors import DimensionError, ViewerWarning
 from .plants.base import PlantProtocol, StepperProtocol
 from .sensors import Sensors
-from .simulate_log import _Log
+from .simulate_log import _Log, _TaskKinematics
 from .trajectories import Reference, Trajectory
 from .viewer_base import Viewer
 
@@ -111,7 +111,8 @@ class _Run:
         log, stepper, sens, nv = self.log, self.stepper, self.sensors, self.plant.nv
         ctrl_step, dt, viewer = self.controller.step, self.dt, self.viewer
         view_every = self.view_every
-        task_position = log.kinematics.measure
+        kin = log.kinematics
+        task_position, shared = kin.measure, sens is None and self._share(kin)
         S, Q, V, U = log.state, log.q, log.v, log.u
         refs = _References(self.traj, dt, n_steps + 1, log.x_des)
         block, first, end = refs.block, 0, 0
@@ -130,6 +131,8 @@ class _Run:
             xk = task_position(qk, k)  # writes X[k] (and J of sample k)
             if sens is None:
                 meas = new(Measurement, (t, qk, vk, xk))
+                if shared:  # the controller takes J from this pass
+                    kin.meas = meas
             else:
                 sensed = self._sensed(sens, t, k, xk)
                 if sensed is None:  # the encoders read NaN/Inf
@@ -164,6 +167,11 @@ class _Run:
         if bar is not None:
             bar.update(n_steps - bar.n)
         return n_steps
+
+    def _share(self, kin: _TaskKinematics) -> bool:
+        """Does the controller take its Jacobian from the loop's measurement pass?"""
+        share = getattr(self.controller, "_share_measurement", None)
+        return callable(share) and bool(share(kin, self.plant.arm))
 
     def _sensed(self, sens: Sensors, t: float, k: int, xk: np.ndarray) -> Measurement | None:
         """The sensors' reading of sample ``k`` (camera into ``x_measured``); ``None`` and

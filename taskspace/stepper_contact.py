@@ -35,15 +35,18 @@ class StopPretest:
         mid, half = 0.5 * (upper + lower), 0.5 * (upper - lower)
         self.mid = mid
         self.half_in = half - (2.0 * ON_STOP + 1e-12 * (1.0 + np.abs(mid) + half))
-        self.gap = np.empty(len(mid))
-        self.inside = np.empty(len(mid), dtype=bool)
+        self._pairs = tuple(zip(mid.tolist(), self.half_in.tolist(), strict=True))
 
     def clear(self, qs: np.ndarray) -> bool:
-        """Is every stop joint (positions ``qs``) clear of both its limits?"""
-        gap = self.gap
-        np.subtract(qs, self.mid, out=gap)
-        np.abs(gap, out=gap)
-        return bool(np.less(gap, self.half_in, out=self.inside).all())
+        """Is every stop joint (positions ``qs``) clear of both its limits?
+
+        On Python floats (the same IEEE operations as numpy's, one call per joint instead
+        of four array calls); NaN is never clear.
+        """
+        for q, (mid, half_in) in zip(qs.tolist(), self._pairs, strict=True):
+            if not abs(q - mid) < half_in:
+                return False
+        return True
 
 
 def clear_of_stops(st: Stepper) -> bool:

@@ -6,6 +6,9 @@
 * the joint-limit tests on Python floats (``LimitShaper.shape`` / ``clip``) against the
   array form written out here from the module's equations, over states that are idle,
   braked, near a position limit and effort-clipped;
+* the Jacobian taken from the simulation's measurement pass over a true arm of the same
+  kinematics against the controller's own pass (and its input checks), and never for a
+  measurement the loop did not make;
 * the OSC's symmetric M and damped Λ, and the SO(3) rates of the pose trajectories,
   against their array forms.
 """
@@ -290,3 +293,81 @@ def test_world_rates_equal_the_array_form(angles: str) -> None:
         np.testing.assert_array_equal(g, w)
     one = so3.world_rates(phi[:1], phid[:1], phidd[:1])  # one sample, as a controller's loop
     np.testing.assert_array_equal(one[1], want[1][:1])
+
+
+class _Unshared(ts.TaskSpaceController):
+    """Never takes the loop's Jacobian: its own kinematic pass and the input checks."""
+
+    def _share_measurement(self, kinematics: object, true_arm: ts.Arm) -> bool:
+        return False
+
+
+class _Offset(ts.TaskSpaceController):
+    """Steps on a measurement it changed (``q + 1e-3``): the loop's pass must not be used."""
+
+    def step(self, meas: Measurement, ref: Reference, dt: float) -> np.ndarray:
+        return super().step(Measurement(meas.t, meas.q + 1e-3, meas.v, meas.x), ref, dt)
+
+
+class _OffsetUnshared(_Offset, _Unshared):
+    pass
+
+
+def _share_case(name: str, arms) -> tuple[ts.Plant, ts.Arm, ts.Trajectory, np.ndarray, float]:
+    if name == "panda":
+        arm = arms("panda")
+        q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+        x0 = arm.task_position(q0)
+        traj = ts.trajectories.MinJerk(x0, x0 + np.array([0.05, -0.03, 0.04]), 0.15)
+        return ts.Plant(arm), arm, traj, q0, 2.0
+    arm = ts.Arm.two_link()
+    traj = ts.trajectories.paper_two_link()
+    motors = [ts.DCMotor.paper_default()] * 2 if name == "pmdc" else None
+    return ts.Plant(arm, motors), arm, traj, traj.start_q(), 0.0
+
+
+@pytest.mark.parametrize("name", ["two_link", "pmdc", "panda"])
+@pytest.mark.parametrize("limits", [False, True])
+def test_shared_measurement_pass_is_bit_identical(arms, name: str, limits: bool) -> None:
+    """J from the loop's pass over the true arm = the controller's own pass, bit for bit."""
+    plant, arm, traj, q0, damping = _share_case(name, arms)
+    runs = []
+    for cls in (ts.TaskSpaceController, _Unshared):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pid = ts.gains.suggest(arm, "transpose") if name != "pmdc" else ts.PID(2000, 1e4, 100)
+        ctrl = cls(arm, pid, joint_damping=damping, limits=limits)
+        runs.append(ts.simulate(plant, ctrl, traj, 0.2, 1e-3, q0=q0, loop="python"))
+        assert (ctrl._shared is None) == (cls is _Unshared)  # the loop's pass, or its own
+    shared, own = runs
+    assert np.abs(shared.error).max() > 1e-6
+    for field in ("q", "v", "torque", "voltage", "current", "error", "x", "det_j"):
+        np.testing.assert_array_equal(getattr(shared, field), getattr(own, field))
+
+
+def test_shared_pass_only_for_the_measurement_it_was_made_for(arms) -> None:
+    """A step on a changed ``q`` computes its own J (the loop's would be at the true q)."""
+    plant, arm, traj, q0, damping = _share_case("panda", arms)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pid = ts.gains.suggest(arm, "transpose")
+    runs = []
+    for cls in (_Offset, _OffsetUnshared):
+        ctrl = cls(arm, pid, joint_damping=damping)
+        runs.append(ts.simulate(plant, ctrl, traj, 0.1, 1e-3, q0=q0, loop="python"))
+    for field in ("q", "torque"):
+        np.testing.assert_array_equal(getattr(runs[0], field), getattr(runs[1], field))
+
+
+def test_same_kinematics_ignores_the_armature_not_the_links() -> None:
+    from taskspace._controller_setup import same_kinematics
+
+    arm = ts.Arm.two_link()
+    assert same_kinematics(arm, ts.Plant(arm).arm)
+    assert same_kinematics(arm, ts.Plant(arm, [ts.DCMotor.paper_default()] * 2).arm)
+    assert not same_kinematics(arm, ts.Arm.two_link(l2=0.505))
+    assert not same_kinematics(arm, ts.Arm.two_link(task=[0]))
+    ctrl = ts.TaskSpaceController(arm, ts.PID(1.0))
+    longer = ts.Plant(ts.Arm.two_link(l2=0.505))
+    ts.simulate(longer, ctrl, ts.trajectories.paper_two_link(), 0.01, 1e-3, loop="python")
+    assert ctrl._shared is None  # the true arm differs: the controller's own pass
