@@ -170,10 +170,14 @@ def summary(rows: list[tuple[str, ...]]) -> list[str]:
         met = sum(cell.endswith(f" {MET}") for _, _, cell in judged)
         parts = [f"{name}: {met} of {len(judged)} goals met"]
         for word in (MISSED, NOT_MEASURED):
-            which = [f"{case} {goal}" for case, goal, cell in judged if word in cell]
+            which: dict[str, list[str]] = {}
+            for case, goal, cell in judged:
+                if word in cell:
+                    which.setdefault(case, []).append(goal)
             if which:
-                parts.append(f"{word.lower()}: {', '.join(which)}")
-        out.append("; ".join(parts))
+                cases = "; ".join(f"{case} ({', '.join(g)})" for case, g in which.items())
+                parts.append(f"{word.lower()}: {cases}")
+        out.append(" — ".join(parts))
     return out
 
 

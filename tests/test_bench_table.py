@@ -91,10 +91,11 @@ def test_summary_counts_the_verdict_cells() -> None:
         "B", 80.0, _timings(py=(0.1, 0.1), lean=(0.02, 0.02)), {table.COMPILED: "why"}
     )  # fmt: skip
     lines = table.summary(rows)
-    assert lines[0].startswith(f"{table.PY}: 0 of 3 goals met; missed: B ×RT, B vs lean")
-    assert lines[0].endswith("not measured: B vs C++")
+    assert lines[0] == (
+        f"{table.PY}: 0 of 3 goals met — missed: B (×RT, vs lean) — not measured: B (vs C++)"
+    )
     assert lines[1] == (
-        f"{table.COMPILED}: 3 of 6 goals met; not measured: B ×RT, B vs lean, B vs C++"
+        f"{table.COMPILED}: 3 of 6 goals met — not measured: B (×RT, vs lean, vs C++)"
     )
 
 
