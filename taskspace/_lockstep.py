@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from itertools import starmap
+from operator import attrgetter
 from typing import cast
 
 import numpy as np
@@ -42,14 +44,15 @@ _ABSURD = 1e16  # as simulate: |state|² beyond this counts as diverged
 _ON_STOP = 1e-9  # as Stepper: a joint this close to its limit, at rest, sits on its stop
 _BLOCK = 256  # reference samples drawn per trajectory call
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_TRANSLATION = attrgetter("translation")
 
 
-_AbaArgs = tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
-"""A run's ``(model, data, q_m, v_m, τ, q̈-slot)`` views into one of the batch buffers."""
+_AbaArgs = tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, np.ndarray]
+"""A run's ``pin.aba`` arguments ``(model, data, q_m, v_m, τ)``: views into a batch buffer."""
 
 
-_KinArgs = tuple[pin.Model, pin.Data, int, np.ndarray, pin.Model, pin.Data, int, np.ndarray]
-"""A run's true-arm (model, data, frame, Jacobian block), model-arm (model, data, frame), q row."""
+_JacArgs = tuple[pin.Model, pin.Data, np.ndarray, int, pin.ReferenceFrame]
+"""A run's ``pin.computeFrameJacobian`` arguments ``(model, data, q row, frame, LWA)``."""
 
 
 class BatchPlant:
@@ -77,6 +80,7 @@ class BatchPlant:
         self._tau = np.zeros((n, 1, self.nt))
         self.views = [self._run_views(i) for i in range(n)]
         self.loop: list[int] = []
+        self._set_loop([])
 
     def _run_views(self, i: int) -> list[_AbaArgs]:
         s, sl = self.st[i], self.sl
@@ -84,8 +88,14 @@ class BatchPlant:
         for c in (0, 1):
             w = self.W[c, i]
             tau = w[sl["tau"]] if self.nt else self.U[i]
-            out.append((s.model, s.data, w[sl["qm"]], w[sl["vm"]], tau, w[sl["a"]]))
+            out.append((s.model, s.data, w[sl["qm"]], w[sl["vm"]], tau))
         return out
+
+    def _set_loop(self, loop: list[int]) -> None:
+        """The runs of the ABA pass, and their argument lists per buffer parity."""
+        self.loop = loop
+        self._rows = np.array(loop, dtype=np.intp)
+        self._args = [[self.views[i][c] for i in loop] for c in (0, 1)]
 
     def start(self, live: Sequence[int]) -> None:
         """Rows from the steppers after their first (delegated) period."""
@@ -93,7 +103,7 @@ class BatchPlant:
             s = self.st[i]
             self.W[self.cur, i] = s.bufs[s.cur]
             self.near[i] = s._near_stop
-        self.loop = [i for i in live if self.fast[i]]
+        self._set_loop([i for i in live if self.fast[i]])
 
     def physical(self) -> np.ndarray:
         """``[q, v, i]`` of every run (N, ns), a view of the current buffers."""
@@ -102,7 +112,7 @@ class BatchPlant:
     def drop(self, i: int) -> None:
         """Run ``i`` stopped: leave it out of the ABA loop."""
         if i in self.loop:
-            self.loop.remove(i)
+            self._set_loop([j for j in self.loop if j != i])
 
     def first(self, i: int, u: np.ndarray) -> None:
         """Run ``i``'s first period, by its own stepper (it primes the scheme)."""
@@ -136,16 +146,15 @@ class BatchPlant:
         if not self.has_fast:  # every run by its own stepper: only the buffer parity moves
             self.cur ^= self.substeps & 1
             return
-        aba, views, matmul = pin.aba, self.views, np.matmul
+        aba, args, rows, matmul = pin.aba, self._args, self._rows, np.matmul
         if self.nt:
             W[c][:, sl["u"]] = self.U
             matmul(W[c][:, None, :], self.TT, out=self._tau)
             W[c][:, sl["tau"]] = self._tau[:, 0]
-        nxt, GT, nout = self._next, self.GT, self.nout
+        nxt, GT, nout, a_cols = self._next, self.GT, self.nout, sl["a"]
         for _ in range(self.substeps):
-            for i in self.loop:
-                model, data, qm, vm, tau, a = views[i][c]
-                a[:] = aba(model, data, qm, vm, tau)
+            if len(rows):  # q̈ = ABA(q, q̇, τ) per run (each its own arm), no Python loop
+                W[c][rows, a_cols] = np.array(list(starmap(aba, args[c])))
             matmul(W[c][:, None, :], GT, out=nxt)
             c ^= 1
             W[c][:, :nout] = nxt[:, 0]
@@ -195,24 +204,28 @@ class LockStep:
         self.Q = np.zeros((n, self.nq))
         self.P = np.zeros((n, 3))
         self.J6 = np.zeros((n, 6, self.nv))
-        self.kin_args: list[_KinArgs] = []
-        for p, s, c in zip(plants, setups, controllers, strict=True):
-            J6 = s.log.kinematics.frame_jacobians
-            blocks = J6[:, :, 0] if self.nv == 1 else J6  # Pinocchio gives a 1-joint J as (6,)
-            pa, ca = p.arm, c.arm
-            q_row = self.Q[len(self.kin_args)]
-            self.kin_args.append(
-                (
-                    pa.model,
-                    pa.model.createData(),
-                    pa.ee_id,
-                    blocks,
-                    ca.model,
-                    ca.data,
-                    ca.ee_id,
-                    q_row,
-                )
-            )
+        kins = [s.log.kinematics for s in setups]
+        self.JB = np.zeros((n, kins[0].BLOCK, 6, self.nv))  # the true arms' frame Jacobians
+        for i, kin in enumerate(kins):
+            kin.frame_jacobians = self.JB[i]  # the log reduces its own (contiguous) block
+        self._true: list[_JacArgs] = []
+        self._place: list[tuple[pin.Model, pin.Data, int]] = []
+        self._model: list[_JacArgs] = []
+        for i, (p, c) in enumerate(zip(plants, controllers, strict=True)):
+            pa, ca, q_row = p.arm, c.arm, self.Q[i]
+            data = pa.model.createData()
+            self._true.append((pa.model, data, q_row, pa.ee_id, _LWA))
+            self._place.append((pa.model, data, pa.ee_id))
+            self._model.append((ca.model, ca.data, q_row, ca.ee_id, _LWA))
+        self._live_args()
+
+    def _live_args(self) -> None:
+        """The Pinocchio argument lists of the live runs (rebuilt when a run stops)."""
+        live = self.live
+        self.rows = np.array(live, dtype=np.intp)
+        self.true_args = [self._true[i] for i in live]
+        self.place_args = [self._place[i] for i in live]
+        self.model_args = [self._model[i] for i in live]
 
     def _rebind_logs(self) -> None:
         """Each run's serial log reads the batch arrays (its Result is built from them)."""
@@ -290,23 +303,18 @@ class LockStep:
                 kin._reduce(k)
                 kin.start = k
             j = 0
-        jac, place, lwa, P, J6 = (
-            pin.computeFrameJacobian,
-            pin.updateFramePlacement,
-            _LWA,
-            self.P,
-            self.J6,
-        )
         self.Q[:] = Q  # each run's q: a fixed row view (no view made per run and step)
-        for i in self.live:
-            model, data, frame, blocks, cm, cd, ce, q = self.kin_args[i]
-            blocks[j] = jac(model, data, q, frame, lwa)
-            P[i] = place(model, data, frame).translation
+        rows, nv, jac = self.rows, self.nv, pin.computeFrameJacobian
+        if len(rows):  # one call per run, no Python loop: starmap over the argument lists
+            shape = (len(rows), 6, nv)
+            self.JB[rows, j] = np.array(list(starmap(jac, self.true_args))).reshape(shape)
+            places = starmap(pin.updateFramePlacement, self.place_args)
+            self.P[rows] = np.array(list(map(_TRANSLATION, places)))
             if controller_too:
-                J6[i] = jac(cm, cd, q, ce, lwa)
-        self.X[:] = P[:, self.index]
+                self.J6[rows] = np.array(list(starmap(jac, self.model_args))).reshape(shape)
+        self.X[:] = self.P[:, self.index]
         if controller_too:
-            self.ctrl.J[:] = J6[:, self.ctrl.rows]
+            self.ctrl.J[:] = self.J6[:, self.ctrl.rows]
         self.XL[k] = self.X
 
     def _sense(
@@ -391,6 +399,7 @@ class LockStep:
     def _stop(self, i: int, end: RunEnd) -> None:
         if i in self.live:
             self.live.remove(i)
+            self._live_args()
             self.plant.drop(i)
             self.ends[i] = end
 

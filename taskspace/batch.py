@@ -85,6 +85,7 @@ def simulate_batch(
     integrator: str = "semi-implicit",
     max_samples: int | None = None,
     return_errors: bool = False,
+    describe: bool = True,
 ) -> BatchResults:
     """Simulate N runs together; run ``i`` equals ``simulate(plants[i], controllers[i], …)``.
 
@@ -178,7 +179,7 @@ def simulate_batch(
                 (duration, dt, substeps, integrator, max_samples),
             )
     for members in groups.values():
-        _run_group(plants, controllers, members, out, n, integrator)
+        _run_group(plants, controllers, members, out, n, (integrator, describe))
     results = [r for r in out if r is not None]
     assert len(results) == n
     if not return_errors:
@@ -358,7 +359,7 @@ def _run_group(
     members: list[tuple[int, RunSetup]],
     out: list[Result | TaskspaceError | None],
     n: int,
-    integrator: str,
+    how: tuple[str, bool],
 ) -> None:
     idx = [i for i, _ in members]
     setups = [s for _, s in members]
@@ -370,7 +371,7 @@ def _run_group(
         "reason": f"simulate_batch stepped {len(idx)} runs together, bit for bit the Python loop",
     }
     for i, setup, end in zip(idx, setups, ends, strict=True):
-        out[i] = _finish(plants[i], controllers[i], setup, end, (integrator, record), i, n)
+        out[i] = _finish(plants[i], controllers[i], setup, end, (*how, record), i, n)
 
 
 def _finish(
@@ -378,11 +379,11 @@ def _finish(
     controller: Controller,
     setup: RunSetup,
     end: RunEnd,
-    how: tuple[str, dict[str, str]],
+    how: tuple[str, bool, dict[str, str]],
     i: int,
     n: int,
 ) -> Result | TaskspaceError:
-    integrator, record = how
+    integrator, describe, record = how
     try:
         return finish_run(
             plant,
@@ -397,6 +398,7 @@ def _finish(
             substeps=setup.substeps,
             integrator=integrator,
             loop=record,
+            describe=describe,
         )
     except TaskspaceError as err:
         return _noted(err, i, n)

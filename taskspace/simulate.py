@@ -274,10 +274,12 @@ def _meta(
     substeps: int,
     integrator: str,
     loop: dict[str, str] | None,
+    describe: bool = True,
 ) -> JsonDict:
-    """The run's ``Result.meta``: settings, labels and the description that reruns it."""
+    """The run's ``Result.meta``: settings, labels and (``describe``) the description
+    that reruns it."""
     arm = plant.arm
-    return {
+    meta: JsonDict = {
         "dt": dt,
         "substeps": substeps,
         "integrator": integrator,
@@ -289,7 +291,9 @@ def _meta(
         "controller": repr(controller),
         **({} if loop is None else {"loop": loop}),
         **arm_labels(arm),
-        "run": describe_run(
+    }
+    if describe:
+        meta["run"] = describe_run(
             plant,
             controller,
             traj,
@@ -299,8 +303,8 @@ def _meta(
             duration=duration,
             substeps=substeps,
             integrator=integrator,
-        ),
-    }
+        )
+    return meta
 
 
 def finish_run(
@@ -317,15 +321,20 @@ def finish_run(
     substeps: int,
     integrator: str,
     loop: dict[str, str] | None = None,
+    describe: bool = True,
 ) -> Result:
     """The :class:`Result` of a finished loop: meta, warnings, and the error if it stopped.
 
     Shared by :func:`simulate` and :func:`taskspace.simulate_batch`, so a batch run's
     result, warnings and exceptions are those of the same run simulated alone. ``loop``
     is the record of which loop ran (:func:`taskspace.compiled.run_loop`), kept as
-    ``meta["loop"]``.
+    ``meta["loop"]``. ``describe=False`` leaves ``meta["run"]`` (the description
+    :func:`taskspace.rerun` needs) out: a caller that keeps only a summary of the run
+    (the sweep's batched runner) need not pay for it.
     """
-    meta = _meta(plant, controller, traj, sens, state0, dt, duration, substeps, integrator, loop)
+    meta = _meta(
+        plant, controller, traj, sens, state0, dt, duration, substeps, integrator, loop, describe
+    )
     meta.update(run_meta(plant, end.raised, end.failure))
     result = log.result(end.last + 1, meta)
     result.meta.update(condition_meta(log.kinematics.condition[: len(result)], dt))

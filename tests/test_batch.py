@@ -124,6 +124,24 @@ def test_pmdc_monte_carlo_rows_are_bit_identical() -> None:
     assert sorted(w_batch) == sorted(itertools.chain(*w_serial))  # the same warnings, once per run
 
 
+def test_describe_false_leaves_only_the_run_description_out() -> None:
+    """``describe=False``: the same samples and meta, without ``meta["run"]``."""
+    runs = [_two_link((1.03, 0.98), (2000.0, 10000.0, 100.0), "transpose") for _ in range(2)]
+    plant, ctrl, path, q0 = _two_link((1.03, 0.98), (2000.0, 10000.0, 100.0), "transpose")
+    alone = ts.simulate(plant, ctrl, path, 0.05, 1e-3, q0, loop="python")
+    batch = ts.simulate_batch(
+        [r[0] for r in runs], [r[1] for r in runs], [r[2] for r in runs], 0.05, 1e-3,
+        [r[3] for r in runs], describe=False,
+    )  # fmt: skip
+    assert all(batch.lockstep)
+    assert alone.meta["run"]["reproducible"]
+    alone.meta["run"] = None
+    for res in batch:
+        assert isinstance(res, ts.Result) and "run" not in res.meta
+        res.meta["run"] = None
+        _same(alone, res)
+
+
 def test_panda_with_limits_damping_and_mappings_is_bit_identical() -> None:
     """Torque-driven Panda: joint limits (brake, effort clip), damping, Jᵀ and DLS."""
 

@@ -35,10 +35,11 @@ def run_specs(specs: Sequence[RunSpec]) -> list[Row]:
     own = [0.0] * len(resolved)  # [s] building each run
     shares = [0.0] * len(resolved)
     groups: dict[tuple[float, float], list[tuple[int, RunInputs]]] = {}
+    shared: dict[object, object] = {}  # one nominal arm, path and start per kind of spec
     for k, (spec, row) in enumerate(zip(resolved, rows, strict=True)):
         start = time.perf_counter()
         try:
-            run = build_run(spec, row)
+            run = build_run(spec, row, shared)
         except TaskspaceError as err:
             values[k] = err
             continue
@@ -57,6 +58,7 @@ def run_specs(specs: Sequence[RunSpec]) -> list[Row]:
             [r.q0 for r in runs],
             sensors=[r.sensors for r in runs],
             return_errors=True,
+            describe=False,  # a row keeps a summary, not the run's description
         )
         share = (time.perf_counter() - t0) / len(members)
         for (k, _), result in zip(members, out, strict=True):

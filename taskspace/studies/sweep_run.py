@@ -296,21 +296,30 @@ class RunInputs(NamedTuple):
     sensors: Sensors | None
 
 
-def build_run(spec: RunSpec, row: Row) -> RunInputs:
+def build_run(spec: RunSpec, row: Row, shared: dict[object, Any] | None = None) -> RunInputs:
     """The plant, controller, path, start and sensors of a resolved spec.
 
     Records the gains and length scales in ``row`` (and the plant's voltage limits under
-    ``"_vmax"`` for :func:`~taskspace.studies.sweep_rows.finish_row`).
+    ``"_vmax"`` for :func:`~taskspace.studies.sweep_rows.finish_row`). ``shared``: a dict
+    kept across the specs of one batch (:func:`~taskspace.studies.sweep_batch.run_specs`);
+    the runs whose specs agree on them then share one nominal arm (every controller's
+    model, which it only reads), one reference path and one start, instead of building
+    equal copies. ``None``: everything is built for this run alone.
     """
-    model = nominal_arm(spec)
+    assert spec.task is not None and spec.motors is not None
+    arm_key = ("arm", spec.arm, spec.ee, spec.task)
+    if shared is None:
+        model = nominal_arm(spec)
+    else:
+        if arm_key not in shared:
+            shared[arm_key] = nominal_arm(spec)
+        model = shared[arm_key]
     scales = length_scales(spec, model.nv)
-    true_arm = (
-        model.with_link_errors(length_scale=list(scales)) if spec.link_error else model.copy()
-    )
+    # Plant copies the arm it is given, so the nominal one itself may be passed
+    true_arm = model.with_link_errors(length_scale=list(scales)) if spec.link_error else model
     motors = [DCMotor.paper_default()] * model.nv if spec.motors else None
     plant = Plant(true_arm, motors)
     if spec.gains is None:
-        assert spec.task is not None and spec.motors is not None
         kp, ki, kd = _suggested(spec.arm, spec.ee, spec.task, spec.mapping, spec.motors, spec.dt)
     else:
         kp, ki, kd = spec.gains
@@ -328,7 +337,14 @@ def build_run(spec: RunSpec, row: Row) -> RunInputs:
         gravity=spec.gravity,
         joint_damping=spec.joint_damping,
     )
-    q0, path = start_and_path(spec, model)
+    path_key = (arm_key, spec.trajectory, spec.amplitude, spec.q0)
+    if shared is None:
+        q0, path = start_and_path(spec, model)
+    else:
+        if path_key not in shared:
+            shared[path_key] = start_and_path(spec, model)
+        q0, path = shared[path_key]
+        q0 = q0.copy()
     sensors = Sensors(camera_noise=spec.noise, seed=noise_seed(spec.seed)) if spec.noise else None
     return RunInputs(plant, ctrl, path, q0, sensors)
 
