@@ -19,7 +19,8 @@ The references are sampled beforehand, in the same blocks and at the same times
 ``t_k = k dt`` as the Python loop samples them. The sensor models (:mod:`taskspace.sensors`:
 encoder quantisation, camera noise, rate, latency, dropout) are computed in C++, with the
 camera's random draws made beforehand by the run's own Generator, in the Python loop's
-order (:mod:`taskspace._compiled_sense`).
+order (:mod:`taskspace._compiled_sense`). With ``progress=True`` the C++ loop updates the
+bar every 1 % of the periods, as the Python loop does.
 
 :func:`run_loop` chooses the loop. ``loop="auto"`` takes the compiled one when the
 extension is importable and the run is one it covers (:func:`why_not_compiled`), the
@@ -105,7 +106,6 @@ def why_not_compiled(run: _Run, integrator: str) -> str:
             f"the controller is a {type(ctrl).__name__}, not a taskspace.TaskSpaceController",
         ),
         (run.viewer is not None, "a viewer is attached"),
-        (run.progress, "a progress bar was asked for"),
     )
     for failed, reason in checks:
         if failed:
@@ -182,7 +182,7 @@ def run_loop(run: _Run, n_steps: int, loop: str, integrator: str) -> tuple[int, 
         return run.loop(n_steps), {"kind": "python", "reason": "the trajectory failed to sample"}
     sens, saved = run.sensors, sensing.snapshot(run.sensors)
     refs["sensors"] = sensing.config(sens, n_steps + 1, run.dt, run.plant.arm.task_dim)
-    out = module.run(_plant_config(run), _controller_config(ctrl), refs)
+    out = _run_compiled(module, run, ctrl, refs, n_steps)
     if out["handover"]:
         sensing.restore(sens, saved)
         why = f"handed over at t = {out['time']:.6g} s: {out['reason']}; rerun by the Python loop"
@@ -191,6 +191,23 @@ def run_loop(run: _Run, n_steps: int, loop: str, integrator: str) -> tuple[int, 
     sensing.finish(sens, out, run.log.x[: n_steps + 1])
     _sync_controller(ctrl, out, n_steps + 1)
     return n_steps, {"kind": "compiled", "reason": "the built-in controller and plant"}
+
+
+def _run_compiled(
+    module: ModuleType, run: _Run, ctrl: TaskSpaceController, refs: dict[str, Any], n_steps: int
+) -> dict[str, Any]:
+    """The C++ loop; with ``progress=True`` it updates the bar every 1 % of the periods."""
+    bar = run._bar(n_steps)
+    refs["progress"] = None if bar is None else bar.update
+    refs["chunk"] = max(1, n_steps // 100)  # as the Python loop updates it
+    try:
+        out: dict[str, Any] = module.run(_plant_config(run), _controller_config(ctrl), refs)
+        if bar is not None and not out["handover"]:
+            bar.update(n_steps - bar.n)
+        return out
+    finally:
+        if bar is not None:
+            bar.close()
 
 
 def _sample(run: _Run, n_steps: int) -> dict[str, Any]:

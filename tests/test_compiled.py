@@ -238,11 +238,18 @@ def test_a_users_controller_runs_in_python_with_the_reason() -> None:
         )
 
 
+class _Viewer:
+    """A viewer that shows nothing (the compiled loop does not call viewers)."""
+
+    def update(self, t: float, q: np.ndarray, x: np.ndarray, x_des: np.ndarray) -> None:
+        pass
+
+
 @needs_ext
 @pytest.mark.parametrize(
     ("change", "reason"),
     [
-        ({"progress": True}, "a progress bar was asked for"),
+        ({"viewer": _Viewer()}, "a viewer is attached"),
     ],
 )
 def test_unsupported_features_fall_back_with_the_reason(change: dict, reason: str) -> None:

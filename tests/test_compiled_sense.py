@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import taskspace as ts
+import taskspace.simulate_loop as simulate_loop
 from taskspace.limits import JointLimits
 from taskspace.trajectories import paper_two_link, paper_two_link_start_q
 from tests.test_compiled import _arm, _assert_equal, _both, _close, _current_reference, needs_ext
@@ -179,3 +180,28 @@ def test_panda_circle_reaching_a_joint_limit_stays_compiled() -> None:
     _assert_equal(fast, slow)
     codes = fast.limit_activity
     assert np.any(codes == 2) and np.any(codes == 4)  # the speed and the position brake
+
+
+class _Bar:
+    """Records a progress bar's updates (the interface of tqdm the loops use)."""
+
+    def __init__(self, log: list[list[int]]) -> None:
+        self.n, self.updates = 0, []
+        log.append(self.updates)
+
+    def update(self, k: int) -> None:
+        self.n += k
+        self.updates.append(k)
+
+    def close(self) -> None:
+        self.updates.append(-1)
+
+
+@needs_ext
+def test_a_progress_bar_stays_compiled(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled loop updates the bar as the Python loop does: every 1 % of the run."""
+    bars: list[list[int]] = []
+    monkeypatch.setattr(simulate_loop._Run, "_bar", lambda self, total: _Bar(bars))
+    fast, slow = _both(_two_link("transpose"), 0.2, progress=True)
+    _assert_equal(fast, slow)
+    assert bars[0] == bars[1] == [2] * 100 + [0, -1]  # 200 periods, chunks of 2, closed

@@ -26,6 +26,7 @@
 #include "plant_extras.hpp"
 #include "sensors.hpp"
 #include "brake.hpp"
+#include "progress.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -545,6 +546,8 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   Vec x(m), u(nv), xr(m), xdr(m);
   sense::Sensors sens;
   sens.load(run_cfg, dt, m);
+  progress::Bar bar;
+  bar.load(run_cfg);
   RowMat xms = RowMat::Zero(sens.on ? n : 0, m);
   std::string why;
   double t_stop = -1.0;
@@ -590,6 +593,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
       t_stop = t;
       break;
     }
+    bar.advanced(k);
   }
   nb::dict out;
   out["handover"] = t_stop >= 0.0;
