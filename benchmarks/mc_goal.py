@@ -4,7 +4,8 @@ The goal: a 1000-run Monte Carlo sweep ≥ 5× faster per core in lock-step batc
 one simulation at a time. :func:`lines` runs ``batch.measure`` (the sweep's batch runner
 against ``run_spec`` one at a time, interleaved in this process, rows checked equal) for
 each of ``batch.CASES`` and returns one line per case with both clocks' ratios and the
-verdict of ``verdicts.verdict``. The quick form (``run.py``'s default) is
+verdict of ``verdicts.verdict`` (or "not measured" and why, when ``batch.py`` stops
+because the batch rows differ from the one-at-a-time rows). The quick form (``run.py``'s default) is
 ``batch.py --quick``'s size, 64 runs of 0.2 s, and says so in its line: the goal's
 1000-run sweep is ``run.py --with-batch`` (or ``python benchmarks/batch.py``).
 """
@@ -58,6 +59,10 @@ def lines(size: Size) -> list[str]:
             specs = ts.sweep_grid(
                 **fields, link_error=LINK_ERROR, seed=range(size.runs), duration=size.duration
             )
-            batch, one, _ = bench_batch.measure(specs, size.sample)
+            try:
+                batch, one, _ = bench_batch.measure(specs, size.sample)
+            except SystemExit as stop:  # batch.py stops when the rows differ: say so here
+                out.append(f"Monte Carlo, {name}: not measured: {stop.code}")
+                continue
             out.append(line(name, size, one.wall / batch.wall, one.cpu / batch.cpu))
     return out

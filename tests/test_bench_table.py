@@ -154,3 +154,17 @@ def test_monte_carlo_line_judges_both_clocks() -> None:
     quick = mc.line("case", mc.QUICK, 6.0, 4.0)
     assert quick.endswith("goal ≥ 5×: MISSED (met on wall time only)")
     assert "quick form" in quick
+
+
+def test_monte_carlo_stop_is_reported_not_raised(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows that differ stop batch.py; the run keeps its table and says why in the line."""
+    mc = _load("mc_goal")
+
+    def differ(specs: object, sample: int) -> None:
+        raise SystemExit("the batch rows differ from the one-at-a-time rows")
+
+    monkeypatch.setattr(mc.bench_batch, "measure", differ)
+    lines = mc.lines(mc.Size(2, 0.01, 1))
+    assert len(lines) == len(mc.bench_batch.CASES)
+    assert all(line.endswith("not measured: the batch rows differ from the one-at-a-time rows")
+               for line in lines)  # fmt: skip
