@@ -73,15 +73,35 @@ def choose_drive(
     return output, chosen
 
 
+MotorRows = tuple[tuple[float, float, float, float, float], ...]
+"""Per joint ``(N² Bm, N Km, R, Kb N, max_voltage)`` as Python floats (:func:`motor_rows`)."""
+
+
+def motor_rows(m: MotorArrays) -> MotorRows:
+    """The nominal motors' voltage-law coefficients per joint, for :func:`motor_voltage`."""
+    columns = (m.reflected_friction, m.torque_gain, m.resistance, m.back_emf_gain, m.max_voltage)
+    return tuple(
+        zip(*(np.broadcast_to(c, m.resistance.shape).tolist() for c in columns), strict=True)
+    )
+
+
 def motor_voltage(
-    tau: np.ndarray, v: np.ndarray, m: MotorArrays, current_limited: bool
+    tau: np.ndarray,
+    v: np.ndarray,
+    m: MotorArrays,
+    current_limited: bool,
+    rows: MotorRows | None = None,
 ) -> tuple[np.ndarray, float]:
     """``u`` [V] for the torque ``τ`` (module equations) and the delivered share (≤ 1).
 
     ``i* = (τ + N² Bm q̇)/(N Km)`` clipped to ±max_current when ``current_limited``;
     ``u = R i* + Kb N q̇`` clipped to ±max_voltage. The share is the smallest
-    ``limit / |value|`` over the clipped entries (1.0 when nothing was clipped).
+    ``limit / |value|`` over the clipped entries (1.0 when nothing was clipped). With
+    ``rows`` (:func:`motor_rows` of ``m``) and no current limit the same operations run on
+    Python floats, joint by joint (the same IEEE results, fewer small arrays).
     """
+    if rows is not None and not current_limited:
+        return _voltage_floats(tau.tolist(), v.tolist(), rows)
     current = m.current_for_torque(tau, v)
     ratio = 1.0
     if current_limited:
@@ -96,6 +116,22 @@ def motor_voltage(
         ratio = min(ratio, float(np.min(m.max_voltage[over] / mag[over])))
         np.clip(u, -m.max_voltage, m.max_voltage, out=u)
     return u, ratio
+
+
+def _voltage_floats(tau: list[float], v: list[float], rows: MotorRows) -> tuple[np.ndarray, float]:
+    """:func:`motor_voltage` without a current limit, on Python floats."""
+    out = []
+    ratio = 1.0
+    for t, w, (bm, kt, r, kb, vmax) in zip(tau, v, rows, strict=True):
+        u = r * ((t + bm * w) / kt) + kb * w
+        mag = abs(u)
+        if mag > vmax:  # clipped at ±max_voltage (NaN passes through, as in np.clip)
+            share = vmax / mag
+            if share < ratio:
+                ratio = share
+            u = vmax if u > 0.0 else -vmax
+        out.append(u)
+    return np.array(out), ratio
 
 
 def map_back(
@@ -134,6 +170,7 @@ class Drive:
     _effort_ratio: float
     _d_tau: NDArray[np.float64] | None
     _current_limited: bool
+    _motor_rows: tuple[MotorArrays, MotorRows] | None
 
     def _effort_saturation(self) -> None:
         """Anti-windup state after an effort clip of a torque-driven plant."""
@@ -154,7 +191,10 @@ class Drive:
         (nominal motor torque of the clipped voltages minus ``tau``, plus the effort
         clip's, mapped back into task space).
         """
-        u, ratio = motor_voltage(tau, v, m, self._current_limited)
+        rows = self._motor_rows
+        if rows is None or rows[0] is not m:  # the floats form of these motors, made once
+            rows = self._motor_rows = (m, motor_rows(m))
+        u, ratio = motor_voltage(tau, v, m, self._current_limited, rows[1])
         effort = self._effort_ratio if self._shaper is not None else 1.0
         self._ratio = min(ratio, effort)
         self._saturated = self._ratio < 1.0
@@ -188,4 +228,4 @@ class Drive:
         return map_back(d_tau, self._J, self.mapping, self._dyn if self._osc else None)
 
 
-__all__ = ["Drive", "choose_drive", "map_back", "motor_voltage"]
+__all__ = ["Drive", "MotorRows", "choose_drive", "map_back", "motor_rows", "motor_voltage"]

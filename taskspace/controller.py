@@ -191,6 +191,7 @@ class TaskSpaceController(Sensing, Drive, Controller):
         self._effort_ratio = 1.0
         self._d_tau: NDArray[np.float64] | None = None
         self._shared = None  # the loop's measurement pass, while simulate shares it
+        self._motor_rows = None  # the nominal motors' voltage law on floats (Drive._voltage)
 
     def __repr__(self) -> str:
         return (

@@ -371,3 +371,29 @@ def test_same_kinematics_ignores_the_armature_not_the_links() -> None:
     longer = ts.Plant(ts.Arm.two_link(l2=0.505))
     ts.simulate(longer, ctrl, ts.trajectories.paper_two_link(), 0.01, 1e-3, loop="python")
     assert ctrl._shared is None  # the true arm differs: the controller's own pass
+
+
+def test_motor_voltage_on_floats_equals_the_array_form() -> None:
+    """The voltage law joint by joint on floats: the same u and delivered share, bit for bit."""
+    from taskspace._controller_drive import motor_rows, motor_voltage
+    from taskspace.motor import stack_motors
+
+    rng = np.random.default_rng(7)
+    motors = [ts.DCMotor.paper_default(), ts.DCMotor.paper_default(), ts.DCMotor.paper_default()]
+    m = stack_motors(motors, 3)._replace(
+        max_voltage=np.array([40.0, 1e-3, np.inf])
+    )  # > 0 (DCMotor)
+    rows = motor_rows(m)
+    clipped = 0
+    for scale in (1e-3, 1.0, 30.0, 1e3, 1e6):
+        for _ in range(300):
+            tau, v = rng.standard_normal(3) * scale, rng.standard_normal(3) * scale
+            if rng.random() < 0.05:
+                tau[rng.integers(3)] = np.nan
+            u_ref, share_ref = motor_voltage(tau, v, m, False)
+            u, share = motor_voltage(tau, v, m, False, rows)
+            np.testing.assert_array_equal(u, u_ref)
+            assert np.signbit(u).tolist() == np.signbit(u_ref).tolist()
+            assert share == share_ref
+            clipped += share < 1.0
+    assert clipped > 100  # the clip and the share were exercised
