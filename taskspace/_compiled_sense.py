@@ -13,7 +13,8 @@ with ``s_k`` the sample whose frame the camera holds at ``k`` (``-1``: none has 
 the reading is NaN) and ``n_k`` that frame's noise (NaN for a lost frame), the same IEEE
 addition ``x + noise`` the Python loop makes. The Generator and the frame queue end in the
 state the Python loop leaves them in (:func:`finish`); :func:`restore` undoes the draws
-when the compiled loop hands the run over to the Python loop.
+when the compiled loop hands the run over to the Python loop. With a frame at every period
+and dropout or noise alone, the same draws are one array draw (:func:`every_period`).
 """
 
 from __future__ import annotations
@@ -52,6 +53,41 @@ def config(sens: Sensors | None, n: int, dt: float, m: int) -> dict[str, Any] | 
     }
     if sens.camera_ideal:
         return cfg
+    fast = sens.camera_rate is None and not (sens.camera_dropout and sens.camera_noise)
+    src, offset = every_period(sens, n, m) if fast else _by_measure_task(sens, n, dt, m)
+    cfg.update(noisy=bool(sens.camera_noise), src=src, offset=offset)
+    return cfg
+
+
+def every_period(sens: Sensors, n: int, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The camera of :meth:`Sensors.measure_task` for a frame at every period, in one draw.
+
+    With no frame rate a frame is taken at every sample; with dropout or noise alone (not
+    both, whose draws interleave) the ``n`` draws of the loop are one array draw of the
+    same Generator: ``random(n)`` (a frame is lost where it is ``< camera_dropout``) or
+    ``normal(0, camera_noise, (n, m))`` (the same numbers, the Generator left in the same
+    state). The frame taken at ``j`` arrives at ``j + d`` (``d`` the latency in periods);
+    the queue and the held frame end as the calls would leave them.
+    """
+    rng, d, p = sens._rng, sens._delay_steps, sens.camera_dropout
+    if p:
+        frames = np.where((rng.random(n) < p)[:, None], np.nan, 0.0) * np.ones(m)
+    elif sens.camera_noise:
+        frames = rng.normal(0.0, sens.camera_noise, size=(n, m))
+    else:
+        frames = np.zeros((n, m))
+    src = np.arange(n, dtype=np.int32) - d
+    src[src < 0] = -1
+    offset = np.full((n, m), np.nan)
+    offset[d:] = frames[: max(n - d, 0)]
+    sens._step += n
+    sens._queue.extend((j + d, frames[j].copy()) for j in range(max(n - d, 0), n))
+    sens._held = frames[n - 1 - d].copy() if n - 1 - d >= 0 else None
+    return src, offset
+
+
+def _by_measure_task(sens: Sensors, n: int, dt: float, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The camera by :meth:`Sensors.measure_task` on a zero position, one call per sample."""
     src = np.full(n, -1, dtype=np.int32)
     offset = np.empty((n, m))
     zero = np.zeros(m)
@@ -61,8 +97,7 @@ def config(sens: Sensors | None, n: int, dt: float, m: int) -> dict[str, Any] | 
         if sens._held is not held:  # a frame arrived: the one taken `delay` samples ago
             held, last = sens._held, k - delay
         src[k] = last
-    cfg.update(noisy=bool(sens.camera_noise), src=src, offset=offset)
-    return cfg
+    return src, offset
 
 
 def finish(sens: Sensors | None, out: dict[str, Any], x: np.ndarray) -> None:

@@ -205,3 +205,34 @@ def test_a_progress_bar_stays_compiled(monkeypatch: pytest.MonkeyPatch) -> None:
     fast, slow = _both(_two_link("transpose"), 0.2, progress=True)
     _assert_equal(fast, slow)
     assert bars[0] == bars[1] == [2] * 100 + [0, -1]  # 200 periods, chunks of 2, closed
+
+
+@pytest.mark.parametrize(
+    "settings",
+    [
+        {"camera_noise": 1e-3, "seed": 3},
+        {"camera_noise": 1e-3, "camera_latency": 0.0035, "seed": 3},
+        {"camera_dropout": 0.4, "camera_latency": 0.002, "seed": 8},
+        {"camera_latency": 0.05, "seed": 1},  # longer than the run: no frame arrives
+    ],
+)
+def test_the_one_draw_camera_equals_the_call_per_sample(settings: dict[str, Any]) -> None:
+    """A frame every period: one array draw gives the calls' readings and end state."""
+    from taskspace import _compiled_sense
+
+    n, dt, m = 40, 1e-3, 3
+    one, calls = ts.Sensors(**settings), ts.Sensors(**settings)
+    one.reset(dt)
+    calls.reset(dt)
+    src, offset = _compiled_sense.every_period(one, n, m)
+    ref_src, ref_offset = _compiled_sense._by_measure_task(calls, n, dt, m)
+    np.testing.assert_array_equal(src, ref_src)
+    np.testing.assert_array_equal(offset, ref_offset)
+    assert one._rng.bit_generator.state == calls._rng.bit_generator.state
+    assert (one._step, one._next_frame) == (calls._step, calls._next_frame)
+    assert [due for due, _ in one._queue] == [due for due, _ in calls._queue]
+    for (_, a), (_, b) in zip(one._queue, calls._queue, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert (one._held is None) == (calls._held is None)
+    if calls._held is not None:
+        np.testing.assert_array_equal(one._held, calls._held)
