@@ -50,6 +50,13 @@ _REFERENCE = {
         "LimitShaper.clip",
         "_worst",
     ),
+    "osc": (
+        "OperationalSpace.__init__",
+        "damped_inverse",
+        "task_dynamics",
+        "bias_acceleration",
+        "osc_torque",
+    ),
     "_numerics": ("symmetric_from_upper",),
     "motor": (
         "MotorArrays.torque",

@@ -8,10 +8,16 @@ the controller's law
 
 .. math:: \\tau = T(J)\\,\\mathrm{PID}(e) + g(q) - D\\dot q
 
-(:mod:`taskspace.controller`; ``T`` one of J⁻¹, J⁺, DLS, Jᵀ; the PID with its
-anti-windup; the URDF limits of :mod:`taskspace.limits`: the null-space spring,
-the speed/position brake and the effort clip; the nominal-motor voltages ``u = R i* + K_b N q̇``
-clipped at ``±max_voltage``, the current ``i*`` at ``±max_current``), then the plant's
+(:mod:`taskspace.controller`; ``T`` one of J⁻¹, J⁺, DLS with a fixed or an adaptive
+damping, Jᵀ; the PID with its anti-windup; the URDF limits of :mod:`taskspace.limits`:
+the null-space spring, the speed/position brake and the effort clip; the nominal-motor
+voltages ``u = R i* + K_b N q̇`` clipped at ``±max_voltage``, the current ``i*`` at
+``±max_current``), or the operational-space law on a position task (:mod:`taskspace.osc`)
+
+.. math:: \\tau = J^T \\Lambda(q)\\,(\\ddot x_d + \\mathrm{PID}(e) - \\dot J \\dot q)
+          + C(q, \\dot q)\\dot q + g(q) - (I - J^T \\bar J^T) D\\dot q
+
+(``Λ`` damped near singularities, the Coriolis term optional), then the plant's
 substeps (:mod:`taskspace.plant`): the default semi-implicit scheme, exact in the motor
 current, or ``integrator="rk4"``, with the plant's joint damping and its motors' current
 limit (``|i| <= max_current`` after each substep).
@@ -46,7 +52,8 @@ from ._bounds import sample_references
 from ._loop_fingerprint import reference_fingerprint
 from .controller import TaskSpaceController
 from .errors import ParameterError, TaskspaceError
-from .mappings import DampedLeastSquares, Inverse, PseudoInverse, Transpose
+from .mappings import DampedLeastSquares, Inverse, OperationalSpace, PseudoInverse, Transpose
+from .osc import TaskDynamics
 from .plant import Plant
 from .stepper import Stepper, is_additive
 
@@ -55,15 +62,22 @@ if TYPE_CHECKING:
 
 LOOPS = ("auto", "python", "compiled")
 """Values accepted by ``simulate(..., loop=...)``."""
-ABI = 2
+ABI = 3
 """The version of the extension's interface this module speaks."""
 BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
-_MAPPINGS: dict[type, int] = {Transpose: 0, Inverse: 1, PseudoInverse: 2, DampedLeastSquares: 3}
+_MAPPINGS: dict[type, int] = {
+    Transpose: 0,
+    Inverse: 1,
+    PseudoInverse: 2,
+    DampedLeastSquares: 3,
+    OperationalSpace: 4,
+}
+_DLS_RULES = {None: 0, "manipulability": 1, "sigma": 2}
 _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "b0c7a8f67a2b1eea"
+CHECKED = "ba446424a0878ba9"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -129,9 +143,9 @@ def _plant_reason(plant: Plant, stepper: Any) -> str:
 def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
     mapping = ctrl.mapping
     if type(mapping) not in _MAPPINGS:
-        return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS and Jᵀ)"
-    if isinstance(mapping, DampedLeastSquares) and mapping.adaptive is not None:
-        return "adaptive damped least squares"
+        return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS, Jᵀ and OSC)"
+    if isinstance(mapping, OperationalSpace) and ctrl.arm.rows.has_angular:
+        return "the operational-space mapping on a pose task (orientation rows)"
     if ctrl.nullspace is not None:
         return "a null-space posture task"
     for arm, who in ((ctrl.arm, "controller's"), (plant.arm, "plant's")):
@@ -292,6 +306,11 @@ def _controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
         "max_condition": float(getattr(mapping, "max_condition", 1e6)),
         "rcond": float(getattr(mapping, "rcond", 1e-6)),
         "damping": float(getattr(mapping, "damping", 0.01)),
+        "dls_rule": _DLS_RULES[getattr(mapping, "adaptive", None)],
+        "dls_threshold": float(getattr(mapping, "threshold", None) or 0.0),
+        "osc": isinstance(mapping, OperationalSpace),
+        "osc_threshold": float(getattr(mapping, "threshold", 0.0) or 0.0),
+        "osc_coriolis": bool(getattr(mapping, "coriolis", False)),
         "gravity": bool(ctrl.gravity),
         "joint_damping": _vec(ctrl.joint_damping, nv),
         "damped": bool(ctrl._damped),
@@ -363,6 +382,10 @@ def _sync_controller(ctrl: TaskSpaceController, out: dict[str, Any], steps: int)
     ctrl._effort_ratio = float(out["effort_ratio"])
     ctrl._d_tau = None if out["d_tau"] is None else np.array(out["d_tau"])
     ctrl._tau, ctrl._J = np.array(out["tau"]), np.array(out["J"])
+    if isinstance(ctrl.mapping, DampedLeastSquares):
+        ctrl.mapping.last_damping = float(out["last_damping"])
+    if "osc_M" in out:
+        ctrl._dyn = TaskDynamics(*(np.array(out[k]) for k in ("osc_M", "osc_MinvJt", "osc_Lam")))
     ctrl._k += steps
     codes = np.asarray(out["codes"])
     ctrl._events.extend((int(k), codes[k].copy()) for k in np.flatnonzero(codes.any(axis=1)))

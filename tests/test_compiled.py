@@ -271,13 +271,6 @@ def test_a_changed_python_loop_is_not_replaced_unchecked(monkeypatch: pytest.Mon
 
 
 @needs_ext
-def test_osc_falls_back() -> None:
-    plant, ctrl, traj = _two_link("osc", False)()
-    res = ts.simulate(plant, ctrl, traj, 0.02)
-    assert res.meta["loop"]["kind"] == "python" and "OperationalSpace" in res.meta["loop"]["reason"]
-
-
-@needs_ext
 def test_a_stop_reached_mid_run_hands_over_to_python() -> None:
     """Stops are checked every period; the run that reaches one is redone by Python."""
     arm = _arm("panda")

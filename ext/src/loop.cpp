@@ -22,6 +22,8 @@
 #include <Eigen/LU>
 #include <Eigen/SVD>
 
+#include "dls.hpp"
+#include "osc.hpp"
 #include "pin_ops.hpp"
 #include "plant_extras.hpp"
 #include "sensors.hpp"
@@ -70,6 +72,8 @@ struct Controller {
   // mapping
   int mapping = kTranspose;
   double max_condition = 1e6, rcond = 1e-6, damping = 0.01;
+  dls::Damping dls_rule;  // the DLS damping (fixed or adaptive)
+  osc::Osc osc;           // the operational-space mapping (mapping "osc")
   // law
   bool gravity = true, damped = false;
   Vec joint_damping;
@@ -107,6 +111,9 @@ struct Controller {
     max_condition = get<double>(c, "max_condition");
     rcond = get<double>(c, "rcond");
     damping = get<double>(c, "damping");
+    dls_rule.rule = get<int>(c, "dls_rule");
+    dls_rule.lam_max = dls_rule.last = damping;
+    dls_rule.threshold = get<double>(c, "dls_threshold");
     gravity = get<bool>(c, "gravity");
     joint_damping = get<Vec>(c, "joint_damping");
     damped = get<bool>(c, "damped");
@@ -141,6 +148,7 @@ struct Controller {
     J6 = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nv);
     J = Mat::Zero(m, nv);
     codes = Eigen::Matrix<int8_t, Eigen::Dynamic, 1>::Zero(nv);
+    osc.load(c, m, nv);
   }
 
   // PID.update: backward-rectangle integral with anti-windup, v = kp e + kd edot + ki I.
@@ -210,25 +218,18 @@ struct Controller {
         return true;
       }
       case kDls: {
-        double lam2 = damping * damping;
         if (m <= nv) {
           Mat JJt = J * J.transpose();
-          JJt.diagonal().array() += lam2;
+          JJt.diagonal().array() += dls_rule.squared(JJt);
           Eigen::LLT<Mat> llt(JJt);
-          if (llt.info() != Eigen::Success) {
-            why = "the damped least-squares Cholesky factorisation failed";
-            return false;
-          }
+          if (!factored(llt, JJt, why)) return false;
           Vec y = llt.solve(f);
           out.noalias() = J.transpose() * y;
         } else {
           Mat JtJ = J.transpose() * J;
-          JtJ.diagonal().array() += lam2;
+          JtJ.diagonal().array() += dls_rule.squared(JtJ);
           Eigen::LLT<Mat> llt(JtJ);
-          if (llt.info() != Eigen::Success) {
-            why = "the damped least-squares Cholesky factorisation failed";
-            return false;
-          }
+          if (!factored(llt, JtJ, why)) return false;
           out = llt.solve(J.transpose() * f);
         }
         return true;
@@ -238,8 +239,22 @@ struct Controller {
     return false;
   }
 
-  // Delta tau -> task space: J dtau after J^-1/J+/DLS, (J^T)+ dtau (lstsq, rcond 1e-6) after J^T.
+  // The Cholesky factor of the damped Gram matrix G, unless G is (near) singular there:
+  // Python then takes least squares (a zero adaptive damping at a singular J), so a pivot
+  // within 1e-11 of G's largest diagonal entry hands over.
+  static bool factored(const Eigen::LLT<Mat>& llt, const Mat& G, std::string& why) {
+    if (llt.info() == Eigen::Success) {
+      const double pivot = llt.matrixLLT().diagonal().cwiseAbs2().minCoeff();
+      if (pivot > 1e-11 * G.diagonal().cwiseAbs().maxCoeff()) return true;
+    }
+    why = "the damped least-squares Gram matrix is (near) singular";
+    return false;
+  }
+
+  // Delta tau -> task space: J dtau after J^-1/J+/DLS, J M^-1 dtau after the OSC,
+  // (J^T)+ dtau (lstsq, rcond 1e-6) after J^T.
   Vec map_back(const Vec& dt) const {
+    if (osc.on) return osc.map_back(dt);
     if (mapping != kTranspose) return J * dt;
     Mat Jt = J.transpose();
     Eigen::JacobiSVD<Mat> svd(Jt, Eigen::ComputeThinU | Eigen::ComputeThinV);
@@ -311,15 +326,20 @@ struct Controller {
     e = xr - sense::or_model_fk(x, data.oMf[ee].translation(), rows);  // a camera dropout
     edot = xdr - J * v;
     Vec f = pid(dt);
-    if (!map(f, tau, why)) return false;
+    if (osc.on) {
+      if (!osc.torque(model, data, ee, rows, q, v, J, f, tau, why)) return false;
+    } else if (!map(f, tau, why)) {
+      return false;
+    }
     Vec bias = Vec::Zero(nv);
     if (gravity) {
-      const Vec& g = ops::gravity(model, data, q);
+      const Vec& g = osc.has_g ? osc.g : ops::gravity(model, data, q);
       tau += g;
       bias = g;
     }
     if (damped) {
       Vec damp = joint_damping.cwiseProduct(v);
+      if (osc.on) osc.project(damp, J);
       tau -= damp;
       bias -= damp;
     }
@@ -533,6 +553,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   const double dt = get<double>(run_cfg, "dt");
   const RowMat X = get<RowMat>(run_cfg, "x_des");
   const RowMat XD = get<RowMat>(run_cfg, "xd_des");
+  const RowMat XDD = get<RowMat>(run_cfg, "xdd_des");
   const IVec rows = get<IVec>(run_cfg, "rows");  // rows of the frame translation logged as x
   const int nq = plant.nq, nv = plant.nv, ni = plant.motors ? nv : 0, m = ctrl.m;
   const int n = n_steps + 1;
@@ -570,6 +591,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
       t_stop = t;
       break;
     }
+    if (ctrl.osc.on) ctrl.osc.xdd = XDD.row(k).transpose();
     if (!ctrl.step(sens.q(plant.q), sens.v(plant.v), sens.x(x), xr, xdr, dt, u, why)) {
       t_stop = t;
       break;
@@ -615,6 +637,8 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   out["d_tau"] = ctrl.has_dtau ? nb::cast(ctrl.d_tau) : nb::none();
   out["tau"] = ctrl.tau;
   out["J"] = ctrl.J;
+  out["last_damping"] = ctrl.dls_rule.last;
+  ctrl.osc.export_to(out);
   return out;
 }
 
@@ -631,5 +655,7 @@ NB_MODULE(_loop, mod) {
   mod.doc() = "taskspace's compiled closed loop (see taskspace.compiled)";
   mod.def("run", &run, nb::arg("plant"), nb::arg("controller"), nb::arg("run"));
   mod.def("roundtrip", &roundtrip, nb::arg("text"));
-  mod.attr("ABI") = 2;  // 2: the plant config carries "rk4", "limited" and the motor arrays
+  // 2: the plant config carries "rk4", "limited" and the motor arrays;
+  // 3: the controller config carries "dls_rule", "dls_threshold" and "osc*"
+  mod.attr("ABI") = 3;
 }
