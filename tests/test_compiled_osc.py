@@ -130,6 +130,21 @@ def test_osc_effort_clip_with_back_calculation_equals_python_loop() -> None:
 
 
 @needs_ext
+def test_osc_with_sensor_models_and_rk4_equals_python_loop() -> None:
+    """Quantised encoders, a noisy camera with dropouts (model FK then), RK4 substeps."""
+    runs = []
+    for loop in ("compiled", "python"):
+        plant, ctrl, traj = _panda("osc", ts.PID(400.0, 100.0, 40.0), joint_damping=2.0)()
+        sensors = ts.Sensors(1e-4, camera_noise=1e-4, camera_dropout=0.1, seed=3)
+        res = ts.simulate(
+            plant, ctrl, traj, 0.1, q0=PANDA_Q0, sensors=sensors, integrator="rk4", loop=loop
+        )
+        runs.append(res)
+    _assert_equal(*runs)
+    assert np.isnan(runs[0].x_measured).any()  # a dropout happened
+
+
+@needs_ext
 def test_osc_controller_state_after_the_run_equals_python_loop() -> None:
     """PID state, the task dynamics M, M⁻¹Jᵀ, Λ and the diagnostics, as Python leaves them."""
     runs = []
