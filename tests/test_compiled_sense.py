@@ -236,3 +236,29 @@ def test_the_one_draw_camera_equals_the_call_per_sample(settings: dict[str, Any]
     assert (one._held is None) == (calls._held is None)
     if calls._held is not None:
         np.testing.assert_array_equal(one._held, calls._held)
+
+
+@needs_ext
+def test_a_non_finite_encoder_reading_hands_over_with_the_reason() -> None:
+    """q / res overflows once |q| > 1.8e-2 rad: the Python loop reruns and raises."""
+    arm = _arm("two_link")
+    ctrl = ts.TaskSpaceController(arm, ts.PID(10.0), "transpose")
+    target = arm.task_position(np.array([0.3, 0.4]))
+    sens = ts.Sensors(encoder_resolution=1e-310)
+    with pytest.raises(ts.SimulationError, match="encoders gave a non-finite reading") as err:
+        ts.simulate(ts.Plant(arm), ctrl, target, 0.3, q0=np.zeros(2), sensors=sens)
+    loop = err.value.result.meta["loop"]
+    assert loop["kind"] == "python"
+    assert "the encoders gave a non-finite reading; rerun by the Python loop" in loop["reason"]
+
+
+@needs_ext
+def test_a_non_finite_acceleration_in_the_brake_hands_over_with_the_reason() -> None:
+    """An overflowing command (kp = 1e308) gives FD = ±inf: the Python brake takes it."""
+    arm = _arm("two_link")
+    ctrl = ts.TaskSpaceController(arm, ts.PID(1e308), "transpose")
+    target = arm.task_position(np.array([0.3, 0.4]))
+    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.01, q0=np.zeros(2))
+    loop = res.meta["loop"]
+    assert loop["kind"] == "python"
+    assert "a non-finite acceleration in the limits' speed/position brake" in loop["reason"]
