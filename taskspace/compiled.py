@@ -77,7 +77,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "ba446424a0878ba9"
+CHECKED = "3bb814669dbce52d"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again

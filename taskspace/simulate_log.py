@@ -129,7 +129,22 @@ class _TaskKinematics:
                 P[k] = place(model, data, frame).translation
                 return X[k]
 
-        else:  # orientation rows or non-contiguous rows: x from the same placement
+        elif rows.tolist() == [0, 1, 2, 3, 4, 5]:  # the full pose: written in place
+            self.x = X = np.zeros((n, m))
+            log3 = pin.log3
+
+            def measure(q: np.ndarray, k: int) -> np.ndarray:
+                j = k - self.start
+                if j == size:
+                    self._reduce(k)
+                    self.start, j = k, 0
+                self.frame_jacobian = rows_of[j] = jacobian(model, data, q, frame, lwa)
+                M, xk = place(model, data, frame), X[k]
+                xk[:3] = M.translation  # = Arm._task_coordinates, without its temporaries
+                xk[3:] = log3(M.rotation)
+                return xk
+
+        else:  # some orientation rows or non-contiguous rows: x from the same placement
             self.x = X = np.zeros((n, m))
             coordinates = arm._task_coordinates  # translation and log₃(R) rows of a pose
 
