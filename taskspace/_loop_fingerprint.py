@@ -33,6 +33,8 @@ _REFERENCE = {
         "TaskSpaceController._map_back",
     ),
     "_controller_drive": ("motor_voltage", "map_back"),
+    "tasks": ("TaskRows.__init__", "TaskRows.difference"),
+    "_arm_kinematics": ("ArmKinematics._task_coordinates",),
     "pid": ("PID.update",),
     "mappings": (
         "Transpose.task_to_joint",

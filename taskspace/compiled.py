@@ -3,8 +3,10 @@
 The optional extension ``taskspace_loop`` (``ext/`` in the source tree, built with
 ``pip install --no-build-isolation ./ext``) runs the same closed loop as the Python loop
 of :mod:`taskspace.simulate`, period by period, on the same Pinocchio model (handed over
-exactly with ``pin.Model.saveToString``): the true arm's frame Jacobian and task position,
-the controller's law
+exactly with ``pin.Model.saveToString``): the true arm's frame Jacobian and task position
+``x = [p; log₃(R)][rows]`` (any task rows: position, orientation, 6-D pose), the task error
+``e = x_d ⊖ x`` (:meth:`~taskspace.tasks.TaskRows.difference`: ``log₃(R_d Rᵀ)`` for the
+three angular rows of a pose, the wrapped angle for fewer), the controller's law
 
 .. math:: \\tau = T(J)\\,\\mathrm{PID}(e) + g(q) - D\\dot q
 
@@ -77,7 +79,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "3bb814669dbce52d"
+CHECKED = "4b338cb128fda613"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -148,10 +150,6 @@ def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
         return "the operational-space mapping on a pose task (orientation rows)"
     if ctrl.nullspace is not None:
         return "a null-space posture task"
-    for arm, who in ((ctrl.arm, "controller's"), (plant.arm, "plant's")):
-        rows = arm.task_rows
-        if arm.rows.has_angular or not isinstance(arm.rows.index, slice) or rows[-1] >= 3:
-            return f"the {who} task {arm.task!r} is not a position task"
     if ctrl.arm.task_dim != plant.arm.task_dim:
         return "the controller's and the plant's tasks differ"
     shaper = ctrl._shaper

@@ -66,7 +66,7 @@ def test_pose_loop_is_bit_identical_to_the_checked_path(arms, name: str) -> None
             warnings.simplefilter("ignore")
             ctrl = ts.TaskSpaceController(arm, ts.gains.suggest(arm, "transpose", dt=1e-3))
         c: Controller = _Checked(ctrl) if wrap else ctrl
-        runs.append(ts.simulate(ts.Plant(arm), c, target, 0.2, 1e-3, q0=q0))
+        runs.append(ts.simulate(ts.Plant(arm), c, target, 0.2, 1e-3, q0=q0, loop="python"))
     fast, checked = runs
     assert np.abs(fast.error).max() > 1e-3  # the loop really tracks a moving pose
     for field in ("q", "v", "torque", "error", "x"):

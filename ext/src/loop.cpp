@@ -29,6 +29,7 @@
 #include "sensors.hpp"
 #include "brake.hpp"
 #include "progress.hpp"
+#include "pose.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -62,6 +63,7 @@ struct Controller {
   Data data;
   pinocchio::FrameIndex ee = 0;
   IVec rows;  // task rows of the 6-D frame Jacobian
+  pose::TaskRows task;  // the task error of those rows (pose.hpp)
   int m = 0, nv = 0;
   // PID (gains broadcast to m)
   Vec kp, ki, kd, ilimit;
@@ -99,6 +101,7 @@ struct Controller {
     ee = get<int>(c, "ee");
     rows = get<IVec>(c, "rows");
     m = static_cast<int>(rows.size());
+    task.load(rows);
     nv = model.nv;
     kp = get<Vec>(c, "kp");
     ki = get<Vec>(c, "ki");
@@ -323,7 +326,7 @@ struct Controller {
             Vec& u, std::string& why) {
     ops::frame_jacobian(model, data, q, ee, pinocchio::LOCAL_WORLD_ALIGNED, J6);
     for (int r = 0; r < m; ++r) J.row(r) = J6.row(rows[r]);
-    e = xr - sense::or_model_fk(x, data.oMf[ee].translation(), rows);  // a camera dropout
+    task.difference(xr, task.measured_or_model(x, data.oMf[ee]), e);  // a camera dropout: FK
     edot = xdr - J * v;
     Vec f = pid(dt);
     if (osc.on) {
@@ -554,7 +557,8 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   const RowMat X = get<RowMat>(run_cfg, "x_des");
   const RowMat XD = get<RowMat>(run_cfg, "xd_des");
   const RowMat XDD = get<RowMat>(run_cfg, "xdd_des");
-  const IVec rows = get<IVec>(run_cfg, "rows");  // rows of the frame translation logged as x
+  pose::TaskRows plant_rows;  // the plant arm's task rows: x = [p; log3(R)][rows]
+  plant_rows.load(get<IVec>(run_cfg, "rows"));
   const int nq = plant.nq, nv = plant.nv, ni = plant.motors ? nv : 0, m = ctrl.m;
   const int n = n_steps + 1;
   RowMat state = RowMat::Zero(n, nq + nv + ni);
@@ -580,9 +584,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
     if (ni) state.row(k).tail(ni) = plant.i.transpose();
     ops::frame_jacobian(plant.model, plant.data, plant.q, plant.ee, pinocchio::LOCAL_WORLD_ALIGNED,
                         J6);
-    ops::update_frame_placement(plant.model, plant.data, plant.ee);
-    const auto& p = plant.data.oMf[plant.ee].translation();
-    for (int r = 0; r < m; ++r) x[r] = p[rows[r]];
+    plant_rows.coordinates(ops::update_frame_placement(plant.model, plant.data, plant.ee), x);
     for (int c = 0; c < 6; ++c) J6s.row(k).segment(c * nv, nv) = J6.row(c);
     xs.row(k) = x.transpose();
     xr = X.row(k).transpose();
