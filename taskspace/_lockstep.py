@@ -25,7 +25,6 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from itertools import starmap
-from operator import attrgetter
 from typing import cast
 
 import numpy as np
@@ -44,7 +43,6 @@ _ABSURD = 1e16  # as simulate: |state|² beyond this counts as diverged
 _ON_STOP = 1e-9  # as Stepper: a joint this close to its limit, at rest, sits on its stop
 _BLOCK = 256  # reference samples drawn per trajectory call
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-_TRANSLATION = attrgetter("translation")
 
 
 _AbaArgs = tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, np.ndarray]
@@ -146,7 +144,7 @@ class BatchPlant:
         if not self.has_fast:  # every run by its own stepper: only the buffer parity moves
             self.cur ^= self.substeps & 1
             return
-        aba, args, rows, matmul = pin.aba, self._args, self._rows, np.matmul
+        aba, args, rows, matmul, concat = pin.aba, self._args, self._rows, np.matmul, np.concatenate
         if self.nt:
             W[c][:, sl["u"]] = self.U
             matmul(W[c][:, None, :], self.TT, out=self._tau)
@@ -154,7 +152,7 @@ class BatchPlant:
         nxt, GT, nout, a_cols = self._next, self.GT, self.nout, sl["a"]
         for _ in range(self.substeps):
             if len(rows):  # q̈ = ABA(q, q̇, τ) per run (each its own arm), no Python loop
-                W[c][rows, a_cols] = np.array(list(starmap(aba, args[c])))
+                W[c][rows, a_cols] = concat(list(starmap(aba, args[c]))).reshape(len(rows), -1)
             matmul(W[c][:, None, :], GT, out=nxt)
             c ^= 1
             W[c][:, :nout] = nxt[:, 0]
@@ -209,13 +207,16 @@ class LockStep:
         for i, kin in enumerate(kins):
             kin.frame_jacobians = self.JB[i]  # the log reduces its own (contiguous) block
         self._true: list[_JacArgs] = []
-        self._place: list[tuple[pin.Model, pin.Data, int]] = []
+        self._place: list[np.ndarray] = []
         self._model: list[_JacArgs] = []
         for i, (p, c) in enumerate(zip(plants, controllers, strict=True)):
             pa, ca, q_row = p.arm, c.arm, self.Q[i]
-            data = pa.model.createData()
+            data = pa.model.createData()  # kept alive by self._true: _place views it
             self._true.append((pa.model, data, q_row, pa.ee_id, _LWA))
-            self._place.append((pa.model, data, pa.ee_id))
+            # the frame Jacobian (LOCAL_WORLD_ALIGNED) places the frame as it goes:
+            # data.oMf[ee] = oMi[joint] * placement, updateFramePlacement's product. A
+            # view of its translation reads x(q) with no call per run.
+            self._place.append(data.oMf[pa.ee_id].translation)
             self._model.append((ca.model, ca.data, q_row, ca.ee_id, _LWA))
         self._live_args()
 
@@ -224,7 +225,7 @@ class LockStep:
         live = self.live
         self.rows = np.array(live, dtype=np.intp)
         self.true_args = [self._true[i] for i in live]
-        self.place_args = [self._place[i] for i in live]
+        self.place_views = [self._place[i] for i in live]
         self.model_args = [self._model[i] for i in live]
 
     def _rebind_logs(self) -> None:
@@ -304,14 +305,13 @@ class LockStep:
                 kin.start = k
             j = 0
         self.Q[:] = Q  # each run's q: a fixed row view (no view made per run and step)
-        rows, nv, jac = self.rows, self.nv, pin.computeFrameJacobian
+        rows, nv, jac, concat = self.rows, self.nv, pin.computeFrameJacobian, np.concatenate
         if len(rows):  # one call per run, no Python loop: starmap over the argument lists
             shape = (len(rows), 6, nv)
-            self.JB[rows, j] = np.array(list(starmap(jac, self.true_args))).reshape(shape)
-            places = starmap(pin.updateFramePlacement, self.place_args)
-            self.P[rows] = np.array(list(map(_TRANSLATION, places)))
+            self.JB[rows, j] = concat(list(starmap(jac, self.true_args))).reshape(shape)
+            self.P[rows] = concat(self.place_views).reshape(-1, 3)  # the views, after jac
             if controller_too:
-                self.J6[rows] = np.array(list(starmap(jac, self.model_args))).reshape(shape)
+                self.J6[rows] = concat(list(starmap(jac, self.model_args))).reshape(shape)
         self.X[:] = self.P[:, self.index]
         if controller_too:
             self.ctrl.J[:] = self.J6[:, self.ctrl.rows]
