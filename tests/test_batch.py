@@ -378,4 +378,28 @@ def test_benchmark_verdict_and_measurement() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         batch, one, n_one = bench.measure(specs, 2)
-    assert n_one == 2 and min(batch.wall, batch.cpu, one.wall, one.cpu) > 0
+        compiled, _, _ = bench.measure(specs, 2, loop="auto")
+    assert n_one == 2 and min(batch.wall, batch.cpu, one.wall, one.cpu, compiled.cpu) > 0
+    T = bench.Timing
+    assert bench.should_use(T(1.0, 1.0), T(2.0, 2.0)) == "yes"
+    assert bench.should_use(T(1.0, 3.0), T(2.0, 2.0)) == "no"
+    assert bench.compiled_kind(specs[0]) in ("compiled", "python")
+
+
+@pytest.mark.filterwarnings("ignore::taskspace.errors.SimulationWarning")
+def test_run_specs_with_the_compiled_loop_equals_run_spec_with_it() -> None:
+    """``loop="auto"``: the rows of run_spec(spec, "auto"); the Python rows to 1e-9."""
+    from taskspace.studies.sweep_batch import run_specs
+    from taskspace.studies.sweep_run import run_spec
+
+    specs = ts.sweep_grid(link_error=[0.0, 0.05], seed=[0, 1], duration=0.05)
+    specs.append(RunSpec(arm="panda", link_error=0.05, duration=0.03))
+    auto = _physics(run_specs(specs, loop="auto"))
+    assert auto == _physics([run_spec(s, "auto") for s in specs])
+    python = _physics(run_specs(specs))
+    for a, p in zip(auto, python, strict=True):
+        assert a["status"] == p["status"] and a["samples"] == p["samples"]
+        for key in ("max_error", "rms_error", "final_error", "min_manipulability"):
+            assert a[key] == pytest.approx(p[key], rel=1e-9, abs=1e-15)
+    with pytest.raises(ParameterError, match="loop must be one of"):
+        run_specs(specs, loop="fast")

@@ -10,6 +10,13 @@ a control period once per chunk instead of once per run (``benchmarks/batch.py``
 
 A row's ``wall_time`` is the time to build and summarise that run plus an equal share
 of its batch's simulation time.
+
+``run_specs(specs, loop="auto")`` instead simulates each spec by
+:func:`taskspace.simulate` with that ``loop`` (the compiled loop where the extension is
+installed and covers the run, one run at a time: it has no lock-step form), still
+sharing what the specs share; its rows are those of ``run_spec(spec, loop="auto")``
+(equal to the Python loop's to ~1e-12, not bit for bit). ``benchmarks/batch.py`` reports
+both forms against one at a time with the same loop.
 """
 
 from __future__ import annotations
@@ -18,8 +25,9 @@ import time
 from collections.abc import Sequence
 
 from ..batch import simulate_batch
-from ..errors import TaskspaceError
+from ..errors import ParameterError, TaskspaceError
 from ..result import Result
+from ..simulate import simulate
 from .sweep_rows import Row, finish_row, new_row
 from .sweep_run import RunInputs, RunSpec, build_run
 
@@ -27,8 +35,19 @@ DEFAULT_BATCH = 256
 """Most specs :func:`taskspace.studies.sweep` hands one worker at a time."""
 
 
-def run_specs(specs: Sequence[RunSpec]) -> list[Row]:
-    """Simulate ``specs`` in lock-step batches; their rows in order (module docstring)."""
+LOOPS = ("python", "auto", "compiled")
+"""The ``loop`` values :func:`run_specs` takes (:func:`taskspace.simulate`'s)."""
+
+
+def run_specs(specs: Sequence[RunSpec], loop: str = "python") -> list[Row]:
+    """Simulate ``specs`` in lock-step batches; their rows in order (module docstring).
+
+    ``loop="python"`` (default): lock-step batches, rows bit for bit those of
+    ``run_spec(spec)``. ``"auto"`` / ``"compiled"``: one :func:`taskspace.simulate` per
+    spec with that loop, rows those of ``run_spec(spec, loop)``.
+    """
+    if loop not in LOOPS:
+        raise ParameterError(f"run_specs: loop must be one of {LOOPS}, got {loop!r}")
     resolved = [s.resolved() for s in specs]
     rows = [new_row(s) for s in resolved]
     values: list[Result | TaskspaceError | None] = [None] * len(resolved)
@@ -45,7 +64,12 @@ def run_specs(specs: Sequence[RunSpec]) -> list[Row]:
             continue
         finally:
             own[k] = time.perf_counter() - start
-        groups.setdefault((spec.duration, spec.dt), []).append((k, run))
+        if loop == "python":
+            groups.setdefault((spec.duration, spec.dt), []).append((k, run))
+            continue
+        start = time.perf_counter()
+        values[k] = _alone(spec, run, loop)
+        shares[k] = time.perf_counter() - start
     for (duration, dt), members in groups.items():
         t0 = time.perf_counter()
         runs = [r for _, r in members]
@@ -70,4 +94,20 @@ def run_specs(specs: Sequence[RunSpec]) -> list[Row]:
     return done
 
 
-__all__ = ["DEFAULT_BATCH", "run_specs"]
+def _alone(spec: RunSpec, run: RunInputs, loop: str) -> Result | TaskspaceError:
+    try:
+        return simulate(
+            run.plant,
+            run.controller,
+            run.path,
+            spec.duration,
+            spec.dt,
+            run.q0,
+            sensors=run.sensors,
+            loop=loop,
+        )
+    except TaskspaceError as err:
+        return err
+
+
+__all__ = ["DEFAULT_BATCH", "LOOPS", "run_specs"]

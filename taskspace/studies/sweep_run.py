@@ -245,8 +245,13 @@ def start_and_path(spec: RunSpec, model: Arm) -> tuple[np.ndarray, Trajectory]:
 
 
 # ----------------------------------------------------------------------------- running
-def run_spec(spec: RunSpec) -> Row:
+def run_spec(spec: RunSpec, loop: str = "python") -> Row:
     """Simulate one spec and summarise it (the default runner of :func:`taskspace.studies.sweep`).
+
+    ``loop`` is :func:`taskspace.simulate`'s: ``"python"`` (default) gives the rows of
+    the lock-step batches (:func:`~taskspace.studies.sweep_batch.run_specs`) bit for bit;
+    ``"auto"`` takes the compiled loop where it is installed and covers the run (rows
+    equal to the Python loop's to ~1e-12, not bit for bit).
 
     Returns
     -------
@@ -279,7 +284,7 @@ def run_spec(spec: RunSpec) -> Row:
             spec.dt,
             run.q0,
             sensors=run.sensors,
-            loop="python",
+            loop=loop,
         )
     except TaskspaceError as err:
         value = err
