@@ -403,3 +403,10 @@ def test_run_specs_with_the_compiled_loop_equals_run_spec_with_it() -> None:
             assert a[key] == pytest.approx(p[key], rel=1e-9, abs=1e-15)
     with pytest.raises(ParameterError, match="loop must be one of"):
         run_specs(specs, loop="fast")
+    for batch in (1, 3):
+        res = ts.sweep(
+            specs, out=None, scheduler="serial", progress=False, batch=batch, loop="auto"
+        )
+        assert _physics(res.rows) == auto
+    with pytest.raises(ParameterError, match="sweep: loop must be one of"):
+        ts.sweep(specs, out=None, scheduler="serial", progress=False, loop="fast")

@@ -26,6 +26,7 @@ finished and resumes. A truncated last line (killed mid-write) is ignored.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import os
@@ -39,10 +40,11 @@ import numpy as np
 
 from .._run_report import SATURATION_WARNING_TIME
 from ..errors import ParameterError, SimulationError, SimulationWarning
-from .sweep_batch import DEFAULT_BATCH, run_specs
+from .sweep_batch import DEFAULT_BATCH, LOOPS, run_specs
 from .sweep_exec import (
     CONNECT_TIMEOUT,
     DRAIN_TIMEOUT,
+    BatchRunner,
     Row,
     RowWriter,
     Runner,
@@ -103,6 +105,19 @@ def as_specs(specs: Iterable[RunSpec | Row]) -> list[RunSpec]:
 
 
 # ----------------------------------------------------------------------------- running
+def _runners(runner: Runner, loop: str, chunk: int) -> tuple[Runner, BatchRunner | None]:
+    """The one-spec runner and the batched one (``None``: spec by spec) of a sweep."""
+    if loop not in LOOPS:
+        raise ParameterError(f"sweep: loop must be one of {LOOPS}, got {loop!r}")
+    if runner is not run_spec:
+        return runner, None
+    if loop == "python":
+        return run_spec, run_specs if chunk > 1 else None
+    return functools.partial(run_spec, loop=loop), (
+        functools.partial(run_specs, loop=loop) if chunk > 1 else None
+    )
+
+
 def sweep(
     specs: Iterable[RunSpec | Row],
     *,
@@ -113,6 +128,7 @@ def sweep(
     progress: bool = True,
     runner: Runner = run_spec,
     batch: int | None = None,
+    loop: str = "python",
 ) -> SweepResult:
     """Run every spec (once per distinct ``run_id``) and return their rows in spec order.
 
@@ -140,6 +156,13 @@ def sweep(
         :func:`run_spec`'s); default: :data:`~taskspace.studies.sweep_batch.DEFAULT_BATCH`,
         fewer so every worker gets a share. ``1`` runs spec by spec. A custom ``runner``
         always runs spec by spec.
+    loop :
+        With the default runner, :func:`taskspace.simulate`'s loop: ``"python"``
+        (default; rows bit for bit the same on every machine) or ``"auto"`` /
+        ``"compiled"``: the compiled loop per run where the extension is installed and
+        covers the run (``run_specs(chunk, loop)``; ``benchmarks/batch.py`` measures it
+        faster per run than the Python lock-step batches), rows equal to the Python
+        loop's to ~1e-12, not bit for bit. A row does not record which loop made it.
 
     Raises
     ------
@@ -163,8 +186,8 @@ def sweep(
             if scheduler == "serial":  # one summary below instead of a warning per run
                 warnings.simplefilter("ignore", SimulationWarning)
             chunk = _chunk(batch, len(todo), scheduler, workers)
-            batched = run_specs if runner is run_spec and chunk > 1 else None
-            for spec, row in execute(todo, runner, scheduler, workers, batched, chunk):
+            one, batched = _runners(runner, loop, chunk)
+            for spec, row in execute(todo, one, scheduler, workers, batched, chunk):
                 row = {**row, "run_id": spec.run_id}
                 rows[spec.run_id] = row
                 writer.write(row)
