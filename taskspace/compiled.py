@@ -14,7 +14,7 @@ three angular rows of a pose, the wrapped angle for fewer), the controller's law
 damping, Jᵀ; the PID with its anti-windup; the URDF limits of :mod:`taskspace.limits`:
 the null-space spring, the speed/position brake and the effort clip; the nominal-motor
 voltages ``u = R i* + K_b N q̇`` clipped at ``±max_voltage``, the current ``i*`` at
-``±max_current``), or the operational-space law on a position task (:mod:`taskspace.osc`)
+``±max_current``), or the operational-space law (:mod:`taskspace.osc`)
 
 .. math:: \\tau = J^T \\Lambda(q)\\,(\\ddot x_d + \\mathrm{PID}(e) - \\dot J \\dot q)
           + C(q, \\dot q)\\dot q + g(q) - (I - J^T \\bar J^T) D\\dot q
@@ -146,8 +146,6 @@ def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
     mapping = ctrl.mapping
     if type(mapping) not in _MAPPINGS:
         return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS, Jᵀ and OSC)"
-    if isinstance(mapping, OperationalSpace) and ctrl.arm.rows.has_angular:
-        return "the operational-space mapping on a pose task (orientation rows)"
     if ctrl.nullspace is not None:
         return "a null-space posture task"
     if ctrl.arm.task_dim != plant.arm.task_dim:

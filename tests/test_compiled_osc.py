@@ -1,12 +1,12 @@
 """The compiled loop's operational-space control and adaptive DLS equal the Python loop.
 
 OSC (``mapping="osc"``: ``τ = Jᵀ Λ (ẍ_d + PID(e) − J̇ q̇) + C q̇ + g``, the joint damping in
-the dynamically consistent null space) on position tasks, torque and PMDC plants, with and
-without limits, gravity and the Coriolis term; DLS with the manipulability and the σ_min
-damping rules. Every series, the limit activity, the metadata and the controller's state
-after the run are compared with the Python loop's to 1e-12 (helpers of
-``tests/test_compiled.py``). The cases the compiled loop still does not compute fall back to
-the Python loop with the reason in ``Result.meta["loop"]``.
+the dynamically consistent null space) on position, pose and other task-row selections,
+torque and PMDC plants, with and without limits, gravity and the Coriolis term; DLS with
+the manipulability and the σ_min damping rules. Every series, the limit activity, the
+metadata and the controller's state after the run are compared with the Python loop's to
+1e-12 (helpers of ``tests/test_compiled.py``). The cases the compiled loop still does not
+compute fall back to the Python loop with the reason in ``Result.meta["loop"]``.
 """
 
 from __future__ import annotations
@@ -23,12 +23,15 @@ from test_compiled import (  # noqa: F401  (_current_reference: the autouse fixt
     _current_reference,
     needs_ext,
 )
+from test_compiled_pose import PANDA_Q0 as PANDA_POSE_Q0
+from test_compiled_pose import UR5_Q0, _pose_move, _suggested, _task_arm
 
 import taskspace as ts
 from taskspace.limits import JointLimits
 from taskspace.trajectories import MinJerk, paper_two_link, paper_two_link_start_q
 
 pytestmark = pytest.mark.filterwarnings("ignore::taskspace.LimitWarning")  # runs without limits
+POSE = (0, 1, 2, 3, 4, 5)
 PANDA_Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
 TWO_LINK_Q0 = paper_two_link_start_q(1.0, 0.5) + np.array([0.05, -0.04])
 
@@ -164,6 +167,66 @@ def test_osc_controller_state_after_the_run_equals_python_loop() -> None:
     assert fast.last_info["saturated"] == slow.last_info["saturated"]
 
 
+# ---------------------------------------------------------------------------- OSC, pose
+
+
+def _ur5_osc(
+    task: tuple[int, ...], motors: bool = False, pid: ts.PID | None = None, **kw: Any
+) -> Any:
+    """The UR5 on a 3 cm move and a 0.15 rad turn (the task rows ``task``)."""
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = _task_arm("ur5", task)
+        m = [ts.DCMotor.paper_default()] * 6 if motors else None
+        gains = pid if pid is not None else _suggested("osc", arm)
+        ctrl = ts.TaskSpaceController(arm, gains, "osc", **kw)
+        return ts.Plant(arm, motors=m), ctrl, _pose_move(arm, UR5_Q0, 0.2)
+
+    return make
+
+
+@needs_ext
+@pytest.mark.parametrize("limits", [True, False])
+def test_osc_ur5_pose_task_equals_python_loop(limits: bool) -> None:
+    """Λ 6×6 on the Jacobi-scaled J M⁻¹ Jᵀ, J̇q̇ with its angular rows, log₃ error."""
+    fast, slow = _both(_ur5_osc(POSE, limits=limits, joint_damping=0.5), 0.3, q0=UR5_Q0)
+    _assert_equal(fast, slow)
+    assert np.abs(fast.x[:, 3:] - fast.x[0, 3:]).max() > 0.05  # the orientation moved
+    assert float(np.max(np.abs(fast.error[-20:]))) < 0.02  # and it tracks
+
+
+@needs_ext
+@pytest.mark.parametrize("task", [(3, 4, 5), (5, 0, 1, 2), (0, 2, 4)])
+def test_osc_task_row_selections_equal_python_loop(task: tuple[int, ...]) -> None:
+    """Orientation only, position and yaw (unordered), non-contiguous rows."""
+    make = _ur5_osc(task, pid=ts.PID(400.0, 100.0, 40.0), joint_damping=0.5)
+    fast, slow = _both(make, 0.25, q0=UR5_Q0)
+    _assert_equal(fast, slow)
+    assert np.abs(fast.x - fast.x_des).max() > 1e-4  # a move, not a rest
+
+
+@needs_ext
+def test_osc_ur5_pose_pmdc_plant_with_back_calculation_equals_python_loop() -> None:
+    pid = ts.PID(3000.0, 2000.0, 150.0, anti_windup="back_calculation")
+    q0 = UR5_Q0 + np.array([0.08, -0.08, 0.08, 0.08, -0.08, 0.08])  # off the path: a pull
+    fast, slow = _both(_ur5_osc(POSE, motors=True, pid=pid, limits=False), 0.25, q0=q0)
+    _assert_equal(fast, slow)
+    assert np.any(np.abs(fast.voltage) >= 40.0 * (1 - 1e-12))  # the rail was hit
+
+
+@needs_ext
+def test_osc_redundant_panda_pose_task_equals_python_loop() -> None:
+    """Seven joints, six rows: the joint damping acts in the dynamic null space."""
+    arm = _task_arm("panda", POSE)
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        ctrl = ts.TaskSpaceController(arm, _suggested("osc", arm), "osc", joint_damping=2.0)
+        return ts.Plant(arm), ctrl, _pose_move(arm, PANDA_POSE_Q0, 0.2)
+
+    fast, slow = _both(make, 0.25, q0=PANDA_POSE_Q0)
+    _assert_equal(fast, slow)
+
+
 # ---------------------------------------------------------------------------- adaptive DLS
 
 
@@ -212,18 +275,6 @@ def test_adaptive_dls_last_damping_equals_python_loop() -> None:
 
 
 # ---------------------------------------------------------------------------- fallbacks
-
-
-@needs_ext
-def test_osc_on_a_pose_task_falls_back_with_the_reason() -> None:
-    arm = ts.Arm.from_example("panda", task="pose")
-    ctrl = ts.TaskSpaceController(arm, ts.PID(100.0, 0.0, 20.0), "osc")
-    target = arm.task_position(PANDA_Q0)
-    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.01, q0=PANDA_Q0)
-    reason = "the operational-space mapping on a pose task"
-    assert res.meta["loop"]["kind"] == "python" and reason in res.meta["loop"]["reason"]
-    with pytest.raises(ts.ParameterError, match=f"cannot run this simulation: {reason}"):
-        ts.simulate(ts.Plant(arm), ctrl, target, 0.01, q0=PANDA_Q0, loop="compiled")
 
 
 @needs_ext
