@@ -1,11 +1,12 @@
 // The compiled closed loop of taskspace: TaskSpaceController (PID -> J^-1 / J+ / DLS / J^T
-// + g(q) - D qdot, URDF limits, nominal-motor voltages) on a Plant stepped with the default
-// semi-implicit scheme (taskspace/stepper.py), one control period after another.
+// + g(q) - D qdot, URDF limits (brake.hpp), nominal-motor voltages) on a Plant stepped with
+// the default semi-implicit scheme (taskspace/stepper.py), one control period after another,
+// measured through the sensor models (sensors.hpp).
 //
 // It reproduces what the Python loop (taskspace/simulate.py) computes, operation by
 // operation, for the cases taskspace/compiled.py accepts. Whenever the Python loop would take
-// a path this file does not implement (a limit brake, a stop reached, a singular Jacobian, a
-// diverging state, ...), the run stops and reports "handover" with the time and the reason:
+// a path this file does not implement (a stop reached, a singular Jacobian, a diverging
+// state, ...), the run stops and reports "handover" with the time and the reason:
 // the caller then runs the Python loop from the start. Nothing here is approximated.
 #include <cmath>
 #include <cstdint>
