@@ -7,7 +7,10 @@ each of ``batch.CASES`` and returns one line per case with both clocks' ratios a
 verdict of ``verdicts.verdict`` (or "not measured" and why, when ``batch.py`` stops
 because the batch rows differ from the one-at-a-time rows). The quick form (``run.py``'s default) is
 ``batch.py --quick``'s size, 64 runs of 0.2 s, and says so in its line: the goal's
-1000-run sweep is ``run.py --with-batch`` (or ``python benchmarks/batch.py``).
+1000-run sweep is ``run.py --with-batch`` (or ``python benchmarks/batch.py``). Where the
+compiled loop is installed, the line adds the sweep's runner with ``loop="auto"`` (the
+compiled loop per run: ``batch.measure(..., loop="auto")``), figures only: the goal's
+verdict is the lock-step batch's, as in ``batch.py``.
 """
 
 from __future__ import annotations
@@ -16,9 +19,11 @@ import warnings
 from typing import NamedTuple
 
 import batch as bench_batch  # type: ignore[import-not-found]
+from batch import Timing  # type: ignore[import-not-found]
 from verdicts import verdict  # type: ignore[import-not-found]
 
 import taskspace as ts
+from taskspace.compiled import extension
 from taskspace.errors import SimulationWarning
 
 LINK_ERROR = 0.05
@@ -39,14 +44,32 @@ SMOKE = Size(16, 0.05, 8)
 """``run.py --quick``'s size (a smoke run of the line, not a measurement to judge by)."""
 
 
-def line(name: str, size: Size, wall_ratio: float, cpu_ratio: float) -> str:
-    """One printed line: the measured ratios and the verdict against ``batch.GOAL``."""
+def line(name: str, size: Size, wall_ratio: float, cpu_ratio: float, compiled: str = "") -> str:
+    """One printed line: the measured ratios and the verdict against ``batch.GOAL``.
+
+    ``compiled``: the clause of :func:`compiled_clause` (empty: not measured).
+    """
     judged = verdict(wall_ratio, cpu_ratio, bench_batch.GOAL)
     form = "" if size.runs >= FULL.runs else " (quick form; run.py --with-batch: 1000 runs)"
     return (
         f"Monte Carlo, {name}: {size.runs} runs of {size.duration:g} s{form}, lock-step "
         f"batches {wall_ratio:.2f}× (wall) / {cpu_ratio:.2f}× (CPU) faster per core than one "
-        f"simulation at a time (1 in {size.sample} timed); goal ≥ {bench_batch.GOAL:g}×: {judged}"
+        f"simulation at a time (1 in {size.sample} timed); goal ≥ {bench_batch.GOAL:g}×: "
+        f"{judged}{compiled}"
+    )
+
+
+def compiled_clause(runner: Timing, one: Timing, py_one: Timing) -> str:
+    """The sweep's runner with ``loop="auto"`` (the compiled loop per run), no verdict.
+
+    Its speed-up over one ``loop="auto"`` run at a time (like with like) and over the
+    Python loop one at a time, both clocks.
+    """
+    return (
+        f"; with loop='auto' (the compiled loop per run) the sweep's runner is "
+        f"{one.wall / runner.wall:.2f}× / {one.cpu / runner.cpu:.2f}× one compiled run at a "
+        f"time and {py_one.wall / runner.wall:.2f}× / {py_one.cpu / runner.cpu:.2f}× one "
+        f"Python run at a time (wall / CPU)"
     )
 
 
@@ -64,5 +87,9 @@ def lines(size: Size) -> list[str]:
             except SystemExit as stop:  # batch.py stops when the rows differ: say so here
                 out.append(f"Monte Carlo, {name}: not measured: {stop.code}")
                 continue
-            out.append(line(name, size, one.wall / batch.wall, one.cpu / batch.cpu))
+            clause = ""
+            if extension()[0] is not None:
+                runner, one_c, _ = bench_batch.measure(specs, size.sample, loop="auto")
+                clause = compiled_clause(runner, one_c, one)
+            out.append(line(name, size, one.wall / batch.wall, one.cpu / batch.cpu, clause))
     return out

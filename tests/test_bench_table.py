@@ -168,3 +168,11 @@ def test_monte_carlo_stop_is_reported_not_raised(monkeypatch: pytest.MonkeyPatch
     assert len(lines) == len(mc.bench_batch.CASES)
     assert all(line.endswith("not measured: the batch rows differ from the one-at-a-time rows")
                for line in lines)  # fmt: skip
+
+
+def test_monte_carlo_compiled_clause_is_figures_only() -> None:
+    mc = _load("mc_goal")
+    clause = mc.compiled_clause(mc.Timing(0.01, 0.02), mc.Timing(0.02, 0.03), mc.Timing(0.1, 0.2))
+    assert "2.00× / 1.50× one compiled run" in clause and "10.00× / 10.00× one Python" in clause
+    text = mc.line("case", mc.QUICK, 6.0, 6.0, clause)
+    assert "goal ≥ 5×: met; with loop='auto'" in text and text.endswith("(wall / CPU)")
