@@ -79,6 +79,8 @@ _REFERENCE = {
         "Stepper._crossed_a_stop",
         "Stepper._advance_fast",
         "Stepper._advance_limited",
+        "Stepper._advance_locked",
+        "Stepper._advance_hooked",
     ),
     "stepper_general": ("derivative", "substep_general", "substep_rk4"),
     "stepper_linear": ("motor_coefficients", "buffer_slices", "scheme_matrices", "_motor_rows"),
@@ -88,7 +90,23 @@ _REFERENCE = {
         "clear_of_stops",
         "resting",
         "crossed_a_stop",
+        "advance_locked",
+        "locked_model",
+        "advance_hooked",
+        "_update_near_stop",
     ),
+    "impulses": (
+        "project_velocities",
+        "_initial_modes",
+        "_active_set",
+        "_switch",
+        "_gauss_seidel",
+        "_fill_stop_bounds",
+        "Impulses.__init__",
+        "Impulses.needed",
+        "Impulses.velocity",
+    ),
+    "joint_physics": ("_minverse", "_symmetric"),
 }
 """The Python code whose every step the C++ loop reproduces: module -> qualified names."""
 

@@ -21,8 +21,11 @@ voltages ``u = R i* + K_b N q̇`` clipped at ``±max_voltage``, the current ``i*
 
 (``Λ`` damped near singularities, the Coriolis term optional), then the plant's
 substeps (:mod:`taskspace.plant`): the default semi-implicit scheme, exact in the motor
-current, or ``integrator="rk4"``, with the plant's joint damping and its motors' current
-limit (``|i| <= max_current`` after each substep).
+current, or ``integrator="rk4"``, with the plant's joint damping, its motors' current
+limit (``|i| <= max_current`` after each substep) and the stop impulses
+(:mod:`taskspace.impulses`: a joint reaching its stop, the period redone substep by
+substep, a joint resting on its stop held by the locked model); with RK4 also the
+stick–slip Coulomb friction.
 The references are sampled beforehand, in the same blocks and at the same times
 ``t_k = k dt`` as the Python loop samples them. The sensor models (:mod:`taskspace.sensors`:
 encoder quantisation, camera noise, rate, latency, dropout) are computed in C++, with the
@@ -34,11 +37,11 @@ bar every 1 % of the periods, as the Python loop does.
 extension is importable and the run is one it covers (:func:`why_not_compiled`), the
 Python loop otherwise; ``loop="python"`` always takes the Python loop (the reference);
 ``loop="compiled"`` raises :class:`~taskspace.ParameterError` with the reason when the
-run is not covered (e.g. a plant with Coulomb joint friction). If a covered run reaches,
-mid-way, a case the compiled loop does not compute (a joint reaching its stop, a
-near-singular J for J⁻¹, a non-finite acceleration in the limits' brake, a diverging
-state, ...), it hands over: the whole run is redone by the Python loop, which also
-produces the error a diverging run raises.
+run is not covered (e.g. an arm with continuous joints, or Coulomb friction with the
+default scheme). If a covered run reaches, mid-way, a case the compiled loop does not
+compute (a near-singular J for J⁻¹, a non-finite acceleration in the limits' brake, a
+diverging state, ...), it hands over: the whole run is redone by the Python loop, which
+also produces the error a diverging run raises.
 ``Result.meta["loop"]`` records which loop produced the result and why.
 """
 
@@ -64,7 +67,7 @@ if TYPE_CHECKING:
 
 LOOPS = ("auto", "python", "compiled")
 """Values accepted by ``simulate(..., loop=...)``."""
-ABI = 3
+ABI = 4
 """The version of the extension's interface this module speaks."""
 BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
 _MAPPINGS: dict[type, int] = {
@@ -79,7 +82,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "4b338cb128fda613"
+CHECKED = "ed8f498532d97a0c"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -137,8 +140,11 @@ def _plant_reason(plant: Plant, stepper: Any) -> str:
         return "the arm has joints other than revolute/prismatic (continuous, spherical, ...)"
     if any(j.shortname() == "JointModelMimic" for j in stepper.model.joints):
         return "the arm has mimic joints"
-    if plant.physics.has_friction:
-        return "the plant has Coulomb joint friction"
+    if plant.physics.has_friction and stepper.integrator != "rk4":
+        # the default scheme extrapolates the midpoint velocity with the sliding friction
+        # of sign(q̇_n), and a joint the impulses stopped keeps a q̇_n of rounding size:
+        # the Python loop's own result then hangs on the sign of that rounding
+        return "the plant has Coulomb joint friction with integrator='semi-implicit'"
     return ""
 
 
@@ -253,6 +259,11 @@ def _plant_config(run: _Run) -> dict[str, Any]:
         "stops": bool(phys.has_stops),
         "rk4": stepper.integrator == "rk4",
         "limited": bool(stepper._limited),
+        "friction": bool(phys.has_friction),
+        "lockable": bool(stepper._lockable),
+        "neg_friction": -_vec(phys.friction, nv),
+        "hf": _vec(stepper.impulses.hf, nv),
+        "friction_joints": np.asarray(stepper._friction_joints, dtype=np.int32),
         "stop_q": np.asarray(phys.stop_q, dtype=np.int32),
         "stop_v": np.asarray(phys.stop_v, dtype=np.int32),
         "lower": _vec(phys.lower, len(phys.stop_q)),

@@ -270,20 +270,6 @@ def test_a_changed_python_loop_is_not_replaced_unchecked(monkeypatch: pytest.Mon
     assert "the Python loop changed" in res.meta["loop"]["reason"]
 
 
-@needs_ext
-def test_a_stop_reached_mid_run_hands_over_to_python() -> None:
-    """Stops are checked every period; the run that reaches one is redone by Python."""
-    arm = _arm("panda")
-    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 2.85])  # joint 7 0.05 rad below its stop
-    ctrl = ts.TaskSpaceController(arm, ts.PID(0.0), "transpose", gravity=False, limits=False)
-    target = arm.task_position(q0)
-    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.3, q0=q0)  # no torque: it falls
-    assert res.meta["loop"]["kind"] == "python"
-    assert "position stop; rerun by the Python loop" in res.meta["loop"]["reason"]
-    ref = ts.simulate(ts.Plant(arm), ctrl, target, 0.3, q0=q0, loop="python")
-    _close("q", res.q, ref.q)
-
-
 def test_loop_names_are_checked() -> None:
     assert check_loop("auto") == "auto"
     with pytest.raises(ts.ParameterError, match="loop must be one of"):

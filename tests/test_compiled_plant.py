@@ -1,4 +1,4 @@
-"""The compiled loop's plant extras equal the Python loop: motor current limit, RK4.
+"""The compiled loop's plant extras equal the Python loop: current limit, RK4, stops, friction.
 
 Each case is run by the compiled loop (forced) and by the Python loop (the reference) and
 every logged series, the metadata and the controller's state are compared to 1e-12
@@ -113,31 +113,141 @@ def test_rk4_panda_with_plant_damping_equals_python_loop() -> None:
     _pair(_panda_damped(), 0.05, q0=q0, integrator="rk4", substeps=2)
 
 
-@needs_ext
-def test_rk4_reaching_a_stop_hands_over_to_python() -> None:
-    arm = _arm("panda")
-    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 2.85])  # joint 7 0.05 rad below its stop
-    ctrl = ts.TaskSpaceController(arm, ts.PID(0.0), "transpose", gravity=False, limits=False)
-    target = arm.task_position(q0)
-    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.3, q0=q0, integrator="rk4", substeps=2)
-    assert res.meta["loop"]["kind"] == "python"
-    assert "position stop; rerun by the Python loop" in res.meta["loop"]["reason"]
-    ref = ts.simulate(
-        ts.Plant(arm), ctrl, target, 0.3, q0=q0, integrator="rk4", substeps=2, loop="python"
-    )
-    _close("q", res.q, ref.q)
+_PANDA_Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 2.85])  # joint 7 0.05 rad below its stop
+
+
+def _falling_panda(friction: float) -> Any:
+    """No torque but gravity off: the Panda falls; joint 7 reaches its upper stop."""
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = ts.Arm.from_example("panda")
+        arm.model.friction = np.full(arm.nv, friction)
+        ctrl = ts.TaskSpaceController(arm, ts.PID(0.0), "transpose", gravity=False, limits=False)
+        return ts.Plant(arm), ctrl, arm.task_position(_PANDA_Q0)
+
+    return make
+
+
+def _on_stop(res: ts.Result) -> bool:
+    """Did a joint end up on one of its stops (within 1e-9, the stop impulse acted)?"""
+    model = ts.Arm.from_example("panda").model
+    lo, up = model.lowerPositionLimit, model.upperPositionLimit
+    return bool(np.any((res.q[1:] >= up - 1e-9) | (res.q[1:] <= lo + 1e-9)))
+
+
+def _rests_on_stop(res: ts.Result) -> bool:
+    """Did a joint rest on a stop (exactly still there: the locked period)?"""
+    model = ts.Arm.from_example("panda").model
+    lo, up = model.lowerPositionLimit, model.upperPositionLimit
+    on = (res.q[1:] >= up - 1e-9) | (res.q[1:] <= lo + 1e-9)
+    return bool(np.any(on & (res.v[1:] == 0.0)))
 
 
 @needs_ext
-def test_coulomb_friction_falls_back_with_the_reason() -> None:
-    arm = ts.Arm.two_link()
-    arm.model.friction = np.full(arm.nv, 0.05)
-    ctrl = ts.TaskSpaceController(arm, ts.PID(100.0), "transpose")
-    target = arm.task_position(np.array([0.3, 0.4]))
-    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.02)
-    assert res.meta["loop"] == {
-        "kind": "python",
-        "reason": "the plant has Coulomb joint friction",
-    }
+def test_rk4_reaching_a_stop_equals_python_loop() -> None:
+    """RK4 takes the stop impulses substep by substep (no hand-over)."""
+    fast, _ = _pair(_falling_panda(0.0), 0.3, q0=_PANDA_Q0, integrator="rk4", substeps=2)
+    assert _on_stop(fast)
+
+
+@needs_ext
+def test_friction_with_a_stop_reached_equals_python_loop() -> None:
+    """RK4: friction and stops are both impulses of the substep."""
+    fast, _ = _pair(_falling_panda(0.02), 0.5, q0=_PANDA_Q0, integrator="rk4", substeps=2)
+    assert _on_stop(fast)
+
+
+def _sticking(mapping: str, motors: bool, friction: float, max_current: float | None) -> Any:
+    """The two-link arm with Coulomb friction on the paper path (it sticks and slips)."""
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = ts.Arm.two_link()
+        arm.model.friction = np.full(arm.nv, friction)
+        motor = ts.DCMotor.paper_default() if max_current is None else _limited_motor(max_current)
+        plant = ts.Plant(arm, motors=[motor] * 2 if motors else None)
+        nominal = [ts.DCMotor.paper_default()] * 2 if motors else None
+        ctrl = ts.TaskSpaceController(arm, ts.PID(400.0, 0.0, 40.0), mapping, motors=nominal)
+        return plant, ctrl, paper_two_link(1.0, 0.5, 0.6)
+
+    return make
+
+
+def _stuck_samples(res: ts.Result) -> int:
+    """Samples after the start with a joint exactly at rest (friction holding it)."""
+    return int(np.count_nonzero(res.v[1:] == 0.0))
+
+
+_Q0_OFF = paper_two_link_start_q(1.0, 0.5) + np.array([0.05, -0.04])
+
+
+@needs_ext
+@pytest.mark.parametrize("mapping", MAPPINGS)
+def test_coulomb_friction_rk4_torque_plant_equals_python_loop(mapping: str) -> None:
+    make = _sticking(mapping, False, 3.0, None)
+    fast, _ = _pair(make, 0.7, q0=_Q0_OFF, integrator="rk4", substeps=2)
+    assert _stuck_samples(fast) > 0  # it stuck (stick-slip, not only sliding)
+
+
+@needs_ext
+@pytest.mark.parametrize(("mapping", "max_current"), [("transpose", None), ("pinv", 3.0)])
+def test_coulomb_friction_rk4_pmdc_plant_equals_python_loop(
+    mapping: str, max_current: float | None
+) -> None:
+    make = _sticking(mapping, True, 3.0, max_current)
+    fast, _ = _pair(make, 0.7, q0=_Q0_OFF, integrator="rk4")
+    if max_current is None:
+        assert _stuck_samples(fast) > 0
+    else:
+        assert np.abs(fast.current).max() == max_current  # the plant's limit acted
+
+
+@needs_ext
+def test_coulomb_friction_with_the_default_scheme_falls_back_with_the_reason() -> None:
+    """The default scheme's stopped joints keep a rounding-size q̇_n whose sign picks the
+    sliding friction of the next midpoint: not reproducible to 1e-12, so Python runs it."""
+    plant, ctrl, traj = _sticking("transpose", False, 3.0, None)()
+    res = ts.simulate(plant, ctrl, traj, 0.02, q0=_Q0_OFF)
+    reason = "the plant has Coulomb joint friction with integrator='semi-implicit'"
+    assert res.meta["loop"] == {"kind": "python", "reason": reason}
     with pytest.raises(ts.ParameterError, match="Coulomb joint friction"):
+        ts.simulate(plant, ctrl, traj, 0.02, q0=_Q0_OFF, loop="compiled")
+
+
+@needs_ext
+def test_a_stop_reached_and_rested_on_equals_python_loop() -> None:
+    """The default scheme: the period across the stop redone substep by substep, the
+    periods near it substep-wise, then the joint resting on it (the locked model)."""
+    fast, _ = _pair(_falling_panda(0.0), 0.5, q0=_PANDA_Q0)
+    assert _rests_on_stop(fast)
+
+
+@needs_ext
+def test_continuous_joints_fall_back_with_the_reason() -> None:
+    arm = ts.Arm.from_example("double_pendulum_continuous")
+    ctrl = ts.TaskSpaceController(arm, ts.PID(100.0), "transpose")
+    target = arm.task_position(arm.neutral())
+    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.02)
+    assert res.meta["loop"]["kind"] == "python"
+    assert "joints other than revolute/prismatic" in res.meta["loop"]["reason"]
+    with pytest.raises(ts.ParameterError, match="joints other than revolute/prismatic"):
         ts.simulate(ts.Plant(arm), ctrl, target, 0.02, loop="compiled")
+
+
+@needs_ext
+def test_a_case_met_mid_run_hands_over_to_python() -> None:
+    """J⁻¹ past its max_condition mid-run (its fallback then maps): redone by Python."""
+    arm = _arm("two_link")
+    q0 = np.array([0.3, 1.2])  # towards the stretched arm
+    traj = ts.trajectories.MinJerk(
+        arm.task_position(q0), arm.task_position(np.array([0.3, 0.15])), 0.2
+    )
+    runs = []
+    for loop in ("auto", "python"):
+        mapping = ts.Inverse(max_condition=20.0, fallback=ts.Transpose())
+        ctrl = ts.TaskSpaceController(arm, ts.PID(400.0, 0.0, 40.0), mapping)
+        runs.append(ts.simulate(ts.Plant(arm), ctrl, traj, 0.3, q0=q0, loop=loop))
+    res, ref = runs
+    assert res.meta["loop"]["kind"] == "python"
+    assert "max_condition; rerun by the Python loop" in res.meta["loop"]["reason"]
+    assert "t = 0.2" in res.meta["loop"]["reason"]  # mid-run, not at the start
+    _close("q", res.q, ref.q)

@@ -97,16 +97,19 @@ def test_sensors_on_pmdc_plant_equal_python_loop(mapping: str) -> None:
 @needs_ext
 def test_a_handover_redraws_the_same_noise() -> None:
     """A run handed over mid-way is redone by the Python loop with the Generator put back."""
-    arm = _arm("panda")
-    q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 2.85])  # joint 7 0.05 rad below its stop
-    target = arm.task_position(q0)
+    arm = _arm("two_link")
+    q0 = np.array([0.3, 1.2])  # towards the stretched arm: J⁻¹ passes its max_condition
+    traj = ts.trajectories.MinJerk(
+        arm.task_position(q0), arm.task_position(np.array([0.3, 0.15])), 0.2
+    )
     runs = []
     for loop in ("auto", "python"):
-        ctrl = ts.TaskSpaceController(arm, ts.PID(0.0), "transpose", gravity=False, limits=False)
+        mapping = ts.Inverse(max_condition=20.0, fallback=ts.Transpose())
+        ctrl = ts.TaskSpaceController(arm, ts.PID(400.0, 0.0, 40.0), mapping)
         sens = ts.Sensors(camera_noise=1e-3, seed=7)
-        runs.append(ts.simulate(ts.Plant(arm), ctrl, target, 0.3, q0=q0, loop=loop, sensors=sens))
+        runs.append(ts.simulate(ts.Plant(arm), ctrl, traj, 0.3, q0=q0, loop=loop, sensors=sens))
     fast, slow = runs
-    assert "position stop; rerun by the Python loop" in fast.meta["loop"]["reason"]
+    assert "max_condition; rerun by the Python loop" in fast.meta["loop"]["reason"]
     np.testing.assert_array_equal(fast.x_measured, slow.x_measured)
 
 

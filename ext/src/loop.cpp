@@ -43,7 +43,6 @@ using Data = pinocchio::Data;
 namespace {
 
 constexpr double kAbsurd = 1e16;  // |state|^2 beyond this counts as diverged (simulate.py)
-constexpr double kOnStop = 1e-9;  // stepper._ON_STOP
 
 enum MappingKind { kTranspose = 0, kInverse = 1, kPinv = 2, kDls = 3 };
 enum AntiWindup { kConditional = 0, kBackCalculation = 1, kNone = 2 };
@@ -504,29 +503,11 @@ struct Plant {
     primed = true;
   }
 
-  bool resting() const {  // Stepper._resting
-    for (int r = 0; r < stop_q.size(); ++r) {
-      double qs = q[stop_q[r]];
-      if (v[stop_v[r]] == 0.0 && (qs >= upper[r] - kOnStop || qs <= lower[r] + kOnStop))
-        return true;
-    }
-    return false;
-  }
-
-  bool crossed() const {
-    for (int r = 0; r < stop_q.size(); ++r) {
-      double qs = q[stop_q[r]];
-      if (qs > upper[r] || qs < lower[r]) return true;
-    }
-    return false;
-  }
-
   bool advance(const Vec& u, std::string& why) {
     if (!primed) prime(u);
-    if (extra.rk4) return extras::rk4_period(*this, u, why);
-    if (stops && resting()) {
-      why = "a joint rests on its position stop";
-      return false;
+    if (extra.rk4 || extra.friction || stops) {  // plant_extras.hpp
+      extras::advance(*this, u);
+      return true;
     }
     torque(u);
     const double hh = 0.5 * h * h, half = 0.5 * h;
@@ -539,10 +520,6 @@ struct Plant {
       vm = v + half * a;
       extra.clip_current(i);
       torque(u);
-    }
-    if (stops && crossed()) {
-      why = "a joint reached its position stop";
-      return false;
     }
     return true;
   }
@@ -660,5 +637,6 @@ NB_MODULE(_loop, mod) {
   mod.def("roundtrip", &roundtrip, nb::arg("text"));
   // 2: the plant config carries "rk4", "limited" and the motor arrays;
   // 3: the controller config carries "dls_rule", "dls_threshold" and "osc*"
-  mod.attr("ABI") = 3;
+  // 4: the plant config carries the friction, stop and RK4 settings
+  mod.attr("ABI") = 4;
 }
