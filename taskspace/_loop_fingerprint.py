@@ -52,6 +52,12 @@ _REFERENCE = {
         "LimitShaper.clip",
         "_worst",
     ),
+    "nullspace": (
+        "Posture.bind",
+        "Posture.reference_torque",
+        "Posture.torque",
+        "kinematic_projector",
+    ),
     "osc": (
         "OperationalSpace.__init__",
         "damped_inverse",

@@ -19,7 +19,9 @@ voltages ``u = R i* + K_b N q̇`` clipped at ``±max_voltage``, the current ``i*
 .. math:: \\tau = J^T \\Lambda(q)\\,(\\ddot x_d + \\mathrm{PID}(e) - \\dot J \\dot q)
           + C(q, \\dot q)\\dot q + g(q) - (I - J^T \\bar J^T) D\\dot q
 
-(``Λ`` damped near singularities, the Coriolis term optional), then the plant's
+(``Λ`` damped near singularities, the Coriolis term optional), either law with a
+null-space posture task added (:class:`~taskspace.Posture`: ``τ_N = (I − J⁺J) τ_0`` or
+``(I − Jᵀ J̄ᵀ) τ_0``, :mod:`taskspace.nullspace`), then the plant's
 substeps (:mod:`taskspace.plant`): the default semi-implicit scheme, exact in the motor
 current, or ``integrator="rk4"``, with the plant's joint damping, its motors' current
 limit (``|i| <= max_current`` after each substep) and the stop impulses
@@ -58,6 +60,7 @@ from ._loop_fingerprint import reference_fingerprint
 from .controller import TaskSpaceController
 from .errors import ParameterError, TaskspaceError
 from .mappings import DampedLeastSquares, Inverse, OperationalSpace, PseudoInverse, Transpose
+from .osc import THRESHOLD as OSC_THRESHOLD
 from .osc import TaskDynamics
 from .plant import Plant
 from .stepper import Stepper, is_additive
@@ -82,7 +85,7 @@ _ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "ed8f498532d97a0c"
+CHECKED = "92f989302c1a00a0"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -152,8 +155,6 @@ def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
     mapping = ctrl.mapping
     if type(mapping) not in _MAPPINGS:
         return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS, Jᵀ and OSC)"
-    if ctrl.nullspace is not None:
-        return "a null-space posture task"
     if ctrl.arm.task_dim != plant.arm.task_dim:
         return "the controller's and the plant's tasks differ"
     shaper = ctrl._shaper
@@ -293,6 +294,20 @@ def _plant_config(run: _Run) -> dict[str, Any]:
     return cfg
 
 
+def _posture_config(ctrl: TaskSpaceController) -> dict[str, Any] | None:
+    """The null-space posture (:class:`~taskspace.Posture`, bound to ``ctrl.arm``), or None."""
+    posture, nv = ctrl.nullspace, ctrl.arm.nv
+    if posture is None:
+        return None
+    return {
+        "dynamic": ctrl._null_kind == "dynamic",
+        "q_ref": np.array(posture.q_ref, dtype=float),
+        "kp": _vec(posture.kp, nv),
+        "kd": _vec(posture.kd, nv),
+        "threshold": float(OSC_THRESHOLD),
+    }
+
+
 def _controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
     """The model arm, PID, mapping, law, limits and nominal motors of ``ctrl``."""
     arm, pid, mapping = ctrl.arm, ctrl.pid, ctrl.mapping
@@ -323,6 +338,7 @@ def _controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
         "damped": bool(ctrl._damped),
         "shaper": ctrl._shaper is not None,
         "voltage": ctrl._motor_arrays is not None,
+        "posture": _posture_config(ctrl),
     }
     shaper = ctrl._shaper
     if shaper is not None:

@@ -278,13 +278,17 @@ def test_adaptive_dls_last_damping_equals_python_loop() -> None:
 
 
 @needs_ext
-def test_osc_with_a_null_space_posture_falls_back_with_the_reason() -> None:
-    arm = _arm("panda")
-    posture = ts.Posture(PANDA_Q0, 10.0, 2.0)
-    ctrl = ts.TaskSpaceController(arm, ts.PID(100.0, 0.0, 20.0), "osc", nullspace=posture)
-    res = ts.simulate(ts.Plant(arm), ctrl, arm.task_position(PANDA_Q0), 0.01, q0=PANDA_Q0)
-    assert res.meta["loop"]["kind"] == "python"
-    assert "null-space posture" in res.meta["loop"]["reason"]
+def test_osc_with_a_null_space_posture_equals_python_loop() -> None:
+    """The posture (dynamic projector, the OSC's own Λ) is compiled too (posture.hpp)."""
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = _arm("panda")
+        posture = ts.Posture(PANDA_Q0 + 0.1, 10.0, 2.0)
+        ctrl = ts.TaskSpaceController(arm, ts.PID(100.0, 0.0, 20.0), "osc", nullspace=posture)
+        return ts.Plant(arm), ctrl, arm.task_position(PANDA_Q0)
+
+    fast, slow = _both(make, 0.05, q0=PANDA_Q0)
+    _assert_equal(fast, slow)
 
 
 @needs_ext

@@ -34,7 +34,7 @@ from tests.test_compiled_sense import _same_sensor_state, _sensed_pair
 UR5_Q0 = np.array([1.0, -1.2, 1.5, -0.4, -1.5708, 0.0])
 """A well-conditioned UR5 start (cond J ≈ 8) whose tool rotation vector has |θ| ≈ 1.7 rad."""
 PANDA_Q0 = np.array([0.8, -0.3, 0.0, -2.2, 0.0, 0.4, 1.8])  # |θ| ≈ 2.0 rad, cond J ≈ 10
-_GAINS: dict[tuple[str, str], ts.PID] = {}
+_GAINS: dict[tuple[str, str, tuple[int, ...]], ts.PID] = {}
 _TASK_ARMS: dict[tuple[str, tuple[int, ...]], ts.Arm] = {}
 
 
@@ -68,11 +68,12 @@ def _ur5(mapping: str, motors: bool = False, limits: Any = True, **kw: Any) -> A
 def _suggested(mapping: str, arm: ts.Arm | None = None) -> ts.PID:
     """``gains.suggest``'s PID (default: the UR5 pose task; it may lower the bandwidth)."""
     arm = _arm_pose() if arm is None else arm
-    if (mapping, arm.name) not in _GAINS:
+    key = (mapping, arm.name, tuple(arm.task_rows.tolist()))
+    if key not in _GAINS:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ts.ControlWarning)
-            _GAINS[mapping, arm.name] = ts.gains.suggest(arm, mapping)
-    return _GAINS[mapping, arm.name]
+            _GAINS[key] = ts.gains.suggest(arm, mapping)
+    return _GAINS[key]
 
 
 def _arm_pose() -> ts.Arm:
@@ -188,3 +189,76 @@ def test_pose_task_with_sensor_models_equals_python_loop() -> None:
     _assert_equal(fast, slow)
     _same_sensor_state(fast_s, slow_s)
     assert np.isnan(fast.x_measured[:, 3]).any()  # dropouts happened
+
+
+def _panda_posture(mapping: str, projector: str, **kw: Any) -> Any:
+    """The redundant Panda on a position move; a posture pulls the self-motion to mid-range."""
+
+    def make() -> tuple[ts.Plant, ts.TaskSpaceController, Any]:
+        arm = _task_arm("panda", (0, 1, 2))
+        x0 = arm.task_position(PANDA_Q0)
+        traj = MinJerk(x0, x0 + np.array([0.04, -0.03, 0.03]), 0.2)
+        posture = ts.Posture.mid_range(arm, 20.0, 2.0, projector=projector)  # type: ignore[arg-type]
+        gains = _suggested(mapping, arm)
+        ctrl = ts.TaskSpaceController(arm, gains, mapping, nullspace=posture, **kw)
+        return ts.Plant(arm), ctrl, traj
+
+    return make
+
+
+@needs_ext
+@pytest.mark.parametrize(
+    ("mapping", "projector"),
+    [
+        ("pinv", "auto"),  # kinematic
+        ("dls", "kinematic"),
+        ("transpose", "auto"),  # dynamic
+        ("pinv", "dynamic"),
+        ("osc", "auto"),  # dynamic, with the OSC's own Λ
+        ("osc", "kinematic"),
+    ],
+)
+def test_panda_null_space_posture_equals_python_loop(mapping: str, projector: str) -> None:
+    fast, slow = _both(_panda_posture(mapping, projector), 0.25, q0=PANDA_Q0)
+    _assert_equal(fast, slow)
+    plant, ctrl, traj = _panda_posture(mapping, projector)()
+    off = ts.simulate(plant, ctrl, traj, 0.25, q0=PANDA_Q0, loop="python")
+    assert off.meta["loop"]["kind"] == "python"
+    # the posture acts: the joints move differently from the same run without it
+    arm = _task_arm("panda", (0, 1, 2))
+    plain = ts.TaskSpaceController(arm, _suggested(mapping, arm), mapping)
+    free = ts.simulate(ts.Plant(arm), plain, traj, 0.25, q0=PANDA_Q0)
+    assert np.abs(free.q[-1] - fast.q[-1]).max() > 1e-3
+
+
+@needs_ext
+@pytest.mark.parametrize("projector", ["kinematic", "dynamic"])
+def test_posture_controller_state_after_the_run_equals_python_loop(projector: str) -> None:
+    ctrls = []
+    for loop in ("compiled", "python"):
+        plant, ctrl, traj = _panda_posture("pinv", projector, joint_damping=1.0)()
+        res = ts.simulate(plant, ctrl, traj, 0.1, q0=PANDA_Q0, loop=loop)
+        assert res.meta["loop"]["kind"] == loop
+        ctrls.append(ctrl)
+    fast, slow = ctrls
+    for name in ("error", "error_rate", "integral"):
+        _close(name, getattr(fast.pid, name), getattr(slow.pid, name))
+    _close("torque", fast.last_info["torque"], slow.last_info["torque"])
+    assert (fast._dyn is None) == (slow._dyn is None) == (projector == "kinematic")
+    if slow._dyn is not None:
+        for name in ("M", "MinvJt", "Lam"):
+            _close(name, getattr(fast._dyn, name), getattr(slow._dyn, name))
+
+
+@needs_ext
+def test_a_pose_run_the_compiled_loop_lacks_falls_back_with_the_reason() -> None:
+    """Coulomb joint friction (not compiled): a pose run with it runs in Python, and says so."""
+    arm = ts.Arm.from_example("ur5", task="pose")  # its own model: the friction is changed
+    arm.model.friction[:] = 0.5
+    ctrl = ts.TaskSpaceController(arm, _suggested("dls"), "dls")
+    target = arm.task_position(UR5_Q0)
+    res = ts.simulate(ts.Plant(arm), ctrl, target, 0.02, q0=UR5_Q0)
+    reason = "the plant has Coulomb joint friction with integrator='semi-implicit'"
+    assert res.meta["loop"] == {"kind": "python", "reason": reason}
+    with pytest.raises(ts.ParameterError, match=f"cannot run this simulation: {reason}"):
+        ts.simulate(ts.Plant(arm), ctrl, target, 0.02, q0=UR5_Q0, loop="compiled")

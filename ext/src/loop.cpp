@@ -31,6 +31,7 @@
 #include "brake.hpp"
 #include "progress.hpp"
 #include "pose.hpp"
+#include "posture.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -76,6 +77,7 @@ struct Controller {
   double max_condition = 1e6, rcond = 1e-6, damping = 0.01;
   dls::Damping dls_rule;  // the DLS damping (fixed or adaptive)
   osc::Osc osc;           // the operational-space mapping (mapping "osc")
+  posture::Posture posture;  // the null-space posture task (posture.hpp)
   // law
   bool gravity = true, damped = false;
   Vec joint_damping;
@@ -152,6 +154,7 @@ struct Controller {
     J = Mat::Zero(m, nv);
     codes = Eigen::Matrix<int8_t, Eigen::Dynamic, 1>::Zero(nv);
     osc.load(c, m, nv);
+    posture.load(c, m, nv);
   }
 
   // PID.update: backward-rectangle integral with anti-windup, v = kp e + kd edot + ki I.
@@ -334,6 +337,7 @@ struct Controller {
     } else if (!map(f, tau, why)) {
       return false;
     }
+    if (posture.on && !posture.add(model, data, q, v, J, osc, tau, why)) return false;
     Vec bias = Vec::Zero(nv);
     if (gravity) {
       const Vec& g = osc.has_g ? osc.g : ops::gravity(model, data, q);
@@ -619,6 +623,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   out["J"] = ctrl.J;
   out["last_damping"] = ctrl.dls_rule.last;
   ctrl.osc.export_to(out);
+  ctrl.posture.export_to(out);
   return out;
 }
 
