@@ -109,12 +109,13 @@ def verdict(wall_ratio: float, cpu_ratio: float, goal: float = GOAL) -> str:
     return f"misses the goal ({min(wall_ratio, cpu_ratio):.2f}x < {goal:g}x)"
 
 
-def compiled_kind(spec: RunSpec) -> str:
-    """Which loop ``simulate(loop="auto")`` takes for ``spec`` (its ``meta["loop"]``)."""
+def compiled_kind(spec: RunSpec) -> tuple[str, str]:
+    """Which loop ``simulate(loop="auto")`` takes for ``spec``, and why (``meta["loop"]``)."""
     s = spec.resolved()
     run = build_run(s, new_row(s))
     res = ts.simulate(run.plant, run.controller, run.path, 0.01, s.dt, run.q0, loop="auto")
-    return str(res.meta["loop"]["kind"])
+    loop = res.meta["loop"]
+    return str(loop["kind"]), str(loop.get("reason", ""))
 
 
 def should_use(compiled: Timing, python_batch: Timing) -> str:
@@ -146,7 +147,10 @@ def compiled_table(cases: list[tuple[str, list[RunSpec], Timing, Timing]], sampl
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for name, specs, py_batch, py_one in cases:
-        kind = compiled_kind(specs[0])
+        kind, reason = compiled_kind(specs[0])
+        if kind != "compiled":  # e.g. the Python loop changed since the extension was checked
+            print(f"| {name} | {kind} ({reason[:120]}) |" + " not measured |" * (len(head) - 2))
+            continue
         runner, one, _ = measure(specs, sample, loop="auto")
         cells = [
             name,

@@ -383,7 +383,7 @@ def test_benchmark_verdict_and_measurement() -> None:
     T = bench.Timing
     assert bench.should_use(T(1.0, 1.0), T(2.0, 2.0)) == "yes"
     assert bench.should_use(T(1.0, 3.0), T(2.0, 2.0)) == "no"
-    assert bench.compiled_kind(specs[0]) in ("compiled", "python")
+    assert bench.compiled_kind(specs[0])[0] in ("compiled", "python")
 
 
 @pytest.mark.filterwarnings("ignore::taskspace.errors.SimulationWarning")
