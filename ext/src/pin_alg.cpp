@@ -30,11 +30,11 @@ const Mat& crba(const Model& model, Data& data, const Vec& q) {
       data.M.transpose().triangularView<Eigen::StrictlyLower>();
   return data.M;
 }
-const Mat& minverse(const Model& model, Data& data, const Vec& q) {
+Mat minverse(const Model& model, Data& data, const Vec& q) {
   pinocchio::computeMinverse(model, data, q);
-  data.Minv.triangularView<Eigen::StrictlyLower>() =
-      data.Minv.transpose().triangularView<Eigen::StrictlyLower>();
-  return data.Minv;
+  Mat W = data.Minv;
+  W.triangularView<Eigen::StrictlyLower>() = W.transpose().triangularView<Eigen::StrictlyLower>();
+  return W;
 }
 const Mat& coriolis_matrix(const Model& model, Data& data, const Vec& q, const Vec& v) {
   return pinocchio::computeCoriolisMatrix(model, data, q, v);

@@ -34,7 +34,7 @@ const Vec& nonlinear_effects(const Model& model, Data& data, const Vec& q, const
 // symmetric as the Python binding returns it.
 const Mat& crba(const Model& model, Data& data, const Vec& q);
 // pin.computeMinverse(model, data, q): M(q)^-1 in data.Minv, made symmetric as in Python.
-const Mat& minverse(const Model& model, Data& data, const Vec& q);
+Mat minverse(const Model& model, Data& data, const Vec& q);  // a copy: data.Minv is row-major
 // pin.computeCoriolisMatrix(model, data, q, v).
 const Mat& coriolis_matrix(const Model& model, Data& data, const Vec& q, const Vec& v);
 // pin.computeFrameJacobian(model, data, q, frame, reference, J).

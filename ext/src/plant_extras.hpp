@@ -122,14 +122,10 @@ bool needed(const P& p, const Vec& q, const Vec& v, const Vec& vn) {
   return false;
 }
 
-// M(q)^-1 (joint_physics._minverse: computeMinverse, symmetric) from the CRBA's M by a
-// Cholesky solve: the same matrix to rounding (ops::minverse would hand back a reference to
-// a temporary: Pinocchio's data.Minv is row-major).
+// M(q)^-1 as joint_physics._minverse computes it (computeMinverse, made symmetric).
 template <class P>
 Eigen::MatrixXd inverse_mass(P& p, const Vec& q) {
-  const Eigen::MatrixXd& M = ops::crba(p.model, p.data, q);
-  Eigen::MatrixXd W = M.llt().solve(Eigen::MatrixXd::Identity(p.nv, p.nv));
-  return 0.5 * (W + W.transpose());
+  return ops::minverse(p.model, p.data, q);
 }
 
 // Impulses.velocity: qdot_{n+1} after the impulses, W = M^-1 at q_at.

@@ -27,19 +27,6 @@ using Vec = Eigen::VectorXd;
 using IVec = Eigen::VectorXi;
 using RowMat = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 
-// The controller's task position: the measured x, or on a dropout (a non-finite x, the
-// test of _controller_sense.Sensing._kinematics: the sum of its entries in order) the
-// model FK of q, the rows of the frame translation of the controller's kinematic pass.
-template <typename Translation>
-Vec or_model_fk(const Vec& x, const Translation& p, const IVec& rows) {
-  double sum = 0.0;
-  for (int r = 0; r < x.size(); ++r) sum += x[r];
-  if (std::isfinite(sum)) return x;
-  Vec fk(rows.size());
-  for (int r = 0; r < rows.size(); ++r) fk[r] = p[rows[r]];
-  return fk;
-}
-
 struct Sensors {
   bool on = false, encoders = false, camera = false, noisy = false;
   double res = 0.0, dt = 0.0;
