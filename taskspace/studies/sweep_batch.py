@@ -27,9 +27,8 @@ from collections.abc import Sequence
 from ..batch import simulate_batch
 from ..errors import ParameterError, TaskspaceError
 from ..result import Result
-from ..simulate import simulate
 from .sweep_rows import Row, finish_row, new_row
-from .sweep_run import RunInputs, RunSpec, build_run
+from .sweep_run import RunInputs, RunSpec, build_run, simulate_inputs
 
 DEFAULT_BATCH = 256
 """Most specs :func:`taskspace.studies.sweep` hands one worker at a time."""
@@ -96,16 +95,7 @@ def run_specs(specs: Sequence[RunSpec], loop: str = "python") -> list[Row]:
 
 def _alone(spec: RunSpec, run: RunInputs, loop: str) -> Result | TaskspaceError:
     try:
-        return simulate(
-            run.plant,
-            run.controller,
-            run.path,
-            spec.duration,
-            spec.dt,
-            run.q0,
-            sensors=run.sensors,
-            loop=loop,
-        )
+        return simulate_inputs(spec, run, loop)
     except TaskspaceError as err:
         return err
 

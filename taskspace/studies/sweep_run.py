@@ -275,17 +275,7 @@ def run_spec(spec: RunSpec, loop: str = "python") -> Row:
     row = new_row(spec)
     value: Result | TaskspaceError
     try:
-        run = build_run(spec, row)
-        value = simulate(  # the Python loop: rows bit for bit those of the lock-step batches
-            run.plant,
-            run.controller,
-            run.path,
-            spec.duration,
-            spec.dt,
-            run.q0,
-            sensors=run.sensors,
-            loop=loop,
-        )
+        value = simulate_inputs(spec, build_run(spec, row), loop)
     except TaskspaceError as err:
         value = err
     return finish_row(spec, row, value, t_start)
@@ -299,6 +289,20 @@ class RunInputs(NamedTuple):
     path: Trajectory
     q0: np.ndarray
     sensors: Sensors | None
+
+
+def simulate_inputs(spec: RunSpec, run: RunInputs, loop: str) -> Result:
+    """:func:`taskspace.simulate` of ``spec`` on its built inputs, by the loop ``loop``."""
+    return simulate(
+        run.plant,
+        run.controller,
+        run.path,
+        spec.duration,
+        spec.dt,
+        run.q0,
+        sensors=run.sensors,
+        loop=loop,
+    )
 
 
 def build_run(spec: RunSpec, row: Row, shared: dict[object, Any] | None = None) -> RunInputs:
