@@ -60,9 +60,12 @@ from ._loop_fingerprint import reference_fingerprint
 from .controller import TaskSpaceController
 from .errors import ParameterError, TaskspaceError
 from .mappings import DampedLeastSquares, Inverse, OperationalSpace, PseudoInverse, Transpose
+from .nullspace import Posture
 from .osc import THRESHOLD as OSC_THRESHOLD
 from .osc import TaskDynamics
+from .pid import PID
 from .plant import Plant
+from .sensors import Sensors
 from .stepper import Stepper, is_additive
 
 if TYPE_CHECKING:
@@ -127,6 +130,11 @@ def why_not_compiled(run: _Run, integrator: str) -> str:
             type(ctrl) is not TaskSpaceController,
             f"the controller is a {type(ctrl).__name__}, not a taskspace.TaskSpaceController",
         ),
+        (
+            run.sensors is not None and type(run.sensors) is not Sensors,
+            f"the sensors are a {type(run.sensors).__name__}, not a taskspace.Sensors "
+            "(its own measure methods run only in Python)",
+        ),
         (run.viewer is not None, "a viewer is attached"),
     )
     for failed, reason in checks:
@@ -155,6 +163,12 @@ def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
     mapping = ctrl.mapping
     if type(mapping) not in _MAPPINGS:
         return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS, Jᵀ and OSC)"
+    for part, cls in ((ctrl.pid, PID), (ctrl.nullspace, Posture)):
+        if part is not None and type(part) is not cls:
+            return (
+                f"the controller's {cls.__name__} is a {type(part).__name__}, not a "
+                f"taskspace.{cls.__name__} (its own methods run only in Python)"
+            )
     if ctrl.arm.task_dim != plant.arm.task_dim:
         return "the controller's and the plant's tasks differ"
     shaper = ctrl._shaper

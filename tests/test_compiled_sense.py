@@ -120,6 +120,49 @@ def test_auto_takes_the_compiled_loop_with_sensors_on() -> None:
     assert res.meta["loop"] == {"kind": "compiled", "reason": "the built-in controller and plant"}
 
 
+class _OffsetCamera(ts.Sensors):
+    """A user's camera model: every reading 1 cm off in X1 (code the C++ loop cannot run)."""
+
+    def measure_task(self, t: float, x: np.ndarray) -> np.ndarray:
+        return np.asarray(x, dtype=float) + np.array([0.01, 0.0])
+
+    @property
+    def ideal(self) -> bool:
+        return False
+
+
+@needs_ext
+def test_a_sensors_subclass_takes_the_python_loop_and_its_own_model() -> None:
+    runs = []
+    for loop in ("auto", "python"):
+        plant, ctrl, traj = _two_link("transpose")()
+        runs.append(ts.simulate(plant, ctrl, traj, 0.05, loop=loop, sensors=_OffsetCamera()))
+    auto, python = runs
+    assert auto.meta["loop"]["kind"] == "python"
+    assert "the sensors are a _OffsetCamera, not a taskspace.Sensors" in auto.meta["loop"]["reason"]
+    np.testing.assert_array_equal(auto.x_measured[:, 0], auto.x[:, 0] + 0.01)
+    np.testing.assert_array_equal(auto.x_measured, python.x_measured)
+    with pytest.raises(ts.ParameterError, match="the sensors are a _OffsetCamera"):
+        plant, ctrl, traj = _two_link("transpose")()
+        ts.simulate(plant, ctrl, traj, 0.05, loop="compiled", sensors=_OffsetCamera())
+
+
+class _LoudPID(ts.PID):
+    """A user's PID: the textbook law, twice as strong (code the C++ loop cannot run)."""
+
+    def update(self, *args: Any, **kwargs: Any) -> Any:
+        return 2.0 * super().update(*args, **kwargs)
+
+
+@needs_ext
+def test_a_pid_subclass_takes_the_python_loop() -> None:
+    arm = _arm("two_link")
+    ctrl = ts.TaskSpaceController(arm, _LoudPID(400.0, 200.0, 40.0), "transpose")
+    res = ts.simulate(ts.Plant(arm), ctrl, paper_two_link(1.0, 0.5, 2.0), 0.05)
+    assert res.meta["loop"]["kind"] == "python"
+    assert "the controller's PID is a _LoudPID, not a taskspace.PID" in res.meta["loop"]["reason"]
+
+
 def _panda_near(q0: np.ndarray, move: np.ndarray, limits: Any = True) -> Any:
     """The Panda from ``q0`` to ``x(q0) + move`` in 0.2 s; the controller's joint limits on."""
 
