@@ -2,7 +2,6 @@
 #include "pin_ops.hpp"
 
 #include "pinocchio/algorithm/aba.hpp"
-#include "pinocchio/algorithm/compute-all-terms.hpp"
 #include "pinocchio/algorithm/crba.hpp"
 #include "pinocchio/algorithm/frames.hpp"
 #include "pinocchio/algorithm/jacobian.hpp"
@@ -21,9 +20,6 @@ const Vec& gravity(const Model& model, Data& data, const Vec& q) {
 const Vec& rnea(const Model& model, Data& data, const Vec& q, const Vec& v, const Vec& a) {
   return pinocchio::rnea(model, data, q, v, a);
 }
-const Vec& nonlinear_effects(const Model& model, Data& data, const Vec& q, const Vec& v) {
-  return pinocchio::nonLinearEffects(model, data, q, v);
-}
 const Mat& crba(const Model& model, Data& data, const Vec& q) {
   pinocchio::crba(model, data, q, pinocchio::Convention::LOCAL);
   data.M.triangularView<Eigen::StrictlyLower>() =
@@ -36,18 +32,9 @@ Mat minverse(const Model& model, Data& data, const Vec& q) {
   W.triangularView<Eigen::StrictlyLower>() = W.transpose().triangularView<Eigen::StrictlyLower>();
   return W;
 }
-const Mat& coriolis_matrix(const Model& model, Data& data, const Vec& q, const Vec& v) {
-  return pinocchio::computeCoriolisMatrix(model, data, q, v);
-}
 void frame_jacobian(const Model& model, Data& data, const Vec& q, pinocchio::FrameIndex frame,
                     pinocchio::ReferenceFrame reference, Mat6x& J) {
   pinocchio::computeFrameJacobian(model, data, q, frame, reference, J);
-}
-void forward_kinematics(const Model& model, Data& data, const Vec& q) {
-  pinocchio::forwardKinematics(model, data, q);
-}
-void forward_kinematics(const Model& model, Data& data, const Vec& q, const Vec& v) {
-  pinocchio::forwardKinematics(model, data, q, v);
 }
 void forward_kinematics(const Model& model, Data& data, const Vec& q, const Vec& v,
                         const Vec& a) {
@@ -61,9 +48,6 @@ pinocchio::Motion frame_classical_acceleration(const Model& model, const Data& d
                                                pinocchio::FrameIndex frame,
                                                pinocchio::ReferenceFrame reference) {
   return pinocchio::getFrameClassicalAcceleration(model, data, frame, reference);
-}
-Vec integrate(const Model& model, const Vec& q, const Vec& v) {
-  return pinocchio::integrate(model, q, v);
 }
 Vec difference(const Model& model, const Vec& q0, const Vec& q1) {
   return pinocchio::difference(model, q0, q1);

@@ -28,21 +28,15 @@ const Vec& aba(const Model& model, Data& data, const Vec& q, const Vec& v, const
 const Vec& gravity(const Model& model, Data& data, const Vec& q);
 // pin.rnea(model, data, q, v, a).
 const Vec& rnea(const Model& model, Data& data, const Vec& q, const Vec& v, const Vec& a);
-// pin.nonLinearEffects(model, data, q, v).
-const Vec& nonlinear_effects(const Model& model, Data& data, const Vec& q, const Vec& v);
 // pin.crba(model, data, q) (Convention.LOCAL, the Python default): M(q) in data.M, made
 // symmetric as the Python binding returns it.
 const Mat& crba(const Model& model, Data& data, const Vec& q);
 // pin.computeMinverse(model, data, q): M(q)^-1 in data.Minv, made symmetric as in Python.
 Mat minverse(const Model& model, Data& data, const Vec& q);  // a copy: data.Minv is row-major
-// pin.computeCoriolisMatrix(model, data, q, v).
-const Mat& coriolis_matrix(const Model& model, Data& data, const Vec& q, const Vec& v);
 // pin.computeFrameJacobian(model, data, q, frame, reference, J).
 void frame_jacobian(const Model& model, Data& data, const Vec& q, pinocchio::FrameIndex frame,
                     pinocchio::ReferenceFrame reference, Mat6x& J);
-// pin.forwardKinematics(model, data, q), (q, v) and (q, v, a).
-void forward_kinematics(const Model& model, Data& data, const Vec& q);
-void forward_kinematics(const Model& model, Data& data, const Vec& q, const Vec& v);
+// pin.forwardKinematics(model, data, q, v, a).
 void forward_kinematics(const Model& model, Data& data, const Vec& q, const Vec& v,
                         const Vec& a);
 // pin.updateFramePlacement(model, data, frame) (after forward_kinematics).
@@ -53,7 +47,6 @@ const pinocchio::SE3& update_frame_placement(const Model& model, Data& data,
 pinocchio::Motion frame_classical_acceleration(const Model& model, const Data& data,
                                                pinocchio::FrameIndex frame,
                                                pinocchio::ReferenceFrame reference);
-// pin.integrate(model, q, v) and pin.difference(model, q0, q1).
-Vec integrate(const Model& model, const Vec& q, const Vec& v);
+// pin.difference(model, q0, q1).
 Vec difference(const Model& model, const Vec& q0, const Vec& q1);
 }  // namespace ops
