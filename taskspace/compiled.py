@@ -50,18 +50,18 @@ also produces the error a diverging run raises.
 from __future__ import annotations
 
 from types import ModuleType
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from . import _compiled_sense as sensing
 from ._bounds import sample_references
+from ._compiled_config import MAPPINGS, controller_config, plant_config
 from ._loop_fingerprint import reference_fingerprint
 from .controller import TaskSpaceController
 from .errors import ParameterError, TaskspaceError
-from .mappings import DampedLeastSquares, Inverse, OperationalSpace, PseudoInverse, Transpose
+from .mappings import DampedLeastSquares
 from .nullspace import Posture
-from .osc import THRESHOLD as OSC_THRESHOLD
 from .osc import TaskDynamics
 from .pid import PID
 from .plant import Plant
@@ -76,15 +76,6 @@ LOOPS = ("auto", "python", "compiled")
 ABI = 4
 """The version of the extension's interface this module speaks."""
 BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
-_MAPPINGS: dict[type, int] = {
-    Transpose: 0,
-    Inverse: 1,
-    PseudoInverse: 2,
-    DampedLeastSquares: 3,
-    OperationalSpace: 4,
-}
-_DLS_RULES = {None: 0, "manipulability": 1, "sigma": 2}
-_ANTI_WINDUP = {"conditional": 0, "back_calculation": 1, "none": 2}
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
@@ -161,7 +152,7 @@ def _plant_reason(plant: Plant, stepper: Any) -> str:
 
 def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
     mapping = ctrl.mapping
-    if type(mapping) not in _MAPPINGS:
+    if type(mapping) not in MAPPINGS:
         return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS, Jᵀ and OSC)"
     for part, cls in ((ctrl.pid, PID), (ctrl.nullspace, Posture)):
         if part is not None and type(part) is not cls:
@@ -232,7 +223,7 @@ def _run_compiled(
     refs["progress"] = None if bar is None else bar.update
     refs["chunk"] = max(1, n_steps // 100)  # as the Python loop updates it
     try:
-        out: dict[str, Any] = module.run(_plant_config(run), _controller_config(ctrl), refs)
+        out: dict[str, Any] = module.run(plant_config(run), controller_config(ctrl), refs)
         if bar is not None and not out["handover"]:
             bar.update(n_steps - bar.n)
         return out
@@ -251,140 +242,6 @@ def _sample(run: _Run, n_steps: int) -> dict[str, Any]:
     x, xd, xdd = (np.concatenate([p[j] for p in parts]) for j in range(3))
     rows = np.asarray(run.plant.arm.task_rows, dtype=np.int32)
     return {"n_steps": n_steps, "dt": dt, "x_des": x, "xd_des": xd, "xdd_des": xdd, "rows": rows}
-
-
-def _vec(value: Any, n: int) -> np.ndarray:
-    return np.ascontiguousarray(np.broadcast_to(np.asarray(value, dtype=float), (n,)))
-
-
-def _plant_config(run: _Run) -> dict[str, Any]:
-    """The stepper's model (armature with ``N² Jm`` and the trapezoidal damping) and arrays."""
-    plant, stepper = run.plant, cast(Stepper, run.stepper)
-    assert isinstance(plant, Plant)
-    nv, phys, m = plant.nv, plant.physics, stepper.m
-    q, v, i = (np.array(a, dtype=float) for a in stepper.physical_views())
-    cfg: dict[str, Any] = {
-        "model": stepper.model.saveToString(),
-        "ee": int(plant.arm.ee_id),
-        "h": float(stepper.h),
-        "substeps": int(stepper.substeps),
-        "damping": _vec(phys.damping, nv),
-        "damped": bool(phys.has_damping),
-        "motors": m is not None,
-        "stops": bool(phys.has_stops),
-        "rk4": stepper.integrator == "rk4",
-        "limited": bool(stepper._limited),
-        "friction": bool(phys.has_friction),
-        "lockable": bool(stepper._lockable),
-        "neg_friction": -_vec(phys.friction, nv),
-        "hf": _vec(stepper.impulses.hf, nv),
-        "friction_joints": np.asarray(stepper._friction_joints, dtype=np.int32),
-        "stop_q": np.asarray(phys.stop_q, dtype=np.int32),
-        "stop_v": np.asarray(phys.stop_v, dtype=np.int32),
-        "lower": _vec(phys.lower, len(phys.stop_q)),
-        "upper": _vec(phys.upper, len(phys.stop_q)),
-        "q0": q,
-        "v0": v,
-        "i0": i,
-    }
-    if m is not None:
-        assert stepper._coef is not None
-        E, _, tau_i, tau_v, tau_u = stepper._coef
-        cfg.update(
-            E=E,
-            gi_v=-(1.0 - E) * m.back_emf_gain / m.resistance,
-            gi_u=(1.0 - E) / m.resistance,
-            tau_i=tau_i,
-            tau_v=tau_v,
-            tau_u=tau_u,
-            torque_gain=m.torque_gain,
-            reflected_friction=m.reflected_friction,
-            max_voltage=m.max_voltage,
-            max_current=m.max_current,
-            resistance=m.resistance,
-            inductance=m.inductance,
-            back_emf_gain=m.back_emf_gain,
-        )
-    return cfg
-
-
-def _posture_config(ctrl: TaskSpaceController) -> dict[str, Any] | None:
-    """The null-space posture (:class:`~taskspace.Posture`, bound to ``ctrl.arm``), or None."""
-    posture, nv = ctrl.nullspace, ctrl.arm.nv
-    if posture is None:
-        return None
-    return {
-        "dynamic": ctrl._null_kind == "dynamic",
-        "q_ref": np.array(posture.q_ref, dtype=float),
-        "kp": _vec(posture.kp, nv),
-        "kd": _vec(posture.kd, nv),
-        "threshold": float(OSC_THRESHOLD),
-    }
-
-
-def _controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
-    """The model arm, PID, mapping, law, limits and nominal motors of ``ctrl``."""
-    arm, pid, mapping = ctrl.arm, ctrl.pid, ctrl.mapping
-    m, nv = arm.task_dim, arm.nv
-    limit = pid.integral_limit
-    cfg: dict[str, Any] = {
-        "model": arm.model.saveToString(),
-        "ee": int(arm.ee_id),
-        "rows": np.asarray(arm.task_rows, dtype=np.int32),
-        "kp": _vec(pid.kp, m),
-        "ki": _vec(pid.ki, m),
-        "kd": _vec(pid.kd, m),
-        "has_integral_limit": limit is not None,
-        "integral_limit": _vec(0.0 if limit is None else limit, m),
-        "anti_windup": _ANTI_WINDUP[pid.anti_windup],
-        "tracking_time": float(pid.tracking_time),
-        "mapping": _MAPPINGS[type(mapping)],
-        "max_condition": float(getattr(mapping, "max_condition", 1e6)),
-        "rcond": float(getattr(mapping, "rcond", 1e-6)),
-        "damping": float(getattr(mapping, "damping", 0.01)),
-        "dls_rule": _DLS_RULES[getattr(mapping, "adaptive", None)],
-        "dls_threshold": float(getattr(mapping, "threshold", None) or 0.0),
-        "osc": isinstance(mapping, OperationalSpace),
-        "osc_threshold": float(getattr(mapping, "threshold", 0.0) or 0.0),
-        "osc_coriolis": bool(getattr(mapping, "coriolis", False)),
-        "gravity": bool(ctrl.gravity),
-        "joint_damping": _vec(ctrl.joint_damping, nv),
-        "damped": bool(ctrl._damped),
-        "shaper": ctrl._shaper is not None,
-        "voltage": ctrl._motor_arrays is not None,
-        "posture": _posture_config(ctrl),
-    }
-    shaper = ctrl._shaper
-    if shaper is not None:
-        cfg.update(
-            shaper_on=bool(shaper._on),
-            eff_on=bool(shaper._eff_on),
-            redundant=bool(shaper.redundant),
-            effort=_vec(shaper._eff, nv),
-            velocity=_vec(shaper._vel, nv),
-            lo_all=_vec(shaper._lo_all, nv),
-            hi_all=_vec(shaper._hi_all, nv),
-            lo_in=_vec(shaper._lo_in, len(shaper._pos_q)),
-            hi_in=_vec(shaper._hi_in, len(shaper._pos_q)),
-            q_all=np.asarray(shaper._q_all, dtype=np.int32),
-            pos_q=np.asarray(shaper._pos_q, dtype=np.int32),
-            pos_v=np.asarray(shaper._pos_v, dtype=np.int32),
-            zone=_vec(shaper._zone, len(shaper._pos_q)),
-            lo=_vec(shaper._lo, len(shaper._pos_q)),
-            hi=_vec(shaper._hi, len(shaper._pos_q)),
-        )
-    motors = ctrl._motor_arrays
-    if motors is not None:
-        cfg.update(
-            resistance=motors.resistance,
-            torque_gain=motors.torque_gain,
-            back_emf_gain=motors.back_emf_gain,
-            reflected_friction=motors.reflected_friction,
-            max_voltage=motors.max_voltage,
-            max_current=motors.max_current,
-            current_limited=bool(ctrl._current_limited),
-        )
-    return cfg
 
 
 def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int) -> None:
