@@ -28,12 +28,14 @@ limit (``|i| <= max_current`` after each substep) and the stop impulses
 (:mod:`taskspace.impulses`: a joint reaching its stop, the period redone substep by
 substep, a joint resting on its stop held by the locked model); with RK4 also the
 stick–slip Coulomb friction.
-The references are sampled beforehand, in the same blocks and at the same times
-``t_k = k dt`` as the Python loop samples them. The sensor models (:mod:`taskspace.sensors`:
-encoder quantisation, camera noise, rate, latency, dropout) are computed in C++, with the
-camera's random draws made beforehand by the run's own Generator, in the Python loop's
-order (:mod:`taskspace._compiled_sense`). With ``progress=True`` the C++ loop updates the
-bar every 1 % of the periods, as the Python loop does.
+The references are sampled beforehand at the same times ``t_k = k dt`` as the Python
+loop samples them, with the same values (:mod:`taskspace._reference_sampling`: the
+built-in trajectories in a few large calls, any other block by block as the loop does).
+The sensor models (:mod:`taskspace.sensors`: encoder quantisation, camera noise, rate,
+latency, dropout) are computed in C++, with the camera's random draws made beforehand by
+the run's own Generator, in the Python loop's order (:mod:`taskspace._compiled_sense`).
+With ``progress=True`` the C++ loop updates the bar every 1 % of the periods, as the
+Python loop does.
 
 :func:`run_loop` chooses the loop. ``loop="auto"`` takes the compiled one when the
 extension is importable and the run is one it covers (:func:`why_not_compiled`), the
@@ -55,9 +57,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import _compiled_sense as sensing
-from ._bounds import sample_references
 from ._compiled_config import MAPPINGS, controller_config, plant_config
 from ._loop_fingerprint import reference_fingerprint
+from ._reference_sampling import sample_run
 from .controller import TaskSpaceController
 from .errors import ParameterError, TaskspaceError
 from .mappings import DampedLeastSquares
@@ -233,13 +235,9 @@ def _run_compiled(
 
 
 def _sample(run: _Run, n_steps: int) -> dict[str, Any]:
-    """The references at ``t_k = k dt`` in blocks, as ``simulate._References.fill`` samples."""
+    """The references at ``t_k = k dt``, as ``simulate._References.fill`` samples them."""
     m, n, dt = run.plant.arm.task_dim, n_steps + 1, run.dt
-    parts = [
-        sample_references(run.traj, np.arange(k, min(k + _BLOCK, n)) * dt, m)
-        for k in range(0, n, _BLOCK)
-    ]
-    x, xd, xdd = (np.concatenate([p[j] for p in parts]) for j in range(3))
+    x, xd, xdd = sample_run(run.traj, n, dt, m, _BLOCK)
     rows = np.asarray(run.plant.arm.task_rows, dtype=np.int32)
     return {"n_steps": n_steps, "dt": dt, "x_des": x, "xd_des": xd, "xdd_des": xdd, "rows": rows}
 
