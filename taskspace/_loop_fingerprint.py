@@ -33,7 +33,8 @@ _REFERENCE = {
         "TaskSpaceController._map_back",
     ),
     "_controller_drive": ("motor_voltage", "map_back"),
-    "tasks": ("TaskRows.__init__", "TaskRows.difference"),
+    "tasks": ("TaskRows.__init__", "TaskRows.difference", "TaskRows.differences"),
+    "simulate_log": ("_task_errors",),
     "_arm_kinematics": ("ArmKinematics._task_coordinates",),
     "pid": ("PID.update",),
     "mappings": (

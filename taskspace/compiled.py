@@ -81,7 +81,7 @@ BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "92f989302c1a00a0"
+CHECKED = "93efa9f67f8a4925"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -249,6 +249,7 @@ def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int
     log.x[:n] = out["x"]
     log.x_des[:n] = refs["x_des"]
     log.u[:n] = out["u"]
+    log.error = out.get("task_error")  # x_des ⊖ x of a task with orientation rows (C++)
     if "x_measured" in out:
         log.x_measured[:n] = out["x_measured"]
     kin = log.kinematics

@@ -39,11 +39,12 @@ class _Log:
         self.x_des = np.zeros((n, m))
         self.x_measured = np.zeros((n, m))
         self.u = np.full((n, nv), np.nan)
+        self.error: np.ndarray | None = None  # x_des ⊖ x if the compiled loop computed it
 
     def result(self, n: int, meta: JsonDict) -> Result:
         plant, arm = self.plant, self.plant.arm
         q, v, x, x_des = self.q[:n], self.v[:n], self.x[:n], self.x_des[:n]
-        error = _task_errors(arm, x_des, x)
+        error = _task_errors(arm, x_des, x) if self.error is None else self.error[:n].copy()
         kin = self.kinematics
         kin.finish(n)
         det_j, manip = kin.det_j[:n].copy(), kin.manipulability[:n].copy()
@@ -75,16 +76,15 @@ class _Log:
 
 
 def _task_errors(arm: Arm, x_des: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``x_des ⊖ x`` row by row (vectorized for position rows).
+    """``x_des ⊖ x`` row by row (vectorized but for the ``log₃`` of a pose's rotation).
 
     The rows are the loop's own (finite, of the task's length), so the pose kernel
-    ``arm.rows.difference`` is called without :meth:`~taskspace.Arm.task_difference`'s
-    checks (the same numbers).
+    (:meth:`~taskspace.tasks.TaskRows.differences`) runs without
+    :meth:`~taskspace.Arm.task_difference`'s checks (the same numbers).
     """
     if not arm.rows.has_angular:
         return x_des - x
-    difference = arm.rows.difference
-    return np.array([difference(a, b) for a, b in zip(x_des, x, strict=True)]).reshape(x.shape)
+    return arm.rows.differences(x_des, x)
 
 
 class _TaskKinematics:

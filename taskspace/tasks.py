@@ -129,6 +129,28 @@ class TaskRows:
             e[idx] = (e[idx] + np.pi) % (2 * np.pi) - np.pi
         return e
 
+    def differences(self, xa: np.ndarray, xb: np.ndarray) -> np.ndarray:
+        """Task errors ``xa[k] ⊖ xb[k]`` of two series of task vectors, shape ``(n, size)``.
+
+        Row by row :meth:`difference` (the same numbers, bit for bit): the position rows
+        and the wrapped angles of fewer than three angular rows are subtracted in one
+        vectorized pass; with all three angular rows each sample's angular part is
+        ``log₃(exp₃(θ_a) exp₃(θ_b)ᵀ)``.
+
+        ``xa`` and ``xb`` must be finite float64 arrays of shape ``(n, size)`` (the
+        result is new; they are not changed).
+        """
+        e = np.subtract(xa, xb)
+        ang = self._orientation
+        if ang is not None:
+            exp3, log3 = pin.exp3, pin.log3
+            w = [log3(exp3(a) @ exp3(b).T) for a, b in zip(xa[:, ang], xb[:, ang], strict=True)]
+            e[:, ang] = np.array(w).reshape(-1, 3)
+        elif self.has_angular:
+            idx = self.angular
+            e[:, idx] = (e[:, idx] + np.pi) % (2 * np.pi) - np.pi
+        return e
+
     def __eq__(self, other: object) -> bool:
         return isinstance(other, TaskRows) and np.array_equal(self.rows, other.rows)
 

@@ -609,6 +609,9 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   out["x"] = xs;
   sens.report(out, xms);
   out["frame_jacobians"] = J6s;
+  // the logged error x_des (-) x (a position-only task: x_des - x, computed in Python)
+  if (plant_rows.has_angular() && t_stop < 0.0)
+    out["task_error"] = plant_rows.differences(X, xs, n);
   out["u"] = us;
   out["codes"] = codes;
   out["error"] = ctrl.e;

@@ -6,6 +6,8 @@
 //   e = xa - xb, and for the angular rows:
 //     all three:  e[ang] = log3(exp3(xa[ang]) exp3(xb[ang])^T)   (ang in axis order x, y, z)
 //     only some:  e[ang] = (e[ang] + pi) mod 2 pi - pi          (numpy's floor modulo)
+// The controller's error of every period and, after the run, the logged error
+// x_des (-) x of every sample (differences) come from the same kernel.
 #pragma once
 #include <cmath>
 #include <vector>
@@ -74,6 +76,21 @@ class TaskRows {
       const double two_pi = 2.0 * M_PI;
       for (int r : angular_) e[r] = floor_mod(e[r] + M_PI, two_pi) - M_PI;
     }
+  }
+
+  // The logged task error of the first n samples, row k = xa.row(k) (-) xb.row(k)
+  // (taskspace.simulate_log._task_errors): xa the references, xb the true task positions.
+  template <typename RowMatrix>
+  RowMatrix differences(const RowMatrix& xa, const RowMatrix& xb, int n) const {
+    RowMatrix out(n, xa.cols());
+    Eigen::VectorXd a, b, e;
+    for (int k = 0; k < n; ++k) {
+      a = xa.row(k).transpose();
+      b = xb.row(k).transpose();
+      difference(a, b, e);
+      out.row(k) = e.transpose();
+    }
+    return out;
   }
 
  private:
