@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
+from ._model_text import model_text
 from .controller import TaskSpaceController
 from .mappings import DampedLeastSquares, Inverse, OperationalSpace, PseudoInverse, Transpose
 from .osc import THRESHOLD as OSC_THRESHOLD
@@ -47,7 +48,7 @@ def plant_config(run: _Run) -> dict[str, Any]:
     nv, phys, m = plant.nv, plant.physics, stepper.m
     q, v, i = (np.array(a, dtype=float) for a in stepper.physical_views())
     cfg: dict[str, Any] = {
-        "model": stepper.model.saveToString(),
+        "model": model_text(stepper.model),
         "ee": int(plant.arm.ee_id),
         "h": float(stepper.h),
         "substeps": int(stepper.substeps),
@@ -111,7 +112,7 @@ def controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
     m, nv = arm.task_dim, arm.nv
     limit = pid.integral_limit
     cfg: dict[str, Any] = {
-        "model": arm.model.saveToString(),
+        "model": model_text(arm.model),
         "ee": int(arm.ee_id),
         "rows": np.asarray(arm.task_rows, dtype=np.int32),
         "kp": _vec(pid.kp, m),

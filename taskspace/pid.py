@@ -32,6 +32,28 @@ from .errors import DimensionError, ParameterError
 
 AntiWindup = Literal["conditional", "back_calculation", "none"]
 _ANTI_WINDUP = ("conditional", "back_calculation", "none")
+_GAIN_TEXTS: dict[tuple[object, ...], str] = {}  # np.array2string of gains, by content
+
+
+def gain_text(a: np.ndarray) -> str:
+    """``np.array2string(a, precision=4)``, remembered by the array's bytes and print options.
+
+    The text is a function of the dtype, shape and bytes of ``a`` and of numpy's print
+    options, which make the key; a user ``formatter`` (a function, maybe with a state of
+    its own) or a non-numeric array is never cached. ``repr(PID)`` is in every
+    simulation's ``meta`` and ``array2string`` costs ~0.2 ms per gain.
+    """
+    options = np.get_printoptions()
+    if options.get("formatter") is not None or a.dtype.kind not in "biuf":
+        return np.array2string(a, precision=4)
+    key = (a.dtype.str, a.shape, a.tobytes(), repr(options))
+    text = _GAIN_TEXTS.get(key)
+    if text is None:
+        text = np.array2string(a, precision=4)
+        if len(_GAIN_TEXTS) >= 256:
+            _GAIN_TEXTS.clear()
+        _GAIN_TEXTS[key] = text
+    return text
 
 
 def _gain(name: str, value: float | np.ndarray) -> np.ndarray:
@@ -150,7 +172,7 @@ class PID:
 
     def __repr__(self) -> str:
         def fmt(a: np.ndarray) -> str:
-            return f"{float(a):g}" if a.ndim == 0 else np.array2string(a, precision=4)
+            return f"{float(a):g}" if a.ndim == 0 else gain_text(a)
 
         return (
             f"PID(kp={fmt(self.kp)}, ki={fmt(self.ki)}, kd={fmt(self.kd)}, "

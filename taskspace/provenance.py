@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pinocchio as pin
 
+from . import _model_text
 from ._typing import JsonDict
 from .errors import FileFormatError, ParameterError
 
@@ -77,7 +78,7 @@ def _sha(text: str) -> str:
 
 def describe_arm(arm: Arm) -> JsonDict:
     """An :class:`~taskspace.Arm` as data: its exact model, end effector and task."""
-    model_text = arm.model.saveToString()
+    model_text = _model_text.model_text(arm.model)  # saveToString, remembered by content
     task = arm.task if isinstance(arm.task, str) else [int(r) for r in arm.task_rows]
     return {
         "name": arm.name,
