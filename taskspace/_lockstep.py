@@ -9,9 +9,11 @@ run. The schedule per period is :func:`taskspace.simulate`'s (its module docstri
 
 The plant. The batch holds every run's stepper buffers ``w`` as rows of two (N, nw)
 arrays. A period of the fast scheme (:meth:`Stepper._advance_fast`) is, per substep,
-one ``pin.aba`` per run (each run's own true arm: the link errors of a Monte Carlo run
-differ) and one stacked ``np.matmul`` ``w_next = w Gᵀ`` (one BLAS matrix-vector product
-per run, as the serial stepper's ``np.dot``; ``pin.abaInParallel`` is not used here: its
+``pin.aba`` of every run's own true arm (the link errors of a Monte Carlo run differ),
+a few arms per call in one stacked model (:class:`~taskspace._stacked.StackedAba`, each
+row bit for bit that run's ``pin.aba``), and one stacked ``np.matmul`` ``w_next = w Gᵀ``
+(one BLAS matrix-vector product per run, as the serial stepper's ``np.dot``;
+``pin.abaInParallel`` is not used here: it takes one model for the whole batch, and its
 world-frame recursion differs from ``pin.aba``'s in the last bits). A run whose period is
 not the plain fast pass — the first period (which primes the scheme), a joint resting on
 or near a stop, a stop crossed during the pass, friction, a current limit, RK4 or
@@ -33,6 +35,7 @@ import pinocchio as pin
 from ._bounds import sample_references
 from ._drive import plant_output
 from ._lockstep_control import BatchController
+from ._stacked import StackedAba
 from .controller import TaskSpaceController
 from .plant import Plant
 from .sensors import Sensors
@@ -43,10 +46,6 @@ _ABSURD = 1e16  # as simulate: |state|² beyond this counts as diverged
 _ON_STOP = 1e-9  # as Stepper: a joint this close to its limit, at rest, sits on its stop
 _BLOCK = 256  # reference samples drawn per trajectory call
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-
-
-_AbaArgs = tuple[pin.Model, pin.Data, np.ndarray, np.ndarray, np.ndarray]
-"""A run's ``pin.aba`` arguments ``(model, data, q_m, v_m, τ)``: views into a batch buffer."""
 
 
 _JacArgs = tuple[pin.Model, pin.Data, np.ndarray, int, pin.ReferenceFrame]
@@ -76,24 +75,8 @@ class BatchPlant:
             self.GT, self.TT = s.GT, s.TT
         self._next = np.zeros((n, 1, self.nout))
         self._tau = np.zeros((n, 1, self.nt))
-        self.views = [self._run_views(i) for i in range(n)]
-        self.loop: list[int] = []
-        self._set_loop([])
-
-    def _run_views(self, i: int) -> list[_AbaArgs]:
-        s, sl = self.st[i], self.sl
-        out = []
-        for c in (0, 1):
-            w = self.W[c, i]
-            tau = w[sl["tau"]] if self.nt else self.U[i]
-            out.append((s.model, s.data, w[sl["qm"]], w[sl["vm"]], tau))
-        return out
-
-    def _set_loop(self, loop: list[int]) -> None:
-        """The runs of the ABA pass, and their argument lists per buffer parity."""
-        self.loop = loop
-        self._rows = np.array(loop, dtype=np.intp)
-        self._args = [[self.views[i][c] for i in loop] for c in (0, 1)]
+        # every row's ABA, each run its own model, a few arms per call (StackedAba)
+        self.aba = StackedAba([s.model for s in self.st]) if self.has_fast else None
 
     def start(self, live: Sequence[int]) -> None:
         """Rows from the steppers after their first (delegated) period."""
@@ -101,16 +84,10 @@ class BatchPlant:
             s = self.st[i]
             self.W[self.cur, i] = s.bufs[s.cur]
             self.near[i] = s._near_stop
-        self._set_loop([i for i in live if self.fast[i]])
 
     def physical(self) -> np.ndarray:
         """``[q, v, i]`` of every run (N, ns), a view of the current buffers."""
         return self.W[self.cur, :, : self.ns]
-
-    def drop(self, i: int) -> None:
-        """Run ``i`` stopped: leave it out of the ABA loop."""
-        if i in self.loop:
-            self._set_loop([j for j in self.loop if j != i])
 
     def first(self, i: int, u: np.ndarray) -> None:
         """Run ``i``'s first period, by its own stepper (it primes the scheme)."""
@@ -140,20 +117,23 @@ class BatchPlant:
 
     def _fast_pass(self) -> None:
         """:meth:`Stepper._advance_fast` for the whole batch (the ABA per run)."""
-        W, sl, c = self.W, self.sl, self.cur
-        if not self.has_fast:  # every run by its own stepper: only the buffer parity moves
+        W, sl, c, aba = self.W, self.sl, self.cur, self.aba
+        if aba is None:  # every run by its own stepper: only the buffer parity moves
             self.cur ^= self.substeps & 1
             return
-        aba, args, rows, matmul, concat = pin.aba, self._args, self._rows, np.matmul, np.concatenate
+        matmul = np.matmul
         if self.nt:
             W[c][:, sl["u"]] = self.U
             matmul(W[c][:, None, :], self.TT, out=self._tau)
             W[c][:, sl["tau"]] = self._tau[:, 0]
-        nxt, GT, nout, a_cols = self._next, self.GT, self.nout, sl["a"]
+        nxt, GT, nout = self._next, self.GT, self.nout
+        qm, vm, a = sl["qm"], sl["vm"], sl["a"]
         for _ in range(self.substeps):
-            if len(rows):  # q̈ = ABA(q, q̇, τ) per run (each its own arm), no Python loop
-                W[c][rows, a_cols] = concat(list(starmap(aba, args[c]))).reshape(len(rows), -1)
-            matmul(W[c][:, None, :], GT, out=nxt)
+            # q̈ = ABA(q_m, v_m, τ) of every row, each run its own arm: rows of runs that
+            # stopped or are handed to their own stepper are computed too and ignored
+            w = W[c]
+            aba(w[:, qm], w[:, vm], w[:, sl["tau"]] if self.nt else self.U, w[:, a])
+            matmul(w[:, None, :], GT, out=nxt)
             c ^= 1
             W[c][:, :nout] = nxt[:, 0]
         self.cur = c
@@ -400,7 +380,6 @@ class LockStep:
         if i in self.live:
             self.live.remove(i)
             self._live_args()
-            self.plant.drop(i)
             self.ends[i] = end
 
 

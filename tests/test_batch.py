@@ -124,6 +124,21 @@ def test_pmdc_monte_carlo_rows_are_bit_identical() -> None:
     assert sorted(w_batch) == sorted(itertools.chain(*w_serial))  # the same warnings, once per run
 
 
+def test_more_runs_than_one_stacked_model_holds_are_bit_identical() -> None:
+    """40 PMDC runs, each its own true arm: two stacked ABA models (32 + 8 arms)."""
+    from taskspace._stacked import STACK_NV
+
+    scales = 1.0 + 0.05 * np.random.default_rng(11).standard_normal((40, 2))
+    assert STACK_NV // 2 < len(scales)
+
+    def make() -> list[Run]:
+        return [_two_link(tuple(s), (2000.0, 10000.0, 100.0), "transpose") for s in scales]
+
+    serial, batch, _, _ = _both(make, 0.05)
+    _check(serial, batch)
+    assert all(batch.lockstep)
+
+
 def test_describe_false_leaves_only_the_run_description_out() -> None:
     """``describe=False``: the same samples and meta, without ``meta["run"]``."""
     runs = [_two_link((1.03, 0.98), (2000.0, 10000.0, 100.0), "transpose") for _ in range(2)]
