@@ -144,32 +144,36 @@ def limit_message(result: Result) -> str | None:
     dt = float(result.meta.get("dt", 1.0))
     theta, speed, torque = angles_of(result), np.abs(result.v), np.abs(result.torque)
     act = np.asarray(result.limit_activity, dtype=np.int64)
+    # every joint's peaks at once (max is exact: the per-joint values, bit for bit); the
+    # loop below only writes the message of the joints that exceed a limit
+    over_all = np.maximum(theta - lim.upper, lim.lower - theta)
+    over_max, speed_max = over_all.max(axis=0), speed.max(axis=0)
+    torque_max = np.fmax.reduce(torque, axis=0)  # nanmax without its all-NaN warning
+    bits = (EFFORT, VELOCITY, POSITION)
+    counts = [((act & bit) != 0).sum(axis=0) if act.size else None for bit in bits]
     parts = []
     for i, name in enumerate(lim.names):
-        over = np.maximum(theta[:, i] - lim.upper[i], lim.lower[i] - theta[:, i])
-        if over.max() > POSITION_SLACK:
+        if over_max[i] > POSITION_SLACK:
+            over = over_all[:, i]
             side = "upper" if theta[np.argmax(over), i] > lim.upper[i] else "lower"
             bound = lim.upper[i] if side == "upper" else lim.lower[i]
             parts.append(
                 f"{name} beyond its {side} limit {bound:.4g} by up to {over.max():.3g} "
                 f"({_joint_runs(over > POSITION_SLACK, t)})"
             )
-        if speed[:, i].max() > (1 + SPEED_SLACK) * lim.velocity[i]:
+        if speed_max[i] > (1 + SPEED_SLACK) * lim.velocity[i]:
             parts.append(
                 f"{name} speed up to {speed[:, i].max():.3g} > limit {lim.velocity[i]:.3g} "
                 f"({_joint_runs(speed[:, i] > lim.velocity[i], t)})"
             )
-        if np.nanmax(torque[:, i]) > lim.effort[i] * (1 + 1e-9):
-            parts.append(
-                f"{name} torque up to {np.nanmax(torque[:, i]):.3g} > effort {lim.effort[i]:.3g}"
-            )
-        for bit, what in (
-            (EFFORT, "clipped at effort"),
-            (VELOCITY, "braked"),
-            (POSITION, "pushed from a limit"),
+        peak = np.nanmax(torque[:, i]) if np.isnan(torque_max[i]) else torque_max[i]
+        if peak > lim.effort[i] * (1 + 1e-9):
+            parts.append(f"{name} torque up to {peak:.3g} > effort {lim.effort[i]:.3g}")
+        for bit, count, what in zip(
+            bits, counts, ("clipped at effort", "braked", "pushed from a limit"), strict=True
         ):
-            mask = (act[:, i] & bit) != 0 if act.size else np.zeros(0, dtype=bool)
-            if mask.sum() * dt >= SATURATION_WARNING_TIME:
+            if count is not None and count[i] * dt >= SATURATION_WARNING_TIME:
+                mask = (act[:, i] & bit) != 0
                 parts.append(f"{name} {what} by the controller ({_joint_runs(mask, t)})")
     if not parts:
         return None

@@ -20,8 +20,12 @@ from .read import excerpt
 def resolve_frame(model: pin.Model, name: str | None) -> int:
     """Frame id of ``name``; a link (BODY frame) wins over a joint of the same name.
 
-    ``None`` picks the last link of the model (the deepest body frame).
+    ``None`` picks the last link of the model (the deepest body frame). A name that is a
+    link is looked up by Pinocchio (``getFrameId(name, BODY)``: the first BODY frame of
+    that name, as the scan below finds it); every other case scans the frames.
     """
+    if name is not None and model.existFrame(name, pin.BODY):
+        return int(model.getFrameId(name, pin.BODY))
     bodies = [i for i, f in enumerate(model.frames) if f.type == pin.BODY]
     if name is None:
         if len(bodies) < 2:
