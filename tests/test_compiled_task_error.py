@@ -201,3 +201,19 @@ def test_series_difference_is_the_row_difference_bit_for_bit(task: tuple[int, ..
     got = rows.differences(xa, xb)
     np.testing.assert_array_equal(got, want)
     assert rows.differences(xa[:0], xb[:0]).shape == (0, len(task))
+
+
+@needs_ext
+def test_a_handed_over_pose_run_logs_the_python_loops_error() -> None:
+    """A pose run the compiled loop hands over keeps no C++ error: the Python loop logs it."""
+    arm = _task_arm("ur5", (0, 1, 2, 3, 4, 5))
+    runs = []
+    for loop in ("auto", "python"):
+        mapping = ts.Inverse(max_condition=5.0, fallback=ts.Transpose())  # cond J(q0) ≈ 8
+        ctrl = ts.TaskSpaceController(arm, ts.PID(300.0, 50.0, 30.0), mapping)
+        traj = MinJerk(arm.task_position(UR5_Q0), arm.task_position(UR5_Q0) + 0.03, 0.1)
+        runs.append(ts.simulate(ts.Plant(arm), ctrl, traj, 0.1, q0=UR5_Q0, loop=loop))
+    fast, slow = runs
+    assert "max_condition; rerun by the Python loop" in fast.meta["loop"]["reason"]
+    np.testing.assert_array_equal(fast.error, slow.error)
+    np.testing.assert_array_equal(slow.error, simulate_log._task_errors(arm, slow.x_des, slow.x))
