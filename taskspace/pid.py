@@ -35,6 +35,32 @@ _ANTI_WINDUP = ("conditional", "back_calculation", "none")
 _GAIN_TEXTS: dict[tuple[object, ...], str] = {}  # np.array2string of gains, by content
 
 
+_IMMUTABLE = (type(None), bool, int, float, str, np.generic)
+
+
+def _plain_copy(pid: PID) -> PID | None:
+    """``copy.deepcopy(pid)`` of a PID holding only scalars and numeric arrays, else ``None``.
+
+    Each array is copied as ``deepcopy`` copies it (``ndarray.copy(order="K")``, an array
+    that appears twice stays one array: deepcopy's memo), each scalar shared; without
+    deepcopy's generic machinery (~0.25 ms per controller built).
+    """
+    copies: dict[int, np.ndarray] = {}
+    state = {}
+    for name, value in vars(pid).items():
+        if isinstance(value, np.ndarray) and value.dtype.kind in "biuf":
+            if id(value) not in copies:
+                copies[id(value)] = value.copy(order="K")
+            state[name] = copies[id(value)]
+        elif type(value) in _IMMUTABLE or isinstance(value, np.generic):
+            state[name] = value
+        else:
+            return None
+    new = object.__new__(PID)
+    new.__dict__.update(state)
+    return new
+
+
 def gain_text(a: np.ndarray) -> str:
     """``np.array2string(a, precision=4)``, remembered by the array's bytes and print options.
 
@@ -181,7 +207,9 @@ class PID:
 
     def copy(self) -> PID:
         """A new PID with the same gains and settings and a zero state (``e``, ``ė``, ``∫e``)."""
-        new = copy.deepcopy(self)
+        new = _plain_copy(self) if type(self) is PID else None
+        if new is None:
+            new = copy.deepcopy(self)
         new._allocate(self.integral.shape[0])
         return new
 
