@@ -119,9 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         k: rounds["old"][0]["digests"][k] == rounds["new"][0]["digests"][k]  # type: ignore[index]
         for k in rounds["new"][0]["digests"]  # type: ignore[attr-defined]
     }
-    print(
-        f"old = {args.ref}, new = working tree; load average (1 min) {min(load):.2f}-{max(load):.2f}"
-    )
+    loads = f"{min(load):.2f}-{max(load):.2f}"
+    print(f"old = {args.ref}, new = working tree; load average (1 min) {loads}")
     print(f"median of {args.rounds} rounds x median of {args.runs} runs; ms per run")
     head = f"{'case':10} {'loop':8} {'T [s]':>5} {'old wall':>9} {'new wall':>9} {'ratio':>6}"
     print(head + f" {'old cpu':>8} {'new cpu':>8} {'ratio':>6}  same")
