@@ -35,7 +35,7 @@ import pinocchio as pin
 from ._bounds import sample_references
 from ._drive import plant_output
 from ._lockstep_control import BatchController
-from ._stacked import StackedAba
+from ._stacked import StackedAba, stacked_frames
 from .controller import TaskSpaceController
 from .plant import Plant
 from .sensors import Sensors
@@ -182,7 +182,7 @@ class LockStep:
         self.Q = np.zeros((n, self.nq))
         self.P = np.zeros((n, 3))
         self.J6 = np.zeros((n, 6, self.nv))
-        kins = [s.log.kinematics for s in setups]
+        kins = self.kins = [s.log.kinematics for s in setups]
         self.JB = np.zeros((n, kins[0].BLOCK, 6, self.nv))  # the true arms' frame Jacobians
         for i, kin in enumerate(kins):
             kin.frame_jacobians = self.JB[i]  # the log reduces its own (contiguous) block
@@ -199,6 +199,15 @@ class LockStep:
             self._place.append(data.oMf[pa.ee_id].translation)
             self._model.append((ca.model, ca.data, q_row, ca.ee_id, _LWA))
         self._live_args()
+        # x(q) and J(q) of every run in a few calls (arms side by side, StackedFrames),
+        # where the joints allow it; else the calls per run above
+        self.true_frames = stacked_frames(
+            [p.arm.model for p in plants], [p.arm.ee_id for p in plants]
+        )
+        self.model_frames = stacked_frames(
+            [c.arm.model for c in controllers], [c.arm.ee_id for c in controllers]
+        )
+        self._P_all, self._J_all = np.zeros((n, 3)), np.zeros((n, 6, self.nv))
 
     def _live_args(self) -> None:
         """The Pinocchio argument lists of the live runs (rebuilt when a run stops)."""
@@ -277,7 +286,7 @@ class LockStep:
         """The true arm's x(q_k) and frame Jacobian per run (what the log's
         ``_TaskKinematics.measure`` does), and the model J(q_k) for the controller when it
         measures the same q (no sensors)."""
-        kins = [s.log.kinematics for s in self.setups]
+        kins = self.kins
         j = k - kins[0].start
         if j == kins[0].BLOCK:  # the det J / manipulability of the finished block
             for kin in kins:
@@ -285,17 +294,39 @@ class LockStep:
                 kin.start = k
             j = 0
         self.Q[:] = Q  # each run's q: a fixed row view (no view made per run and step)
-        rows, nv, jac, concat = self.rows, self.nv, pin.computeFrameJacobian, np.concatenate
-        if len(rows):  # one call per run, no Python loop: starmap over the argument lists
-            shape = (len(rows), 6, nv)
-            self.JB[rows, j] = concat(list(starmap(jac, self.true_args))).reshape(shape)
-            self.P[rows] = concat(self.place_views).reshape(-1, 3)  # the views, after jac
+        rows = self.rows
+        if len(rows):
+            self._true_kinematics(j)
             if controller_too:
-                self.J6[rows] = concat(list(starmap(jac, self.model_args))).reshape(shape)
+                self._model_jacobians()
         self.X[:] = self.P[:, self.index]
         if controller_too:
             self.ctrl.J[:] = self.J6[:, self.ctrl.rows]
         self.XL[k] = self.X
+
+    def _true_kinematics(self, j: int) -> None:
+        """x(q) and the frame Jacobian of every live run's true arm (sample ``j`` of the block)."""
+        rows = self.rows
+        if self.true_frames is not None:  # every row at once; the stopped runs' left out
+            self.true_frames(self.Q, self._P_all, self._J_all)
+            self.JB[rows, j] = self._J_all[rows]
+            self.P[rows] = self._P_all[rows]
+            return
+        shape = (len(rows), 6, self.nv)  # one call per run, no Python loop: starmap
+        jac, concat = pin.computeFrameJacobian, np.concatenate
+        self.JB[rows, j] = concat(list(starmap(jac, self.true_args))).reshape(shape)
+        self.P[rows] = concat(self.place_views).reshape(-1, 3)  # the views, after jac
+
+    def _model_jacobians(self) -> None:
+        """The controller's J(q) (its model arm) of every live run, into :attr:`J6`."""
+        rows = self.rows
+        if self.model_frames is not None:
+            self.model_frames(self.Q, self._P_all, self._J_all)
+            self.J6[rows] = self._J_all[rows]
+            return
+        shape = (len(rows), 6, self.nv)
+        jac = pin.computeFrameJacobian
+        self.J6[rows] = np.concatenate(list(starmap(jac, self.model_args))).reshape(shape)
 
     def _sense(
         self,

@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import taskspace as ts
-from taskspace._stacked import STACK_NV, StackedAba, stack_models
+from taskspace._stacked import STACK_NV, StackedAba, stack_models, stacked_frames
 
 
 def _two_link_models(n: int) -> list[pin.Model]:
@@ -79,3 +79,83 @@ def test_chunks_hold_at_most_stack_nv_joints_and_one_gravity() -> None:
     out = np.zeros((5, 2))
     aba(q, v, tau, out)
     assert np.array_equal(out, _own(models, q, v, tau))
+
+
+def _prismatic_arm() -> tuple[pin.Model, int]:
+    """A slider (PX) carrying two revolute joints (RZ, RY) and a tip frame."""
+    m = pin.Model()
+    place = pin.SE3(pin.utils.rotate("z", 0.3), np.array([0.1, 0.2, 0.3]))
+    j1 = m.addJoint(0, pin.JointModelPX(), place, "slide")
+    j2 = m.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.0])), "a")
+    j3 = m.addJoint(j2, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.0, 0.3, 0.1])), "b")
+    for j in (j1, j2, j3):
+        m.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
+    tip = m.addFrame(
+        pin.Frame("tip", j3, pin.SE3(np.eye(3), np.array([0.2, 0.0, 0.05])), pin.OP_FRAME)
+    )
+    return m, tip
+
+
+def _frames_case(arm: str) -> tuple[list[pin.Model], list[int]]:
+    if arm == "prismatic":
+        m, tip = _prismatic_arm()
+        return [m] * 25, [tip] * 25
+    nominal = ts.Arm.two_link() if arm == "two_link" else ts.Arm.from_example("panda")
+    rng = np.random.default_rng(5)
+    arms = [
+        nominal.with_link_errors(length_scale=list(1.0 + 0.05 * rng.standard_normal(nominal.nv)))
+        for _ in range(40)
+    ]
+    return [a.model for a in arms], [a.ee_id for a in arms]
+
+
+@pytest.mark.parametrize("arm", ["two_link", "panda", "prismatic"])
+def test_stacked_frames_equal_each_runs_frame_jacobian_bit_for_bit(arm: str) -> None:
+    models, frames = _frames_case(arm)
+    stacked = stacked_frames(models, frames)
+    assert stacked is not None
+    assert len(stacked.chunks) > 1  # the runs span several stacked models
+    datas = [m.createData() for m in models]
+    n, nq, nv = len(models), models[0].nq, models[0].nv
+    rng = np.random.default_rng(2)
+    lwa = pin.LOCAL_WORLD_ALIGNED
+    for _ in range(40):
+        q = rng.uniform(-4.0, 4.0, (n, nq))
+        p, jac = np.full((n, 3), np.nan), np.full((n, 6, nv), np.nan)
+        stacked(q, p, jac)
+        own = [
+            pin.computeFrameJacobian(m, d, q[i], frames[i], lwa)
+            for i, (m, d) in enumerate(zip(models, datas, strict=True))
+        ]
+        assert np.array_equal(jac, np.array(own))  # not close: the same bits
+        assert np.array_equal(p, [d.oMf[f].translation for d, f in zip(datas, frames, strict=True)])
+
+
+def test_stacked_frames_refuse_other_joints_and_mixed_trees() -> None:
+    two = ts.Arm.two_link()
+    assert stacked_frames([two.model], [two.ee_id]) is not None
+    unaligned = pin.Model()
+    j = unaligned.addJoint(
+        0, pin.JointModelRevoluteUnaligned(0.0, 0.6, 0.8), pin.SE3.Identity(), "u"
+    )
+    tip = unaligned.addFrame(pin.Frame("tip", j, pin.SE3.Identity(), pin.OP_FRAME))
+    assert stacked_frames([unaligned], [tip]) is None  # z = R a: a product, not a column
+    slider, stip = _prismatic_arm()
+    assert stacked_frames([two.model, slider], [two.ee_id, stip]) is None
+
+
+def test_lockstep_without_stacked_frames_takes_the_calls_per_run(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Where the stacked kinematics do not apply, the per-run calls give the same rows."""
+    from taskspace import _lockstep
+    from taskspace.studies.sweep_batch import run_specs
+
+    specs = ts.sweep_grid(link_error=0.05, seed=range(3), duration=0.05)
+    stacked = run_specs(specs)
+    monkeypatch.setattr(_lockstep, "stacked_frames", lambda *a: None)
+    per_run = run_specs(specs)
+    drop = ("wall_time", "sim_rate")
+    assert [{k: v for k, v in r.items() if k not in drop} for r in per_run] == [
+        {k: v for k, v in r.items() if k not in drop} for r in stacked
+    ]
