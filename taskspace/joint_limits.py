@@ -26,8 +26,15 @@ def dof_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     From the URDF (``model.lower/upperPositionLimit``); ``∓inf`` for a continuous joint
     or a joint without a usable range (lower ≥ upper, or not finite).
     """
-    lo, hi = np.full(arm.nv, -np.inf), np.full(arm.nv, np.inf)
     model = arm.model
+    same = list(model.idx_qs) == list(model.idx_vs) and list(model.nqs) == list(model.nvs)
+    if model.nq == model.nv == arm.nv and same:
+        # every coordinate is its own DOF (no continuous or spherical joint): the loop below
+        # on the whole vector at once (the same elementwise values)
+        a, b = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
+        ok = np.isfinite(a) & np.isfinite(b) & (a < b)
+        return np.where(ok, a, -np.inf), np.where(ok, b, np.inf)
+    lo, hi = np.full(arm.nv, -np.inf), np.full(arm.nv, np.inf)
     for j in model.joints[1:]:
         if j.nq != j.nv:  # continuous joint: (cos θ, sin θ), any angle
             continue
