@@ -88,8 +88,14 @@ class ArmKinematics(ArmBase):
         return self._task_coordinates(self.data.oMf[self.ee_id]), J
 
     def manipulability(self, q: ArrayLike) -> float:
-        """Yoshikawa's manipulability sqrt(det(J Jᵀ)); |det J| for a square J (eq. 13)."""
+        """Yoshikawa's manipulability sqrt(det(J Jᵀ)); |det J| for a square J (eq. 13).
+
+        0 for a task with more rows than joints (rank J ≤ nv < m: det(J Jᵀ) = 0 exactly,
+        where its LU would give a rounding-sized value).
+        """
         J = self.jacobian(q)
+        if J.shape[0] > J.shape[1]:
+            return 0.0
         return math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
 
 

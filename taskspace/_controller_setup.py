@@ -92,11 +92,16 @@ def check_measured_x(x: ArrayLike, shape: tuple[int], arm_name: str) -> NDArray[
 
 
 def jacobian_measures(J: NDArray[np.float64]) -> tuple[float, float]:
-    """``(det J, manipulability)``: det J and |det J| for a square J, else NaN and √det(J Jᵀ)."""
+    """``(det J, manipulability)``: det J and |det J| for a square J, else NaN and √det(J Jᵀ).
+
+    √det(J Jᵀ) is 0 for more task rows than joints (rank J ≤ n < m), as in the log.
+    """
     m, n = J.shape
     if m == n:
         det = float(np.linalg.det(J))
         return det, abs(det)
+    if m > n:
+        return float("nan"), 0.0
     return float("nan"), float(np.sqrt(max(np.linalg.det(J @ J.T), 0.0)))
 
 

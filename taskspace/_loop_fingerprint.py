@@ -16,7 +16,13 @@ import textwrap
 from functools import cache
 
 _REFERENCE = {
-    "simulate": ("_Run._loop", "_Run._sensed", "_TaskKinematics.__init__", "_References.fill"),
+    "simulate": (
+        "_Run._loop",
+        "_Run._sensed",
+        "_TaskKinematics.__init__",
+        "_TaskKinematics._reduce",
+        "_References.fill",
+    ),
     "sensors": ("Sensors.reset", "Sensors.measure_joints", "Sensors.measure_task"),
     "controller": (
         "TaskSpaceController.reset",

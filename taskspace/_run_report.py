@@ -112,13 +112,27 @@ def run_meta(
     }
 
 
+CONDITION_TIE = 1e-9
+"""Relative width [-] within which condition numbers count as the run's maximum.
+
+The condition number of a sample is computed (from the eigenvalues of J Jᵀ) only to a
+relative ``~ eps κ²``; samples equal up to that (a joint held by friction, an arm at rest)
+are one plateau, and :func:`condition_meta` times the maximum at the plateau's first
+sample, not at whichever sample the rounding favoured. ``1e-9`` is far above that rounding
+for any κ a controller can work with (κ ≲ 10³) and far below a physical change of κ."""
+
+
 def condition_meta(condition: np.ndarray, dt: float) -> JsonDict:
-    """Largest condition number σ_max/σ_min of the true arm's J over the run and its time."""
+    """Largest condition number σ_max/σ_min of the true arm's J over the run and its time.
+
+    The time is the first sample within :data:`CONDITION_TIE` of the largest value (``t =
+    k dt`` [s]); ``max_condition`` is that largest value (1e300 for a singular J).
+    """
     finite = np.where(np.isnan(condition), -1.0, condition)
     if finite.size == 0 or finite.max() < 0:
         return {"max_condition": None, "max_condition_time": None}
-    k = int(np.argmax(finite))
-    kappa = float(finite[k])
+    kappa = float(finite.max())
+    k = int(np.argmax(finite >= kappa * (1.0 - CONDITION_TIE)))
     return {"max_condition": kappa if math.isfinite(kappa) else 1e300, "max_condition_time": k * dt}
 
 
@@ -199,6 +213,7 @@ def warn_about_run(result: Result, max_voltage: np.ndarray | None, sensors: bool
 
 
 __all__ = [
+    "CONDITION_TIE",
     "SATURATION_WARNING_TIME",
     "condition_meta",
     "limit_message",

@@ -75,13 +75,13 @@ if TYPE_CHECKING:
 
 LOOPS = ("auto", "python", "compiled")
 """Values accepted by ``simulate(..., loop=...)``."""
-ABI = 4
+ABI = 5
 """The version of the extension's interface this module speaks."""
 BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "93efa9f67f8a4925"
+CHECKED = "1f786191119c7247"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -243,8 +243,13 @@ def _sample(run: _Run, n_steps: int) -> dict[str, Any]:
 
 
 def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int) -> None:
-    """Write the compiled run into the Python loop's log (the same arrays it would fill)."""
-    log, n, nv = run.log, n_steps + 1, run.plant.nv
+    """Write the compiled run into the Python loop's log (the same arrays it would fill).
+
+    The Jacobian measures (``det J``, manipulability, condition number) come per sample
+    from the C++ loop (``ext/src/measures.hpp``), not the frame Jacobians: nothing after
+    the run reads them (the controller's last ``J`` comes with its state).
+    """
+    log, n = run.log, n_steps + 1
     log.state[:n] = out["state"]
     log.x[:n] = out["x"]
     log.x_des[:n] = refs["x_des"]
@@ -252,14 +257,13 @@ def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int
     log.error = out.get("task_error")  # x_des ⊖ x of a task with orientation rows (C++)
     if "x_measured" in out:
         log.x_measured[:n] = out["x_measured"]
-    kin = log.kinematics
-    J6 = np.asarray(out["frame_jacobians"]).reshape(n, 6, nv)
-    for start in range(0, n, kin.BLOCK):  # the measures per block, as the Python loop does
-        end = min(start + kin.BLOCK, n)
-        kin.start = start
-        kin.frame_jacobians[: end - start] = J6[start:end]
-        if end < n:
-            kin._reduce(end)
+    kin = log.kinematics  # the C++ loop measured J per sample as _TaskKinematics._reduce does
+    kin.det_j[:n], kin.manipulability[:n], kin.condition[:n] = (
+        out["det_j"],
+        out["manipulability"],
+        out["condition"],
+    )
+    kin.start = n  # nothing left for kin.finish to reduce
 
 
 def _sync_controller(ctrl: TaskSpaceController, out: dict[str, Any], steps: int) -> None:

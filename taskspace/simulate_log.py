@@ -94,9 +94,10 @@ class _TaskKinematics:
     places the end effector, so ``x(q)``, position and orientation rows alike, comes from
     the same pass: one kinematic pass per sample), logs ``x(q)`` in row ``k`` of :attr:`x`
     and returns that row; samples come in order and q is trusted (it comes from the
-    integrator). The frame Jacobians are kept for a block of samples; ``det J`` (square J only) and
-    ``sqrt(det(J Jᵀ))`` are computed per block, vectorized, into :attr:`det_j` and
-    :attr:`manipulability`; :meth:`finish` does the last block.
+    integrator). The frame Jacobians are kept for a block of samples; ``det J`` (square J only),
+    ``sqrt(det(J Jᵀ))`` (0 for a wide J, m > nv: its rank is at most nv) and the condition
+    number are computed per block, vectorized, into :attr:`det_j`, :attr:`manipulability`
+    and :attr:`condition`; :meth:`finish` does the last block.
     """
 
     BLOCK = 256
@@ -165,10 +166,13 @@ class _TaskKinematics:
         Js = self.frame_jacobians[: end - start][:, self.index]
         if self.square:
             self.det_j[start:end] = np.linalg.det(Js)
-        JJt = Js @ Js.transpose(0, 2, 1)
-        gram = np.linalg.det(JJt)
-        self.manipulability[start:end] = np.sqrt(np.maximum(gram, 0.0))
-        small = Js.transpose(0, 2, 1) @ Js if self.wide else JJt
+        if self.wide:  # rank J <= nv < m: det(J Jᵀ) = 0 exactly (its LU would give rounding)
+            self.manipulability[start:end] = 0.0
+            small = Js.transpose(0, 2, 1) @ Js
+        else:
+            small = Js @ Js.transpose(0, 2, 1)
+            gram = np.linalg.det(small)
+            self.manipulability[start:end] = np.sqrt(np.maximum(gram, 0.0))
         lam = np.linalg.eigvalsh(small)
         with np.errstate(divide="ignore", invalid="ignore"):
             kappa = np.sqrt(lam[:, -1] / np.maximum(lam[:, 0], 0.0))

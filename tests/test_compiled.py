@@ -78,10 +78,28 @@ def _assert_equal(fast: ts.Result, slow: ts.Result) -> None:
     for name in SERIES:
         _close(name, getattr(fast, name), getattr(slow, name))
     _close("limit_activity", fast.limit_activity, slow.limit_activity)
+    _same_condition(fast.meta["max_condition"], slow.meta["max_condition"])
     _same_meta(
-        {k: v for k, v in fast.meta.items() if k != "loop"},
-        {k: v for k, v in slow.meta.items() if k != "loop"},
+        {k: v for k, v in fast.meta.items() if k not in ("loop", "max_condition")},
+        {k: v for k, v in slow.meta.items() if k not in ("loop", "max_condition")},
     )
+
+
+def _same_condition(a: float | None, b: float | None) -> None:
+    """The largest condition number κ of a run, to the accuracy both loops compute it with.
+
+    Both take κ = sqrt(λ_max/λ_min) from the eigenvalues of J Jᵀ (numpy's LAPACK in the
+    Python loop, Eigen in C++). An eigen-solver gives λ_min only to an absolute ~eps λ_max
+    (and forming J Jᵀ rounds as much), so two solvers agree on κ to a relative
+    ~eps κ²/2, not to eps: the tolerance is 1e-12 plus 16 eps κ² (κ = 10: 8e-13; the
+    bound holds for Gram matrices of up to 6 x 6 with room).
+    """
+    if b is None or b == 1e300:  # no finite sample, or a singular J: the same verdict
+        assert a == b
+        return
+    assert a is not None
+    rel = 1e-12 + 16.0 * np.finfo(float).eps * b * b
+    assert a == pytest.approx(b, rel=rel), (a, b, rel)
 
 
 def _same_meta(a: Any, b: Any) -> None:

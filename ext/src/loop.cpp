@@ -32,6 +32,7 @@
 #include "progress.hpp"
 #include "pose.hpp"
 #include "posture.hpp"
+#include "measures.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -541,11 +542,11 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   const RowMat XDD = get<RowMat>(run_cfg, "xdd_des");
   pose::TaskRows plant_rows;  // the plant arm's task rows: x = [p; log3(R)][rows]
   plant_rows.load(get<IVec>(run_cfg, "rows"));
+  measures::Log measured;  // det J, manipulability, condition per sample (measures.hpp)
   const int nq = plant.nq, nv = plant.nv, ni = plant.motors ? nv : 0, m = ctrl.m;
   const int n = n_steps + 1;
   RowMat state = RowMat::Zero(n, nq + nv + ni);
   RowMat xs = RowMat::Zero(n, m);
-  RowMat J6s = RowMat::Zero(n, 6 * nv);
   RowMat us = RowMat::Constant(n, nv, std::numeric_limits<double>::quiet_NaN());
   Eigen::Matrix<int8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> codes =
       Eigen::Matrix<int8_t, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>::Zero(n, nv);
@@ -556,6 +557,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   progress::Bar bar;
   bar.load(run_cfg);
   RowMat xms = RowMat::Zero(sens.on ? n : 0, m);
+  measured.load(n, get<IVec>(run_cfg, "rows"), nv);
   std::string why;
   double t_stop = -1.0;
   int k = 0;
@@ -567,7 +569,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
     ops::frame_jacobian(plant.model, plant.data, plant.q, plant.ee, pinocchio::LOCAL_WORLD_ALIGNED,
                         J6);
     plant_rows.coordinates(ops::update_frame_placement(plant.model, plant.data, plant.ee), x);
-    for (int c = 0; c < 6; ++c) J6s.row(k).segment(c * nv, nv) = J6.row(c);
+    measured.record(k, J6);
     xs.row(k) = x.transpose();
     xr = X.row(k).transpose();
     xdr = XD.row(k).transpose();
@@ -608,7 +610,9 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   out["state"] = state;
   out["x"] = xs;
   sens.report(out, xms);
-  out["frame_jacobians"] = J6s;
+  out["det_j"] = measured.det_j();
+  out["manipulability"] = measured.manipulability();
+  out["condition"] = measured.condition();
   // the logged error x_des (-) x (a position-only task: x_des - x, computed in Python)
   if (plant_rows.has_angular() && t_stop < 0.0)
     out["task_error"] = plant_rows.differences(X, xs, n);
@@ -646,5 +650,6 @@ NB_MODULE(_loop, mod) {
   // 2: the plant config carries "rk4", "limited" and the motor arrays;
   // 3: the controller config carries "dls_rule", "dls_threshold" and "osc*"
   // 4: the plant config carries the friction, stop and RK4 settings
-  mod.attr("ABI") = 4;
+  // 5: the run returns det_j, manipulability and condition per sample, not the frame Jacobians
+  mod.attr("ABI") = 5;
 }
