@@ -10,7 +10,7 @@ run. The schedule per period is :func:`taskspace.simulate`'s (its module docstri
 The plant. The batch holds every run's stepper buffers ``w`` as rows of two (N, nw)
 arrays. A period of the fast scheme (:meth:`Stepper._advance_fast`) is, per substep,
 ``pin.aba`` of every run's own true arm (the link errors of a Monte Carlo run differ),
-a few arms per call in one stacked model (:class:`~taskspace._stacked.StackedAba`, each
+a few arms per call in one stacked model (:class:`~taskspace._stacked.StackedArms`, each
 row bit for bit that run's ``pin.aba``), and one stacked ``np.matmul`` ``w_next = w Gᵀ``
 (one BLAS matrix-vector product per run, as the serial stepper's ``np.dot``;
 ``pin.abaInParallel`` is not used here: it takes one model for the whole batch, and its
@@ -35,7 +35,7 @@ import pinocchio as pin
 from ._bounds import sample_references
 from ._drive import plant_output
 from ._lockstep_control import BatchController
-from ._stacked import StackedAba, stacked_frames
+from ._stacked import StackedArms
 from .controller import TaskSpaceController
 from .plant import Plant
 from .sensors import Sensors
@@ -55,7 +55,7 @@ _JacArgs = tuple[pin.Model, pin.Data, np.ndarray, int, pin.ReferenceFrame]
 class BatchPlant:
     """The steppers of N runs, their fast scheme stepped together (module docstring)."""
 
-    def __init__(self, steppers: Sequence[Stepper]) -> None:
+    def __init__(self, steppers: Sequence[Stepper], arms: StackedArms) -> None:
         self.st = list(steppers)
         s0 = self.st[0]
         n, self.nw, self.ns, sl = len(self.st), s0.nw, s0.ns, s0.sl
@@ -75,8 +75,8 @@ class BatchPlant:
             self.GT, self.TT = s.GT, s.TT
         self._next = np.zeros((n, 1, self.nout))
         self._tau = np.zeros((n, 1, self.nt))
-        # every row's ABA, each run its own model, a few arms per call (StackedAba)
-        self.aba = StackedAba([s.model for s in self.st]) if self.has_fast else None
+        # every row's ABA, each run its own model (``arms``: the steppers'), a few per call
+        self.aba = arms.aba if self.has_fast else None
 
     def start(self, live: Sequence[int]) -> None:
         """Rows from the steppers after their first (delegated) period."""
@@ -160,7 +160,11 @@ class LockStep:
         self.plants, self.setups = list(plants), list(setups)
         s0, n = setups[0], len(setups)
         self.n_steps, self.dt = s0.n_steps, s0.dt
-        self.plant = BatchPlant([cast(Stepper, s.stepper) for s in setups])
+        steppers = [cast(Stepper, s.stepper) for s in setups]
+        # the true arms side by side (the steppers' models: the plants' arms, their
+        # armature N² Jm): the plant's ABA and, where it applies, x(q) and J(q) for the log
+        self.true_arms = StackedArms([s.model for s in steppers], [p.arm.ee_id for p in plants])
+        self.plant = BatchPlant(steppers, self.true_arms)
         self.ctrl = BatchController(controllers, self.dt)
         p0, arm = plants[0], plants[0].arm
         self.nq, self.nv, self.m = p0.nq, p0.nv, arm.task_dim
@@ -201,12 +205,8 @@ class LockStep:
         self._live_args()
         # x(q) and J(q) of every run in a few calls (arms side by side, StackedFrames),
         # where the joints allow it; else the calls per run above
-        self.true_frames = stacked_frames(
-            [p.arm.model for p in plants], [p.arm.ee_id for p in plants]
-        )
-        self.model_frames = stacked_frames(
-            [c.arm.model for c in controllers], [c.arm.ee_id for c in controllers]
-        )
+        arms = StackedArms([c.arm.model for c in controllers], [c.arm.ee_id for c in controllers])
+        self.model_arms = arms if arms.has_frames else None
         self._P_all, self._J_all = np.zeros((n, 3)), np.zeros((n, 6, self.nv))
 
     def _live_args(self) -> None:
@@ -307,8 +307,8 @@ class LockStep:
     def _true_kinematics(self, j: int) -> None:
         """x(q) and the frame Jacobian of every live run's true arm (sample ``j`` of the block)."""
         rows = self.rows
-        if self.true_frames is not None:  # every row at once; the stopped runs' left out
-            self.true_frames(self.Q, self._P_all, self._J_all)
+        if self.true_arms.has_frames:  # every row at once; the stopped runs' left out
+            self.true_arms.frames(self.Q, self._P_all, self._J_all)
             self.JB[rows, j] = self._J_all[rows]
             self.P[rows] = self._P_all[rows]
             return
@@ -320,8 +320,8 @@ class LockStep:
     def _model_jacobians(self) -> None:
         """The controller's J(q) (its model arm) of every live run, into :attr:`J6`."""
         rows = self.rows
-        if self.model_frames is not None:
-            self.model_frames(self.Q, self._P_all, self._J_all)
+        if self.model_arms is not None:
+            self.model_arms.frames(self.Q, self._P_all, self._J_all)
             self.J6[rows] = self._J_all[rows]
             return
         shape = (len(rows), 6, self.nv)

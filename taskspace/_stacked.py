@@ -14,12 +14,14 @@ into joint 0). So each arm's joints see the same operands in the same order as i
 own model, and the same compiled joint code gives the same bits. ``tests/test_batch.py``
 checks this on random states, and the lock-step rows against one-at-a-time runs.
 
-:class:`StackedAba` cuts a batch's rows into chunks of such models (a stacked ``Data``
-holds ``(K nv)²`` matrices, so K is kept to :data:`STACK_NV` degrees of freedom per
-model). For the two-link arm, one call per chunk costs ~1.2 µs per run against ~2.7 µs
-for one ``pin.aba`` call per run (binding overhead dominates a two-joint ABA).
+:class:`StackedArms` cuts a batch's rows into chunks of such models, K arms of at most
+:data:`STACK_NV` joints in all (a ``Data`` holds ``(K nv)³`` derivative tensors: its
+allocation grows steeply with K). A ``Data`` is scratch space fully rewritten by each
+call of the algorithms used here, so chunks of one structure share one. For the
+two-link arm, one call per chunk costs ~1.2 µs per run against ~2.7 µs for one
+``pin.aba`` call per run (binding overhead dominates a two-joint ABA).
 
-:class:`StackedFrames` does the same for a frame's position and its frame Jacobian
+:meth:`StackedArms.frames` does the same for a frame's position and its frame Jacobian
 (``LOCAL_WORLD_ALIGNED``) on arms of revolute and prismatic joints along their local
 axes. ``pin.computeFrameJacobian`` computes them as ``oMi`` by
 ``pin.forwardKinematics``'s joint step, ``oMf = oMi[parent] · placement`` as
@@ -30,29 +32,34 @@ runs the first two with Pinocchio (one call each per chunk) and the last in nump
 all runs at once, the same IEEE operations in the same order (the Pinocchio library
 here has no fused multiply-add: the test checks the rows bit for bit). The placements are
 read through one strided view of the stacked ``Data``'s placement storage, checked
-element by element against Pinocchio's own accessors when it is built.
+element by element against Pinocchio's own accessors (their addresses) when it is built.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
 from numpy.lib.stride_tricks import as_strided
 
-STACK_NV = 64
+STACK_NV = 48
 """Most degrees of freedom per stacked model (K = max(1, STACK_NV // nv) arms)."""
 
+_AXES = {"RX": ("R", 0), "RY": ("R", 1), "RZ": ("R", 2), "PX": ("P", 0), "PY": ("P", 1)}
+_AXES["PZ"] = ("P", 2)
+_SE3_BYTES = 96  # an SE3 in Pinocchio's std::vector: R (3x3, column-major), then p (3)
 
-def stack_models(models: Sequence[pin.Model]) -> pin.Model:
+
+def stack_models(models: Sequence[pin.Model], frames: Sequence[int] | None = None) -> pin.Model:
     """One model with the arms ``models`` side by side, each its own subtree of the universe.
 
-    The models must share ``gravity`` (:class:`StackedAba` chunks them so) and have no
-    mimic joints (the caller's fast path has only revolute and prismatic joints). Returns
-    the stacked model; joint
+    The models must share ``gravity`` (:class:`StackedArms` chunks them so) and have no
+    mimic joints (the caller's fast path has only revolute and prismatic joints). Joint
     ``j`` of arm ``k`` keeps its type, placement and inertia, its coordinates follow those
-    of arm ``k − 1``.
+    of arm ``k − 1``. ``frames``: per arm a frame id of its model, copied (parent joint
+    and placement) as frame ``k + 1`` of the stacked model.
     """
     big = pin.Model()
     big.gravity = models[0].gravity
@@ -64,45 +71,13 @@ def stack_models(models: Sequence[pin.Model]) -> pin.Model:
             jid = big.addJoint(parent, m.joints[j], m.jointPlacements[j], f"arm{k}/{m.names[j]}")
             big.inertias[jid] = m.inertias[j]  # a copy: no `+=` (which recomputes the inertia)
     big.armature = np.concatenate([np.asarray(m.armature, dtype=float) for m in models])
+    if frames is not None:
+        nj = models[0].njoints - 1
+        for k, (m, fid) in enumerate(zip(models, frames, strict=True)):
+            f = m.frames[fid]
+            joint = 0 if f.parentJoint == 0 else k * nj + f.parentJoint
+            big.addFrame(pin.Frame(f"arm{k}/{f.name}", joint, f.placement, pin.OP_FRAME), False)
     return big
-
-
-class StackedAba:
-    """``q̈ = ABA(q, q̇, τ)`` of N runs, each its own model, in one call per chunk of arms.
-
-    ``models[i]`` is run ``i``'s model (all with the same ``nq``, ``nv``). :meth:`__call__`
-    takes the (N, nq), (N, nv), (N, nv) rows and writes the (N, nv) accelerations; every
-    row equals ``pin.aba(models[i], data, q_i, v_i, τ_i)`` (module docstring).
-    """
-
-    def __init__(self, models: Sequence[pin.Model]) -> None:
-        per = max(1, STACK_NV // max(models[0].nv, 1))
-        self.chunks: list[tuple[pin.Model, pin.Data, int, int]] = []
-        start = 0
-        while start < len(models):  # runs in order, up to `per` of one gravity per chunk
-            g = models[start].gravity.vector
-            stop = start + 1
-            while (
-                stop < len(models)
-                and stop - start < per
-                and np.array_equal(models[stop].gravity.vector, g)
-            ):
-                stop += 1
-            big = stack_models(models[start:stop])
-            self.chunks.append((big, big.createData(), start, stop))
-            start = stop
-
-    def __call__(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
-        """``out[i] = ABA_i(q[i], v[i], tau[i])`` for every row (views of a batch buffer)."""
-        aba = pin.aba
-        for big, data, s, e in self.chunks:
-            acc = aba(big, data, q[s:e].ravel(), v[s:e].ravel(), tau[s:e].ravel())
-            out[s:e] = acc.reshape(e - s, -1)
-
-
-_AXES = {"RX": ("R", 0), "RY": ("R", 1), "RZ": ("R", 2), "PX": ("P", 0), "PY": ("P", 1)}
-_AXES["PZ"] = ("P", 2)
-_SE3_BYTES = 96  # an SE3 in Pinocchio's std::vector: R (3x3, column-major), then p (3)
 
 
 def _axes(model: pin.Model) -> list[tuple[str, int]] | None:
@@ -140,42 +115,72 @@ def _placements(vec: object, n: int) -> np.ndarray | None:
     return as_strided(first, shape=(n, 12), strides=(_SE3_BYTES, 8), writeable=False)
 
 
-class StackedFrames:
-    """One frame's position and LOCAL_WORLD_ALIGNED Jacobian per run, all runs at once.
+def _structure(big: pin.Model) -> tuple[object, ...]:
+    """What a ``Data`` depends on: joint kinds, tree, frame count (not the numbers)."""
+    return (tuple(j.shortname() for j in big.joints), tuple(big.parents), big.nframes)
 
-    ``models[i]``, ``frames[i]``: run ``i``'s model and frame id (all models with the
-    same joints, in the same order, each revolute or prismatic about a local axis).
-    :meth:`__call__` writes every run's ``p_f`` (N, 3) and ``J`` (N, 6, nv), equal to
-    ``data.oMf[frame].translation`` and ``pin.computeFrameJacobian(model, data, q, frame,
-    LOCAL_WORLD_ALIGNED)`` bit for bit (module docstring). Build it with
-    :func:`stacked_frames`, which says ``None`` where this does not apply.
+
+class _Chunk(NamedTuple):
+    model: pin.Model  # the stacked model of rows start … stop - 1
+    data: pin.Data  # shared by the chunks of one structure
+    start: int
+    stop: int
+    oMi: np.ndarray | None  # (K nj, 12) view of data.oMi[1:], or None
+    oMf: np.ndarray | None  # (K, 12) view of data.oMf[1:], or None
+
+
+class StackedArms:
+    """N runs' arms, each its own model, a few per stacked model (module docstring).
+
+    ``models[i]`` is run ``i``'s model (all with the same ``nq``, ``nv``); ``frames[i]``
+    (optional) the frame whose position and Jacobian :meth:`frames` gives. Every row of
+    :meth:`aba` equals ``pin.aba(models[i], data, q_i, v_i, τ_i)`` and every row of
+    :meth:`frames` ``pin.computeFrameJacobian(models[i], data, q_i, frames[i],
+    LOCAL_WORLD_ALIGNED)`` and the frame's translation, bit for bit. :attr:`has_frames`
+    says whether :meth:`frames` applies (revolute or prismatic joints about a local axis,
+    the same tree and frame parent in every run, and the expected ``Data`` layout).
     """
 
-    def __init__(
-        self,
-        models: Sequence[pin.Model],
-        frames: Sequence[int],
-        axes: list[tuple[str, int]],
-        per: int,
-    ) -> None:
+    def __init__(self, models: Sequence[pin.Model], frames: Sequence[int] | None = None) -> None:
         m0 = models[0]
-        self.nq, self.nv, nj = m0.nq, m0.nv, m0.njoints - 1
-        self.chunks: list[tuple[pin.Model, pin.Data, int, int, np.ndarray, np.ndarray]] = []
-        for start in range(0, len(models), per):
-            stop = min(start + per, len(models))
-            big = stack_models(models[start:stop])
-            for k, i in enumerate(range(start, stop)):
-                f = models[i].frames[frames[i]]
-                joint = 0 if f.parentJoint == 0 else k * nj + f.parentJoint
-                big.addFrame(pin.Frame(f"f{k}", joint, f.placement, pin.OP_FRAME), False)
-            data = big.createData()
-            oMi = _placements(data.oMi, big.njoints)
-            oMf = _placements(data.oMf, big.nframes)
-            if oMi is None or oMf is None:
-                raise _LayoutError
-            self.chunks.append((big, data, start, stop, oMi[1:], oMf[1:]))
-        # the frame's support (the same joints in every run: checked by stacked_frames)
-        support = [j for j in m0.supports[m0.frames[frames[0]].parentJoint] if j > 0]
+        self.nv, self.nj = m0.nv, m0.njoints - 1
+        axes = None if frames is None else _frame_axes(models, frames)
+        fids = None if axes is None else frames
+        per = max(1, STACK_NV // max(m0.nv, 1))
+        View = np.ndarray | None
+        datas: dict[tuple[object, ...], tuple[pin.Data, View, View]] = {}
+        self.chunks: list[_Chunk] = []
+        for start, stop in _chunks(models, per):
+            big = stack_models(models[start:stop], None if fids is None else fids[start:stop])
+            key = _structure(big)
+            if key not in datas:
+                data = big.createData()
+                oMi = None if fids is None else _placements(data.oMi, big.njoints)
+                oMf = None if fids is None else _placements(data.oMf, big.nframes)
+                datas[key] = (data, oMi, oMf)
+            data, oMi, oMf = datas[key]
+            self.chunks.append(
+                _Chunk(
+                    big,
+                    data,
+                    start,
+                    stop,
+                    None if oMi is None else oMi[1:],
+                    None if oMf is None else oMf[1:],
+                )
+            )
+        self.has_frames = axes is not None and all(
+            c.oMi is not None and c.oMf is not None for c in self.chunks
+        )
+        if self.has_frames:
+            assert axes is not None and frames is not None
+            self._columns(m0, frames[0], axes)
+            self._oMi = np.zeros((len(models), self.nj, 12))
+            self._oMf = np.zeros((len(models), 12))
+
+    def _columns(self, m0: pin.Model, frame: int, axes: list[tuple[str, int]]) -> None:
+        """The Jacobian columns of the frame's support, revolute and prismatic."""
+        support = [j for j in m0.supports[m0.frames[frame].parentJoint] if j > 0]
         rev = [j for j in support if axes[j - 1][0] == "R"]
         pri = [j for j in support if axes[j - 1][0] == "P"]
         self.rev_joint = np.array([j - 1 for j in rev], dtype=np.intp)
@@ -184,61 +189,71 @@ class StackedFrames:
         self.pri_joint = np.array([j - 1 for j in pri], dtype=np.intp)
         self.pri_col = np.array([m0.joints[j].idx_v for j in pri], dtype=np.intp)
         self.pri_axis = np.array([3 * axes[j - 1][1] for j in pri], dtype=np.intp)
-        self.nj = nj
 
-    def __call__(self, q: np.ndarray, p: np.ndarray, jac: np.ndarray) -> None:
+    def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
+        """``out[i] = ABA_i(q[i], v[i], tau[i])`` for every row (views of a batch buffer)."""
+        aba = pin.aba
+        for c in self.chunks:
+            s, e = c.start, c.stop
+            acc = aba(c.model, c.data, q[s:e].ravel(), v[s:e].ravel(), tau[s:e].ravel())
+            out[s:e] = acc.reshape(e - s, -1)
+
+    def frames(self, q: np.ndarray, p: np.ndarray, jac: np.ndarray) -> None:
         """Every run's frame position ``p`` (N, 3) and Jacobian ``jac`` (N, 6, nv) at ``q``."""
-        fk, frames = pin.forwardKinematics, pin.updateFramePlacements
-        oMi, oMf = [], []
-        for big, data, s, e, joints, placed in self.chunks:
-            fk(big, data, q[s:e].ravel())
-            frames(big, data)
-            oMi.append(joints)
-            oMf.append(placed)
-        n = len(q)
-        ji = np.concatenate(oMi).reshape(n, self.nj, 12)  # the copies, after the calls
-        pf = np.concatenate(oMf)[:, 9:]
+        assert self.has_frames
+        fk, place, nj = pin.forwardKinematics, pin.updateFramePlacements, self.nj
+        Oi, Of = self._oMi, self._oMf
+        for c in self.chunks:
+            s, e = c.start, c.stop
+            fk(c.model, c.data, q[s:e].ravel())
+            place(c.model, c.data)
+            Oi[s:e] = c.oMi.reshape(e - s, nj, 12)  # type: ignore[union-attr]
+            Of[s:e] = c.oMf
+        pf = Of[:, 9:]
         p[:] = pf
         jac[:] = 0.0
         if self.rev_col.size:  # [d × z; z], d = p_i − p_f, z = R_i e_axis
-            z = ji[:, self.rev_joint[:, None], self.rev_axis[:, None] + np.arange(3)]
-            d = ji[:, self.rev_joint, 9:] - pf[:, None, :]
+            z = Oi[:, self.rev_joint[:, None], self.rev_axis[:, None] + np.arange(3)]
+            d = Oi[:, self.rev_joint, 9:] - pf[:, None, :]
             d0, d1, d2 = d[..., 0], d[..., 1], d[..., 2]
             z0, z1, z2 = z[..., 0], z[..., 1], z[..., 2]
-            c = self.rev_col
-            jac[:, 0, c] = d1 * z2 - d2 * z1
-            jac[:, 1, c] = d2 * z0 - d0 * z2
-            jac[:, 2, c] = d0 * z1 - d1 * z0
-            jac[:, 3:, c] = z.transpose(0, 2, 1)
+            col = self.rev_col
+            jac[:, 0, col] = d1 * z2 - d2 * z1
+            jac[:, 1, col] = d2 * z0 - d0 * z2
+            jac[:, 2, col] = d0 * z1 - d1 * z0
+            jac[:, 3:, col] = z.transpose(0, 2, 1)
         if self.pri_col.size:  # [z; 0]
-            z = ji[:, self.pri_joint[:, None], self.pri_axis[:, None] + np.arange(3)]
+            z = Oi[:, self.pri_joint[:, None], self.pri_axis[:, None] + np.arange(3)]
             jac[:, :3, self.pri_col] = z.transpose(0, 2, 1)
 
 
-class _LayoutError(Exception):
-    """The placements of a Data are not stored as :func:`_placements` expects."""
+def _chunks(models: Sequence[pin.Model], per: int) -> list[tuple[int, int]]:
+    """Row ranges of at most ``per`` consecutive models of one gravity."""
+    out, start = [], 0
+    while start < len(models):
+        g = models[start].gravity.vector
+        stop = start + 1
+        while (
+            stop < len(models)
+            and stop - start < per
+            and np.array_equal(models[stop].gravity.vector, g)
+        ):
+            stop += 1
+        out.append((start, stop))
+        start = stop
+    return out
 
 
-def stacked_frames(models: Sequence[pin.Model], frames: Sequence[int]) -> StackedFrames | None:
-    """A :class:`StackedFrames` for these runs, or ``None`` where it does not apply.
-
-    It applies when every model has the first one's joint kinds (revolute or prismatic
-    about a local axis, in the same tree) and frame parent, and Pinocchio stores the
-    placements as expected; otherwise the caller computes each run's frame Jacobian
-    with its own call.
-    """
+def _frame_axes(models: Sequence[pin.Model], frames: Sequence[int]) -> list[tuple[str, int]] | None:
+    """The joint axes when :meth:`StackedArms.frames` applies to these runs, else ``None``."""
     axes = _axes(models[0])
     if axes is None:
         return None
-    parent = models[0].frames[frames[0]].parentJoint
+    parents, parent = list(models[0].parents), models[0].frames[frames[0]].parentJoint
     for m, f in zip(models, frames, strict=True):
-        same = list(m.parents) == list(models[0].parents) and m.frames[f].parentJoint == parent
-        if not same or _axes(m) != axes or m.nq != models[0].nq:
+        if list(m.parents) != parents or m.frames[f].parentJoint != parent or _axes(m) != axes:
             return None
-    try:
-        return StackedFrames(models, frames, axes, max(1, STACK_NV // max(models[0].nv, 1)))
-    except _LayoutError:
-        return None
+    return axes
 
 
-__all__ = ["STACK_NV", "StackedAba", "StackedFrames", "stack_models", "stacked_frames"]
+__all__ = ["STACK_NV", "StackedArms", "stack_models"]

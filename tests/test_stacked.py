@@ -7,7 +7,7 @@ import pinocchio as pin
 import pytest
 
 import taskspace as ts
-from taskspace._stacked import STACK_NV, StackedAba, stack_models, stacked_frames
+from taskspace._stacked import STACK_NV, StackedArms, stack_models
 
 
 def _two_link_models(n: int) -> list[pin.Model]:
@@ -36,18 +36,19 @@ def _own(models: list[pin.Model], q: np.ndarray, v: np.ndarray, tau: np.ndarray)
 @pytest.mark.parametrize("arm", ["two_link", "panda"])
 def test_stacked_aba_equals_each_arms_own_aba_bit_for_bit(arm: str) -> None:
     if arm == "two_link":
-        models = _two_link_models(40)  # 40 two-joint arms: two chunks of 32 and 8
+        models = _two_link_models(60)  # 60 two-joint arms: chunks of 24, 24 (one Data), 12
     else:
         nominal = ts.Arm.from_example("panda")
         models = [nominal.with_link_errors(length_scale=[s] * 7).model for s in (0.97, 1.0, 1.04)]
     nq, nv = models[0].nq, models[0].nv
-    aba = StackedAba(models)
-    assert [e - s for _, _, s, e in aba.chunks] == ([32, 8] if arm == "two_link" else [len(models)])
+    arms = StackedArms(models)
+    sizes = [24, 24, 12] if arm == "two_link" else [len(models)]
+    assert [c.stop - c.start for c in arms.chunks] == sizes
     rng = np.random.default_rng(7)
     for _ in range(50):
         q, v, tau = _random_states(rng, len(models), nq, nv)
         out = np.full((len(models), nv), np.nan)
-        aba(q, v, tau, out)
+        arms.aba(q, v, tau, out)
         assert np.array_equal(out, _own(models, q, v, tau))  # not close: the same bits
 
 
@@ -71,22 +72,24 @@ def test_chunks_hold_at_most_stack_nv_joints_and_one_gravity() -> None:
     models = _two_link_models(5)
     models[3] = models[3].copy()
     models[3].gravity.linear = np.array([0.0, 0.0, -1.62])  # a run on the Moon
-    aba = StackedAba(models)
-    assert [(s, e) for _, _, s, e in aba.chunks] == [(0, 3), (3, 4), (4, 5)]
-    assert STACK_NV // models[0].nv == 32
+    arms = StackedArms(models)
+    assert [(c.start, c.stop) for c in arms.chunks] == [(0, 3), (3, 4), (4, 5)]
+    assert STACK_NV // models[0].nv == 24
     rng = np.random.default_rng(1)
     q, v, tau = _random_states(rng, 5, 2, 2)
     out = np.zeros((5, 2))
-    aba(q, v, tau, out)
+    arms.aba(q, v, tau, out)
     assert np.array_equal(out, _own(models, q, v, tau))
 
 
-def _prismatic_arm() -> tuple[pin.Model, int]:
-    """A slider (PX) carrying two revolute joints (RZ, RY) and a tip frame."""
+def _prismatic_arm(second: pin.JointModel | None = None) -> tuple[pin.Model, int]:
+    """A slider (PX) carrying two revolute joints (RZ or ``second``, RY) and a tip frame."""
     m = pin.Model()
     place = pin.SE3(pin.utils.rotate("z", 0.3), np.array([0.1, 0.2, 0.3]))
     j1 = m.addJoint(0, pin.JointModelPX(), place, "slide")
-    j2 = m.addJoint(j1, pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.0])), "a")
+    j2 = m.addJoint(
+        j1, second or pin.JointModelRZ(), pin.SE3(np.eye(3), np.array([0.4, 0.0, 0.0])), "a"
+    )
     j3 = m.addJoint(j2, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.0, 0.3, 0.1])), "b")
     for j in (j1, j2, j3):
         m.appendBodyToJoint(j, pin.Inertia.Random(), pin.SE3.Identity())
@@ -99,12 +102,12 @@ def _prismatic_arm() -> tuple[pin.Model, int]:
 def _frames_case(arm: str) -> tuple[list[pin.Model], list[int]]:
     if arm == "prismatic":
         m, tip = _prismatic_arm()
-        return [m] * 25, [tip] * 25
+        return [m] * 40, [tip] * 40
     nominal = ts.Arm.two_link() if arm == "two_link" else ts.Arm.from_example("panda")
     rng = np.random.default_rng(5)
     arms = [
         nominal.with_link_errors(length_scale=list(1.0 + 0.05 * rng.standard_normal(nominal.nv)))
-        for _ in range(40)
+        for _ in range(60)
     ]
     return [a.model for a in arms], [a.ee_id for a in arms]
 
@@ -112,9 +115,10 @@ def _frames_case(arm: str) -> tuple[list[pin.Model], list[int]]:
 @pytest.mark.parametrize("arm", ["two_link", "panda", "prismatic"])
 def test_stacked_frames_equal_each_runs_frame_jacobian_bit_for_bit(arm: str) -> None:
     models, frames = _frames_case(arm)
-    stacked = stacked_frames(models, frames)
-    assert stacked is not None
-    assert len(stacked.chunks) > 1  # the runs span several stacked models
+    stacked = StackedArms(models, frames)
+    assert stacked.has_frames
+    assert len(stacked.chunks) > 2  # several stacked models, some sharing one Data
+    assert len({id(c.data) for c in stacked.chunks}) < len(stacked.chunks)
     datas = [m.createData() for m in models]
     n, nq, nv = len(models), models[0].nq, models[0].nv
     rng = np.random.default_rng(2)
@@ -122,7 +126,7 @@ def test_stacked_frames_equal_each_runs_frame_jacobian_bit_for_bit(arm: str) -> 
     for _ in range(40):
         q = rng.uniform(-4.0, 4.0, (n, nq))
         p, jac = np.full((n, 3), np.nan), np.full((n, 6, nv), np.nan)
-        stacked(q, p, jac)
+        stacked.frames(q, p, jac)
         own = [
             pin.computeFrameJacobian(m, d, q[i], frames[i], lwa)
             for i, (m, d) in enumerate(zip(models, datas, strict=True))
@@ -133,27 +137,35 @@ def test_stacked_frames_equal_each_runs_frame_jacobian_bit_for_bit(arm: str) -> 
 
 def test_stacked_frames_refuse_other_joints_and_mixed_trees() -> None:
     two = ts.Arm.two_link()
-    assert stacked_frames([two.model], [two.ee_id]) is not None
+    assert StackedArms([two.model], [two.ee_id]).has_frames
     unaligned = pin.Model()
     j = unaligned.addJoint(
         0, pin.JointModelRevoluteUnaligned(0.0, 0.6, 0.8), pin.SE3.Identity(), "u"
     )
     tip = unaligned.addFrame(pin.Frame("tip", j, pin.SE3.Identity(), pin.OP_FRAME))
-    assert stacked_frames([unaligned], [tip]) is None  # z = R a: a product, not a column
+    assert not StackedArms([unaligned], [tip]).has_frames  # z = R a: a product, not a column
     slider, stip = _prismatic_arm()
-    assert stacked_frames([two.model, slider], [two.ee_id, stip]) is None
+    assert not StackedArms([slider, slider.copy()], [stip, 0]).has_frames  # frame parents
+    slider2, _ = _prismatic_arm(pin.JointModelRX())  # another axis: other joint kinds
+    assert not StackedArms([slider, slider2], [stip, stip]).has_frames
+    other = StackedArms([slider, slider2])  # the ABA still applies (each arm its joints)
+    q, v, tau = _random_states(np.random.default_rng(4), 2, 3, 3)
+    out = np.zeros((2, 3))
+    other.aba(q, v, tau, out)
+    assert np.array_equal(out, _own([slider, slider2], q, v, tau))
 
 
 def test_lockstep_without_stacked_frames_takes_the_calls_per_run(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """Where the stacked kinematics do not apply, the per-run calls give the same rows."""
-    from taskspace import _lockstep
+    from taskspace import _lockstep, _stacked
     from taskspace.studies.sweep_batch import run_specs
 
     specs = ts.sweep_grid(link_error=0.05, seed=range(3), duration=0.05)
     stacked = run_specs(specs)
-    monkeypatch.setattr(_lockstep, "stacked_frames", lambda *a: None)
+    monkeypatch.setattr(_stacked, "_frame_axes", lambda *a: None)  # as for other joints
+    assert not _lockstep.StackedArms([ts.Arm.two_link().model], [1]).has_frames
     per_run = run_specs(specs)
     drop = ("wall_time", "sim_rate")
     assert [{k: v for k, v in r.items() if k not in drop} for r in per_run] == [
