@@ -189,6 +189,11 @@ class StackedArms:
         self.pri_joint = np.array([j - 1 for j in pri], dtype=np.intp)
         self.pri_col = np.array([m0.joints[j].idx_v for j in pri], dtype=np.intp)
         self.pri_axis = np.array([3 * axes[j - 1][1] for j in pri], dtype=np.intp)
+        # the common arm: every joint revolute about one axis, all in the support, in order
+        kinds = {axes[j - 1] for j in range(1, m0.njoints)}
+        plain = len(kinds) == 1 and next(iter(kinds))[0] == "R" and len(rev) == m0.nv
+        plain = plain and list(self.rev_col) == list(range(m0.nv))
+        self._plain = 3 * axes[0][1] if plain else None
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
         """``out[i] = ABA_i(q[i], v[i], tau[i])`` for every row (views of a batch buffer)."""
@@ -211,6 +216,16 @@ class StackedArms:
             Of[s:e] = c.oMf
         pf = Of[:, 9:]
         p[:] = pf
+        if self._plain is not None:  # the same columns below, by slices (no index arrays)
+            z = Oi[:, :, self._plain : self._plain + 3]
+            d = Oi[:, :, 9:] - pf[:, None, :]
+            d0, d1, d2 = d[..., 0], d[..., 1], d[..., 2]
+            z0, z1, z2 = z[..., 0], z[..., 1], z[..., 2]
+            np.subtract(d1 * z2, d2 * z1, out=jac[:, 0])
+            np.subtract(d2 * z0, d0 * z2, out=jac[:, 1])
+            np.subtract(d0 * z1, d1 * z0, out=jac[:, 2])
+            jac[:, 3:] = z.transpose(0, 2, 1)
+            return
         jac[:] = 0.0
         if self.rev_col.size:  # [d × z; z], d = p_i − p_f, z = R_i e_axis
             z = Oi[:, self.rev_joint[:, None], self.rev_axis[:, None] + np.arange(3)]
