@@ -1,17 +1,20 @@
 """The per-run cost of ``ts.simulate`` around its loop, against an older tree, same run.
 
 Every case of ``cases.py`` is run through :func:`cases.taskspace_run` with the Python and
-the compiled loop, at two durations (default 1 s and 4 s); each (tree, case, loop,
-duration) is timed ``--runs`` times in one subprocess (median wall and CPU time per run),
-and the subprocesses alternate old and new tree ``--rounds`` times (the median over the
-rounds is kept), so both trees see the same machine load. The old tree is the package as
-it was at ``--ref`` (``git archive``); both use the same ``cases.py`` and the same installed
-extension. The loop's own cost grows with the duration and the rest does not: with
-``T₁ < T₂`` the fixed cost per run is estimated as ``t(T₁) − T₁ (t(T₂) − t(T₁)) / (T₂ − T₁)``.
-The old and new results are compared too (``same``: every array bit-identical and
-``meta`` equal).
+the compiled loop, at each duration of ``--durations`` (default 0.02 s, 1 s and 4 s). Two
+worker processes stay up, one importing the old tree and one this tree, and the runs
+alternate between them one by one (old, new, new, old, ...; ``--runs`` of each), so both
+see the same machine load; the table gives the median and the minimum wall and CPU time
+per run and the old/new ratios. The old tree is the package as it was at ``--ref``
+(``git archive``), or the ``taskspace/`` in the folder ``--old-tree``; both use the same
+``cases.py`` and the same installed extension. The loop's own cost grows with the
+duration and the rest does not: the 0.02 s run is nearly all fixed cost, and with
+``T₁ < T₂`` the fixed cost per run is also estimated as
+``t(T₁) − T₁ (t(T₂) − t(T₁)) / (T₂ − T₁)``. The old and new results are compared too
+(``same``: every array bit-identical and ``meta`` equal).
 
-    python benchmarks/fixed_cost.py [--ref REV] [--rounds 3] [--runs 5] [--durations 1 4]
+    python benchmarks/fixed_cost.py [--ref REV | --old-tree DIR] [--runs 9]
+        [--durations 0.02 1 4]
 """
 
 from __future__ import annotations
@@ -28,33 +31,24 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_REF = "1eb6720"  # main before the fixed per-run costs were cut
 
-TIMER = r"""
+WORKER = r"""
 import hashlib, json, pickle, sys, time, warnings
 sys.path.insert(0, sys.argv[1])
 import numpy as np
-from cases import cases, taskspace_run
-durations, runs, out = json.loads(sys.argv[2]), int(sys.argv[3]), sys.argv[4]
-rows, digests = [], {}
-with warnings.catch_warnings():
-    warnings.simplefilter("ignore")
-    for case in cases():
-        for loop in ("python", "compiled"):
-            taskspace_run(case, 0.1, loop=loop)  # imports, caches of the first run
-            for duration in durations:
-                wall, cpu = [], []
-                for _ in range(runs):
-                    w, c = time.perf_counter(), time.process_time()
-                    res = taskspace_run(case, duration, loop=loop)
-                    wall.append(time.perf_counter() - w)
-                    cpu.append(time.process_time() - c)
-                rows.append([case.name, loop, duration, sorted(wall)[runs // 2],
-                             sorted(cpu)[runs // 2]])
-                arrays = {k: v for k, v in vars(res).items() if isinstance(v, np.ndarray)}
-                blob = pickle.dumps(({k: v.tobytes() for k, v in arrays.items()}, res.meta))
-                digests[f"{case.name}/{loop}/{duration}"] = hashlib.sha256(blob).hexdigest()
-with open(out, "w") as f:
-    json.dump({"rows": rows, "digests": digests}, f)
+from cases import case_named, taskspace_run
+warnings.simplefilter("ignore")
+cases = {}
+for line in sys.stdin:
+    job = json.loads(line)
+    case = cases.setdefault(job["case"], case_named(job["case"]))
+    w, c = time.perf_counter(), time.process_time()
+    res = taskspace_run(case, job["duration"], loop=job["loop"])
+    w, c = time.perf_counter() - w, time.process_time() - c
+    arrays = {k: v.tobytes() for k, v in vars(res).items() if isinstance(v, np.ndarray)}
+    digest = hashlib.sha256(pickle.dumps((arrays, res.meta))).hexdigest()
+    print(json.dumps({"wall": w, "cpu": c, "digest": digest}), flush=True)
 """
+CASES = ("two_link", "panda", "ur5_pose", "pmdc", "panda_osc")
 
 
 def old_tree(ref: str) -> Path:
@@ -67,78 +61,106 @@ def old_tree(ref: str) -> Path:
     return tmp
 
 
-def time_tree(tree: Path, durations: list[float], runs: int) -> dict[str, object]:
-    """One subprocess timing every case with ``tree`` first on the path."""
-    with tempfile.NamedTemporaryFile(suffix=".json", delete=False) as f:
-        out = f.name
-    env = dict(
-        os.environ, PYTHONPATH=os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])
-    )
-    args = [str(ROOT / "benchmarks"), json.dumps(durations), str(runs), out]
-    subprocess.run([sys.executable, "-c", TIMER, *args], env=env, check=True)
-    with open(out) as f:
-        data: dict[str, object] = json.load(f)
-    os.unlink(out)
-    return data
+class Worker:
+    """A process importing ``tree``'s taskspace that runs one case per request."""
+
+    def __init__(self, tree: Path) -> None:
+        path = os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])
+        self.proc = subprocess.Popen(
+            [sys.executable, "-c", WORKER, str(ROOT / "benchmarks")],
+            env=dict(os.environ, PYTHONPATH=path),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+
+    def run(self, case: str, loop: str, duration: float) -> dict[str, float | str]:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(json.dumps({"case": case, "loop": loop, "duration": duration}))
+        self.proc.stdin.write("\n")
+        self.proc.stdin.flush()
+        out: dict[str, float | str] = json.loads(self.proc.stdout.readline())
+        return out
+
+    def close(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()
+        self.proc.wait()
 
 
-def _medians(rounds: list[dict[str, object]]) -> dict[tuple[str, str, float], tuple[float, float]]:
-    table: dict[tuple[str, str, float], list[tuple[float, float]]] = {}
-    for data in rounds:
-        for name, loop, duration, wall, cpu in data["rows"]:  # type: ignore[attr-defined]
-            table.setdefault((name, loop, float(duration)), []).append((wall, cpu))
-    return {
-        k: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v))
-        for k, v in table.items()
-    }
-
-
-def _fixed(t: dict[float, float], durations: list[float]) -> float:
-    a, b = durations[0], durations[-1]
+def _fixed(t: dict[float, float], a: float, b: float) -> float:
     return t[a] - a * (t[b] - t[a]) / (b - a)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ref", default=DEFAULT_REF)
-    parser.add_argument("--rounds", type=int, default=3)
-    parser.add_argument("--runs", type=int, default=5)
-    parser.add_argument("--durations", type=float, nargs="+", default=[1.0, 4.0])
+    parser.add_argument("--old-tree", help="a folder holding the old taskspace/ (instead of --ref)")
+    parser.add_argument("--runs", type=int, default=9)
+    parser.add_argument("--durations", type=float, nargs="+", default=[0.02, 1.0, 4.0])
+    parser.add_argument("--cases", nargs="+", default=list(CASES))
     args = parser.parse_args(argv)
     durations = sorted(args.durations)
-    old = old_tree(args.ref)
-    trees = {"old": old, "new": ROOT}
-    rounds: dict[str, list[dict[str, object]]] = {"old": [], "new": []}
-    load = [os.getloadavg()[0]]
-    for _ in range(args.rounds):
-        for label, tree in trees.items():
-            rounds[label].append(time_tree(tree, durations, args.runs))
-            load.append(os.getloadavg()[0])
-    med = {label: _medians(r) for label, r in rounds.items()}
-    same = {
-        k: rounds["old"][0]["digests"][k] == rounds["new"][0]["digests"][k]  # type: ignore[index]
-        for k in rounds["new"][0]["digests"]  # type: ignore[attr-defined]
+    workers = {
+        "old": Worker(Path(args.old_tree) if args.old_tree else old_tree(args.ref)),
+        "new": Worker(ROOT),
     }
-    loads = f"{min(load):.2f}-{max(load):.2f}"
-    print(f"old = {args.ref}, new = working tree; load average (1 min) {loads}")
-    print(f"median of {args.rounds} rounds x median of {args.runs} runs; ms per run")
-    head = f"{'case':10} {'loop':8} {'T [s]':>5} {'old wall':>9} {'new wall':>9} {'ratio':>6}"
-    print(head + f" {'old cpu':>8} {'new cpu':>8} {'ratio':>6}  same")
-    for (name, loop, duration), (w_new, c_new) in med["new"].items():
-        w_old, c_old = med["old"][(name, loop, duration)]
-        print(
-            f"{name:10} {loop:8} {duration:5g} {1e3 * w_old:9.2f} {1e3 * w_new:9.2f} "
-            f"{w_old / w_new:6.2f} {1e3 * c_old:8.2f} {1e3 * c_new:8.2f} {c_old / c_new:6.2f}  "
-            f"{same[f'{name}/{loop}/{duration}']}"
-        )
-    print("\nfixed cost per run (wall, ms; from the two durations):")
-    for name, loop in sorted({(k[0], k[1]) for k in med["new"]}):
-        fixed = {}
-        for label in ("old", "new"):
-            t = {d: med[label][(name, loop, d)][0] for d in durations}
-            fixed[label] = _fixed(t, durations)
-        print(f"  {name:10} {loop:8} old {1e3 * fixed['old']:6.2f}  new {1e3 * fixed['new']:6.2f}")
+    load = [os.getloadavg()[0]]
+    rows = []
+    for case in args.cases:
+        for loop in ("python", "compiled"):
+            for w in workers.values():
+                w.run(case, loop, 0.1)  # imports, the first run's caches
+            for duration in durations:
+                got: dict[str, list[dict[str, float | str]]] = {"old": [], "new": []}
+                for r in range(args.runs):
+                    for label in ("old", "new") if r % 2 == 0 else ("new", "old"):
+                        got[label].append(workers[label].run(case, loop, duration))
+                rows.append((case, loop, duration, got))
+                load.append(os.getloadavg()[0])
+    for w in workers.values():
+        w.close()
+    _print(args, rows, load, durations)
     return 0
+
+
+def _stat(runs: list[dict[str, float | str]], key: str) -> tuple[float, float]:
+    values = [float(r[key]) for r in runs]
+    return 1e3 * statistics.median(values), 1e3 * min(values)
+
+
+def _print(args: argparse.Namespace, rows: list, load: list[float], durations: list[float]) -> None:
+    loads = f"{min(load):.2f}-{max(load):.2f}"
+    print(f"old = {args.old_tree or args.ref}, new = working tree; load average (1 min) {loads}")
+    print(f"{args.runs} runs of each, alternating; ms per run: median (min)")
+    print(
+        f"{'case':10} {'loop':8} {'T [s]':>5} {'old wall':>15} {'new wall':>15} {'ratio':>5}"
+        f" {'old cpu':>15} {'new cpu':>15} {'ratio':>5}  same"
+    )
+    med: dict[tuple[str, str, str, float], float] = {}
+    for case, loop, duration, got in rows:
+        cells, ratios = [], []
+        for key in ("wall", "cpu"):
+            (mo, lo), (mn, ln) = _stat(got["old"], key), _stat(got["new"], key)
+            if key == "wall":
+                med[("old", case, loop, duration)], med[("new", case, loop, duration)] = mo, mn
+            cells.append(f"{mo:7.2f} ({lo:6.2f}) {mn:7.2f} ({ln:6.2f}) {mo / mn:5.2f}")
+            ratios.append(mo / mn)
+        same = all(r["digest"] == got["old"][0]["digest"] for r in got["old"] + got["new"])
+        print(f"{case:10} {loop:8} {duration:5g} {cells[0]} {cells[1]}  {same}")
+    if len(durations) >= 3:
+        a, b = durations[1], durations[-1]
+        print(
+            f"\nfixed cost per run (median wall, ms): t({durations[0]:g} s); extrapolated from "
+            f"{a:g} s and {b:g} s"
+        )
+        for case in args.cases:
+            for loop in ("python", "compiled"):
+                parts = []
+                for label in ("old", "new"):
+                    t = {d: med[(label, case, loop, d)] for d in durations}
+                    parts.append(f"{label} {t[durations[0]]:6.2f} / {_fixed(t, a, b):6.2f}")
+                print(f"  {case:10} {loop:8} " + "   ".join(parts))
 
 
 if __name__ == "__main__":
