@@ -32,9 +32,11 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_REF = "1eb6720"  # main before the fixed per-run costs were cut
 
 WORKER = r"""
-import hashlib, json, pickle, sys, time, warnings
-sys.path.insert(0, sys.argv[1])
+import hashlib, json, sys, time, warnings
+sys.path[:1] = [sys.argv[2], sys.argv[1]]  # this tree's taskspace, then cases.py (not the cwd)
 import numpy as np
+import taskspace
+assert taskspace.__file__.startswith(sys.argv[2]), (taskspace.__file__, sys.argv[2])
 from cases import case_named, taskspace_run
 warnings.simplefilter("ignore")
 cases = {}
@@ -44,8 +46,11 @@ for line in sys.stdin:
     w, c = time.perf_counter(), time.process_time()
     res = taskspace_run(case, job["duration"], loop=job["loop"])
     w, c = time.perf_counter() - w, time.process_time() - c
-    arrays = {k: v.tobytes() for k, v in vars(res).items() if isinstance(v, np.ndarray)}
-    digest = hashlib.sha256(pickle.dumps((arrays, res.meta))).hexdigest()
+    digest = hashlib.sha256(json.dumps(res.meta, sort_keys=True).encode())
+    for k, v in sorted(vars(res).items()):
+        if isinstance(v, np.ndarray):
+            digest.update(k.encode() + str(v.dtype).encode() + str(v.shape).encode() + v.tobytes())
+    digest = digest.hexdigest()
     print(json.dumps({"wall": w, "cpu": c, "digest": digest}), flush=True)
 """
 CASES = ("two_link", "panda", "ur5_pose", "pmdc", "panda_osc")
@@ -67,7 +72,7 @@ class Worker:
     def __init__(self, tree: Path) -> None:
         path = os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])
         self.proc = subprocess.Popen(
-            [sys.executable, "-c", WORKER, str(ROOT / "benchmarks")],
+            [sys.executable, "-c", WORKER, str(ROOT / "benchmarks"), str(tree.resolve())],
             env=dict(os.environ, PYTHONPATH=path),
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
