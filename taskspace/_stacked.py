@@ -197,7 +197,8 @@ class StackedArms:
 
     def aba(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: np.ndarray) -> None:
         """``out[i] = ABA_i(q[i], v[i], tau[i])`` for every row (views of a batch buffer)."""
-        aba = pin.aba
+        aba, flat = pin.aba, np.ascontiguousarray
+        q, v, tau = flat(q), flat(v), flat(tau)  # one copy each: the chunks' rows are views
         for c in self.chunks:
             s, e = c.start, c.stop
             acc = aba(c.model, c.data, q[s:e].ravel(), v[s:e].ravel(), tau[s:e].ravel())
@@ -208,6 +209,7 @@ class StackedArms:
         assert self.has_frames
         fk, place, nj = pin.forwardKinematics, pin.updateFramePlacements, self.nj
         Oi, Of = self._oMi, self._oMf
+        q = np.ascontiguousarray(q)
         for c in self.chunks:
             s, e = c.start, c.stop
             fk(c.model, c.data, q[s:e].ravel())
