@@ -72,7 +72,9 @@ def versions() -> dict[str, str]:
     return out
 
 
+@functools.lru_cache(maxsize=64)
 def _sha(text: str) -> str:
+    """SHA-256 of ``text`` (remembered: a run hashes the same model texts and URDFs again)."""
     return hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()
 
 
