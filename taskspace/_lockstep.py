@@ -163,7 +163,10 @@ class LockStep:
         steppers = [cast(Stepper, s.stepper) for s in setups]
         # the true arms side by side (the steppers' models: the plants' arms, their
         # armature N² Jm): the plant's ABA and, where it applies, x(q) and J(q) for the log
-        self.true_arms = StackedArms([s.model for s in steppers], [p.arm.ee_id for p in plants])
+        fast = any(s._fast for s in steppers)
+        self.true_arms = StackedArms(
+            [s.model for s in steppers], [p.arm.ee_id for p in plants], aba=fast
+        )
         self.plant = BatchPlant(steppers, self.true_arms)
         self.ctrl = BatchController(controllers, self.dt)
         p0, arm = plants[0], plants[0].arm
@@ -205,7 +208,8 @@ class LockStep:
         self._live_args()
         # x(q) and J(q) of every run in a few calls (arms side by side, StackedFrames),
         # where the joints allow it; else the calls per run above
-        arms = StackedArms([c.arm.model for c in controllers], [c.arm.ee_id for c in controllers])
+        models, frames = [c.arm.model for c in controllers], [c.arm.ee_id for c in controllers]
+        arms = StackedArms(models, frames, aba=False)
         self.model_arms = arms if arms.has_frames else None
         self._P_all, self._J_all = np.zeros((n, 3)), np.zeros((n, 6, self.nv))
 

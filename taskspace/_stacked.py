@@ -133,7 +133,8 @@ class StackedArms:
     """N runs' arms, each its own model, a few per stacked model (module docstring).
 
     ``models[i]`` is run ``i``'s model (all with the same ``nq``, ``nv``); ``frames[i]``
-    (optional) the frame whose position and Jacobian :meth:`frames` gives. Every row of
+    (optional) the frame whose position and Jacobian :meth:`frames` gives; ``aba=False``:
+    no :meth:`aba` (nothing is built where :meth:`frames` does not apply either). Every row of
     :meth:`aba` equals ``pin.aba(models[i], data, q_i, v_i, τ_i)`` and every row of
     :meth:`frames` ``pin.computeFrameJacobian(models[i], data, q_i, frames[i],
     LOCAL_WORLD_ALIGNED)`` and the frame's translation, bit for bit. :attr:`has_frames`
@@ -141,7 +142,9 @@ class StackedArms:
     the same tree and frame parent in every run, and the expected ``Data`` layout).
     """
 
-    def __init__(self, models: Sequence[pin.Model], frames: Sequence[int] | None = None) -> None:
+    def __init__(
+        self, models: Sequence[pin.Model], frames: Sequence[int] | None = None, aba: bool = True
+    ) -> None:
         m0 = models[0]
         self.nv, self.nj = m0.nv, m0.njoints - 1
         axes = None if frames is None else _frame_axes(models, frames)
@@ -150,7 +153,8 @@ class StackedArms:
         View = np.ndarray | None
         datas: dict[tuple[object, ...], tuple[pin.Data, View, View]] = {}
         self.chunks: list[_Chunk] = []
-        for start, stop in _chunks(models, per):
+        wanted = aba or axes is not None  # aba=False: only for the frames (if they apply)
+        for start, stop in _chunks(models, per) if wanted else ():
             big = stack_models(models[start:stop], None if fids is None else fids[start:stop])
             key = _structure(big)
             if key not in datas:

@@ -16,8 +16,8 @@ without g(q), joint damping, the joint limits, motors and sensors). Runs are gro
 by what the batched step shares (joint and task layout, the drive, the plant's linear
 scheme and stops, the kind of gains and mapping, the limits); each group is one
 lock-step batch. Any other run — a custom controller or plant, the operational-space
-mapping, a null-space posture, a pose task, back-calculation anti-windup, a motor current
-limit in the controller — is simulated on its own by :func:`~taskspace.simulate`, and
+mapping, a null-space posture, a pose task, mimic joints, back-calculation anti-windup, a
+motor current limit in the controller — is simulated on its own by :func:`~taskspace.simulate`, and
 :attr:`BatchResults.reasons` says why. Either way the result is the same: that of the
 Python loop (``simulate(..., loop="python")``; with the compiled extension installed,
 ``loop="auto"`` may take the compiled loop, equal to it to 1e-12). ``meta["loop"]`` of
@@ -254,7 +254,12 @@ def lockstep_reason(plant: PlantProtocol, controller: Controller, setup: RunSetu
         )
     c = controller
     rows = c.arm.rows
+    mimic = any(
+        j.shortname() == "JointModelMimic" for m in (plant.arm.model, c.arm.model) for j in m.joints
+    )
     checks = (
+        # Pinocchio's batched ABA takes no mimic joints (and does not say so: it crashes)
+        (mimic, "mimic joints"),
         (c._osc, "the operational-space mapping"),
         (c.nullspace is not None, "a null-space posture task"),
         (rows.has_angular, "a pose task (orientation rows)"),

@@ -293,6 +293,47 @@ def test_runs_the_batch_does_not_cover_fall_back_with_the_reason() -> None:
     assert "back_calculation" in str(batch.reasons[2])
 
 
+def test_mimic_joints_are_simulated_on_their_own() -> None:
+    """A mimic-joint arm: its own run (the batched ABA of the limit screen crashed on it)."""
+    from test_mimic_and_names import gripper_urdf, needs_mimic
+
+    if needs_mimic.args[0]:
+        pytest.skip("this Pinocchio builds no mimic joints")
+    arm = ts.Arm.from_urdf(gripper_urdf(), ee="right")
+    target = np.array([0.4, 0.0, 0.05])
+
+    def make(limits: bool) -> Callable[[], list[Run]]:
+        def runs() -> list[Run]:
+            pid = ts.PID(10.0, 0.0, 1.0)
+            ctrl = [ts.TaskSpaceController(arm, pid.copy(), limits=limits) for _ in "ab"]
+            return [(ts.Plant(arm), c, target, None) for c in ctrl]  # type: ignore[misc]
+
+        return runs
+
+    serial, batch, _, _ = _both(make(False), 0.02)
+    _check(serial, batch)
+    assert batch.lockstep == [False, False]
+    assert all("mimic joints" in str(r) for r in batch.reasons)
+    # with the joint limits: whatever one run does (today the shaper's own ABA refuses
+    # mimic joints with a RuntimeError), the batch does the same, and does not crash
+    outcomes = []
+    for how in ("serial", "batch"):
+        runs = make(True)()
+        try:
+            if how == "serial":
+                plant, ctrl, path, q0 = runs[0]
+                got: object = ts.simulate(plant, ctrl, path, 0.02, 1e-3, q0, loop="python")
+            else:
+                got = ts.simulate_batch(*[[r[k] for r in runs] for k in range(3)], 0.02)[0]
+        except Exception as err:  # compared below, whatever it is
+            got = f"{type(err).__name__}: {str(err).splitlines()[0]}"
+        outcomes.append(got)
+    if isinstance(outcomes[0], str):
+        assert outcomes[1] == outcomes[0]
+    else:
+        _same(outcomes[0], outcomes[1])  # type: ignore[arg-type]
+
+
 def test_mixed_arms_run_as_separate_batches() -> None:
     def make() -> list[Run]:
         return [
