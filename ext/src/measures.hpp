@@ -7,7 +7,8 @@
 //                                                   0 when m > nv: rank J <= nv < m)
 //   condition      = sqrt(lambda_max / max(lambda_min, 0)) = sigma_max / sigma_min,
 //                    lambda the eigenvalues of J J^T (of J^T J when m > nv: its nonzero
-//                    part), infinity when not finite
+//                    part), infinity when not finite (a 2 x 2 one in closed form, to the
+//                    same accuracy ~eps lambda_max on lambda_min)
 //
 // One sample at a time, into preallocated per-sample arrays (no heap allocation per sample:
 // the Gram matrix is at most 6 x 6).
@@ -54,10 +55,27 @@ class Log {
       small_.noalias() = J_ * J_.transpose();
       manipulability_[k] = std::sqrt(std::max(lu_.compute(small_).determinant(), 0.0));
     }
-    eig_.compute(small_, Eigen::EigenvaluesOnly);
-    const auto& lam = eig_.eigenvalues();  // ascending, as numpy's eigvalsh
-    const double kappa = std::sqrt(lam[lam.size() - 1] / std::max(lam[0], 0.0));
+    double lam_min, lam_max;
+    if (small_.rows() == 2) {
+      two_by_two(small_(0, 0), small_(1, 1), small_(1, 0), lam_min, lam_max);
+    } else {
+      eig_.compute(small_, Eigen::EigenvaluesOnly);
+      const auto& lam = eig_.eigenvalues();  // ascending, as numpy's eigvalsh
+      lam_min = lam[0];
+      lam_max = lam[lam.size() - 1];
+    }
+    const double kappa = std::sqrt(lam_max / std::max(lam_min, 0.0));
     condition_[k] = std::isfinite(kappa) ? kappa : std::numeric_limits<double>::infinity();
+  }
+
+  // The eigenvalues of the symmetric [[a, b], [b, c]] in closed form, as accurate as an
+  // eigen-solver's: lambda_max = (a + c + sqrt((a - c)^2 + 4 b^2)) / 2 (no cancellation for
+  // a Gram matrix, a, c >= 0) and lambda_min = (a c - b^2) / lambda_max, whose error is
+  // ~eps lambda_max, as an iterative solver's.
+  static void two_by_two(double a, double c, double b, double& lam_min, double& lam_max) {
+    const double d = a - c;
+    lam_max = 0.5 * (a + c + std::sqrt(d * d + 4.0 * b * b));
+    lam_min = lam_max > 0.0 ? (a * c - b * b) / lam_max : 0.0;
   }
 
   const Eigen::VectorXd& det_j() const { return det_j_; }
