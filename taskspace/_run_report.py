@@ -118,8 +118,8 @@ CONDITION_TIE = 1e-9
 The condition number of a sample is computed (from the eigenvalues of J Jᵀ) only to a
 relative ``~ eps κ²``; samples equal up to that (a joint held by friction, an arm at rest)
 are one plateau, and :func:`condition_meta` times the maximum at the plateau's first
-sample, not at whichever sample the rounding favoured. ``1e-9`` is far above that rounding
-for any κ a controller can work with (κ ≲ 10³) and far below a physical change of κ."""
+sample, not at whichever sample the rounding favoured. ``1e-9`` is above that rounding
+for κ ≲ 10³ (eps κ² = 2e-10) and far below a physical change of κ between samples."""
 
 
 def condition_meta(condition: np.ndarray, dt: float) -> JsonDict:

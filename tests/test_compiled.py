@@ -91,8 +91,9 @@ def _same_condition(a: float | None, b: float | None) -> None:
     Both take κ = sqrt(λ_max/λ_min) from the eigenvalues of J Jᵀ (numpy's LAPACK in the
     Python loop, Eigen in C++). An eigen-solver gives λ_min only to an absolute ~eps λ_max
     (and forming J Jᵀ rounds as much), so two solvers agree on κ to a relative
-    ~eps κ²/2, not to eps: the tolerance is 1e-12 plus 16 eps κ² (κ = 10: 8e-13; the
-    bound holds for Gram matrices of up to 6 x 6 with room).
+    ~eps κ²/2, not to eps: the tolerance is 1e-12 plus 16 eps κ² (κ = 10: 3.6e-13 more,
+    κ = 10³: 3.6e-9; the bound holds for Gram matrices of up to 6 x 6 with room: the 2 x 2
+    closed form of ``ext/src/measures.hpp`` was seen within 1.1 eps κ² of LAPACK's).
     """
     if b is None or b == 1e300:  # no finite sample, or a singular J: the same verdict
         assert a == b
