@@ -93,8 +93,8 @@ class ArmKinematics(ArmBase):
         0 for a task with more rows than joints (rank J ≤ nv < m: det(J Jᵀ) = 0 exactly,
         where its LU would give a rounding-sized value).
         """
-        J = self.jacobian(q)
-        if J.shape[0] > J.shape[1]:
+        J = self.jacobian(q).reshape(self.task_dim, self.nv)  # Pinocchio gives 1 joint as (6,)
+        if self.task_dim > self.nv:
             return 0.0
         return math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))
 

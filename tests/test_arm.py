@@ -394,3 +394,22 @@ def test_task_rows_slice_the_frame_jacobian_once_for_every_layer(task, index, li
     np.testing.assert_array_equal(arm.jacobian(q), arm.frame_jacobian(q)[rows.index])
     with pytest.raises(ValueError):  # a shared value: nobody may edit it in place
         arm.task_rows[0] = 1
+
+
+def test_manipulability_of_a_one_joint_arm_and_of_more_task_rows_than_joints() -> None:
+    """sqrt(det(J Jᵀ)): |J| for one row on one joint; 0 (exactly) for more rows than joints."""
+    lock = {
+        "shoulder_lift_joint": -1.2,
+        "elbow_joint": 1.5,
+        "wrist_1_joint": -0.4,
+        "wrist_2_joint": -1.5708,
+        "wrist_3_joint": 0.0,
+    }
+    one = ts.Arm.from_example("ur5", task=[1], lock_joints=lock)
+    assert one.nv == 1
+    J = one.frame_jacobian([1.0]).reshape(6, 1)
+    assert one.manipulability([1.0]) == pytest.approx(abs(J[1, 0]), rel=1e-12)
+    assert abs(J[1, 0]) > 0.1
+    assert one.copy(task="position").manipulability([1.0]) == 0.0
+    five = ts.Arm.from_example("ur5", task="pose", lock_joints={"wrist_3_joint": 0.3})
+    assert five.manipulability(np.array([1.0, -1.2, 1.5, -0.4, -1.5708])) == 0.0
