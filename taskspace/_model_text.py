@@ -20,8 +20,12 @@ from __future__ import annotations
 
 import threading
 from collections import OrderedDict
+from collections.abc import Callable, Hashable
+from typing import Any, TypeVar
 
 import pinocchio as pin
+
+_T = TypeVar("_T")
 
 CACHE_SIZE = 32
 """Texts remembered (least recently used dropped first); ~30 kB each for a 7-joint arm."""
@@ -57,10 +61,47 @@ def model_text(model: pin.Model) -> str:
     return text
 
 
+_values: OrderedDict[tuple[Hashable, bytes], Any] = OrderedDict()
+
+
+def by_content(model: pin.Model, what: Hashable, compute: Callable[[], _T]) -> _T:
+    """``compute()``, a function of the model's content alone, remembered by that content.
+
+    The same argument as for :func:`model_text`: the key is the model's binary archive
+    (every field), with ``what`` naming the function (and any other input it reads). The
+    value is shared between calls: copy it before handing it out (:func:`fresh`).
+    """
+    key = binary_archive(model)
+    if key is None:
+        return compute()
+    with _lock:
+        if (what, key) in _values:
+            _values.move_to_end((what, key))
+            return _values[(what, key)]  # type: ignore[no-any-return]
+    value = compute()
+    with _lock:
+        _values[(what, key)] = value
+        while len(_values) > CACHE_SIZE:
+            _values.popitem(last=False)
+    return value
+
+
+def fresh(value: _T) -> _T:
+    """A copy of nested ``dict`` / ``list`` / ``tuple`` of scalars (JSON data), fast."""
+    if isinstance(value, dict):
+        return {k: fresh(v) for k, v in value.items()}  # type: ignore[return-value]
+    if isinstance(value, list):
+        return [fresh(v) for v in value]  # type: ignore[return-value]
+    if isinstance(value, tuple):
+        return tuple(fresh(v) for v in value)  # type: ignore[return-value]
+    return value
+
+
 def clear() -> None:
-    """Forget every remembered text (tests; the cache never needs it for correctness)."""
+    """Forget every remembered text and value (tests; never needed for correctness)."""
     with _lock:
         _texts.clear()
+        _values.clear()
 
 
-__all__ = ["CACHE_SIZE", "binary_archive", "clear", "model_text"]
+__all__ = ["CACHE_SIZE", "binary_archive", "by_content", "clear", "fresh", "model_text"]

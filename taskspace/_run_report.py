@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ._model_text import by_content, fresh
 from ._typing import JsonDict
 from .errors import LimitWarning, SimulationWarning
 from .joints import joint_layout
@@ -104,9 +105,11 @@ def run_meta(
         }
     elif failure is not None:
         stopped = {"time": float(failure[1]), "reason": "diverged", "message": failure[0][:500]}
+    limits = by_content(arm.model, ("limits", arm.nv), lambda: JointLimits.from_arm(arm).to_meta())
+    layout = by_content(arm.model, "joint_layout", lambda: joint_layout(arm.model))
     return {
-        "limits": JointLimits.from_arm(arm).to_meta(),
-        "joint_layout": joint_layout(arm.model),
+        "limits": fresh(limits),
+        "joint_layout": fresh(layout),
         "max_voltage": None if ma is None else [float(v) for v in ma.max_voltage],
         "stopped": stopped,
     }

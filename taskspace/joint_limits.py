@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, TypedDict, cast
 
 import numpy as np
+import pinocchio as pin
 from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
@@ -27,8 +28,7 @@ def dof_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
     or a joint without a usable range (lower ≥ upper, or not finite).
     """
     model = arm.model
-    same = list(model.idx_qs) == list(model.idx_vs) and list(model.nqs) == list(model.nvs)
-    if model.nq == model.nv == arm.nv and same:
+    if model.nq == model.nv == arm.nv and _same_layout(model):
         # every coordinate is its own DOF (no continuous or spherical joint): the loop below
         # on the whole vector at once (the same elementwise values)
         a, b = np.asarray(model.lowerPositionLimit), np.asarray(model.upperPositionLimit)
@@ -44,6 +44,13 @@ def dof_limits(arm: Arm) -> tuple[np.ndarray, np.ndarray]:
         lo[v_sl] = np.where(ok, a, -np.inf)
         hi[v_sl] = np.where(ok, b, np.inf)
     return lo, hi
+
+
+def _same_layout(model: pin.Model) -> bool:
+    """Does every joint have as many coordinates as DOFs, at the same indices?"""
+    return bool(
+        model.idx_qs.tolist() == model.idx_vs.tolist() and model.nqs.tolist() == model.nvs.tolist()
+    )
 
 
 def _positive_or_inf(values: ArrayLike, nv: int) -> np.ndarray:

@@ -24,8 +24,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+import pinocchio as pin
 
 from ._files import atomic_write
+from ._model_text import by_content, fresh
 from ._typing import JsonDict
 from .errors import FileFormatError
 
@@ -59,7 +61,24 @@ def arm_labels(arm: Arm) -> JsonDict:
     one's in m (m/s, N); a continuous or multi-coordinate joint (cos/sin, quaternions)
     has dimensionless coordinates ``name.0``, ``name.1``, …
     """
-    model = arm.model
+    coords, coord_units, joints, joint_units = fresh(
+        by_content(arm.model, "joint_labels", lambda: _joint_labels(arm.model))
+    )
+    rows = [int(r) for r in arm.task_rows]
+    return {
+        "labels": {
+            "q": coords,
+            "q_units": coord_units,
+            "v": joints,
+            "v_units": joint_units,
+            "task": [_TASK_ROWS[r][0] for r in rows],
+            "task_units": [_TASK_ROWS[r][1] for r in rows],
+        }
+    }
+
+
+def _joint_labels(model: pin.Model) -> tuple[list[str], list[str], list[str], list[str]]:
+    """Coordinate and DOF names and units of ``model`` (:func:`arm_labels`)."""
     coords: list[str] = []
     coord_units: list[str] = []
     joints: list[str] = []
@@ -79,17 +98,7 @@ def arm_labels(arm: Arm) -> JsonDict:
         else:
             joints += [f"{name}.{k}" for k in range(joint.nv)]
             joint_units += ["rad"] * joint.nv
-    rows = [int(r) for r in arm.task_rows]
-    return {
-        "labels": {
-            "q": coords,
-            "q_units": coord_units,
-            "v": joints,
-            "v_units": joint_units,
-            "task": [_TASK_ROWS[r][0] for r in rows],
-            "task_units": [_TASK_ROWS[r][1] for r in rows],
-        }
-    }
+    return coords, coord_units, joints, joint_units
 
 
 def _unit(kind: str, base: str) -> str:

@@ -106,3 +106,31 @@ def test_the_cache_is_bounded() -> None:
         model.armature = np.full(model.nv, 0.01 * k)
         assert _model_text.model_text(model) == model.saveToString()
     assert len(_model_text._texts) == _model_text.CACHE_SIZE
+
+
+def test_run_meta_and_labels_follow_a_mutation_and_are_fresh(panda: ts.Arm) -> None:
+    """The limits, joint layout and labels remembered by content: new after a change,
+    and a caller changing the returned meta changes nothing remembered."""
+    from taskspace._run_report import run_meta
+    from taskspace.joint_limits import JointLimits
+    from taskspace.joints import joint_layout
+    from taskspace.result_files import arm_labels
+
+    plant = ts.Plant(panda.copy())
+    arm = plant.arm
+    first, labels = run_meta(plant, None, None), arm_labels(arm)
+    first["limits"]["upper"][0] = 99.0
+    first["joint_layout"][0]["name"] = "changed by the caller"
+    labels["labels"]["q"][0] = "changed by the caller"
+    again = run_meta(plant, None, None)
+    assert again["limits"] == JointLimits.from_arm(arm).to_meta()
+    assert again["joint_layout"] == joint_layout(arm.model)
+    assert arm_labels(arm)["labels"]["q"][0] == arm.model.names[1]
+    upper = np.array(arm.model.upperPositionLimit)
+    upper[2] -= 0.25
+    arm.model.upperPositionLimit = upper
+    _joint_name(arm.model)
+    changed = run_meta(plant, None, None)
+    assert changed["limits"] == JointLimits.from_arm(arm).to_meta() != again["limits"]
+    assert changed["joint_layout"] == joint_layout(arm.model) != again["joint_layout"]
+    assert arm_labels(arm)["labels"]["q"][0] == arm.model.names[1] == "panda_joint1_renamed"
