@@ -196,14 +196,16 @@ class LockStep:
         self._true: list[_JacArgs] = []
         self._place: list[np.ndarray] = []
         self._model: list[_JacArgs] = []
+        own_data = not self.true_arms.has_frames  # the calls per run need a Data per run
         for i, (p, c) in enumerate(zip(plants, controllers, strict=True)):
             pa, ca, q_row = p.arm, c.arm, self.Q[i]
-            data = pa.model.createData()  # kept alive by self._true: _place views it
-            self._true.append((pa.model, data, q_row, pa.ee_id, _LWA))
-            # the frame Jacobian (LOCAL_WORLD_ALIGNED) places the frame as it goes:
-            # data.oMf[ee] = oMi[joint] * placement, updateFramePlacement's product. A
-            # view of its translation reads x(q) with no call per run.
-            self._place.append(data.oMf[pa.ee_id].translation)
+            if own_data:
+                data = pa.model.createData()  # kept alive by self._true: _place views it
+                self._true.append((pa.model, data, q_row, pa.ee_id, _LWA))
+                # the frame Jacobian (LOCAL_WORLD_ALIGNED) places the frame as it goes:
+                # data.oMf[ee] = oMi[joint] * placement, updateFramePlacement's product.
+                # A view of its translation reads x(q) with no call per run.
+                self._place.append(data.oMf[pa.ee_id].translation)
             self._model.append((ca.model, ca.data, q_row, ca.ee_id, _LWA))
         self._live_args()
         # x(q) and J(q) of every run in a few calls (arms side by side, StackedFrames),
@@ -217,8 +219,8 @@ class LockStep:
         """The Pinocchio argument lists of the live runs (rebuilt when a run stops)."""
         live = self.live
         self.rows = np.array(live, dtype=np.intp)
-        self.true_args = [self._true[i] for i in live]
-        self.place_views = [self._place[i] for i in live]
+        self.true_args = [self._true[i] for i in live] if self._true else []
+        self.place_views = [self._place[i] for i in live] if self._place else []
         self.model_args = [self._model[i] for i in live]
 
     def _rebind_logs(self) -> None:

@@ -39,6 +39,9 @@ _SCREEN = 1e-8  # relative margin of the batched limit screen (module docstring)
 
 
 def _stack(rows: Sequence[np.ndarray | float], nv: int) -> np.ndarray:
+    """The rows (each an (nv,) array or a scalar for every joint) as an (N, nv) array."""
+    if all(isinstance(r, np.ndarray) and r.shape == (nv,) for r in rows):
+        return np.array(rows, dtype=float)  # the common case, without a broadcast per row
     return np.array([np.broadcast_to(np.asarray(r, dtype=float), (nv,)) for r in rows])
 
 

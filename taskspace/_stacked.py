@@ -120,6 +120,48 @@ def _structure(big: pin.Model) -> tuple[object, ...]:
     return (tuple(j.shortname() for j in big.joints), tuple(big.parents), big.nframes)
 
 
+def _arm_structure(models: Sequence[pin.Model]) -> tuple[object, ...] | None:
+    """The tree of these arms if they share it and have only parameter-free joints, else None.
+
+    Two such stacks differ only in numbers (placements, inertias, armature, gravity,
+    frame placements), which :func:`_restacked` sets on a copy.
+    """
+    m0 = models[0]
+    names = tuple(m0.joints[j].shortname() for j in range(1, m0.njoints))
+    if not all(n.removeprefix("JointModel") in _AXES for n in names):
+        return None
+    parents = tuple(m0.parents)
+    for m in models[1:]:
+        if tuple(m.parents) != parents:
+            return None
+        if tuple(m.joints[j].shortname() for j in range(1, m.njoints)) != names:
+            return None
+    return (len(models), names, parents)
+
+
+def _restacked(
+    template: pin.Model, models: Sequence[pin.Model], frames: Sequence[int] | None
+) -> pin.Model:
+    """:func:`stack_models` of ``models`` from a stack of the same tree (its copy, renumbered).
+
+    Every number ABA and the kinematics read is set from ``models`` (joint placements,
+    inertias, armature, gravity, the frames' parent joints and placements).
+    """
+    big = template.copy()
+    big.gravity = models[0].gravity
+    nj = models[0].njoints - 1
+    for k, m in enumerate(models):
+        for j in range(1, m.njoints):
+            big.jointPlacements[k * nj + j] = m.jointPlacements[j]
+            big.inertias[k * nj + j] = m.inertias[j]
+        if frames is not None:
+            f = m.frames[frames[k]]
+            joint = 0 if f.parentJoint == 0 else k * nj + f.parentJoint
+            big.frames[k + 1] = pin.Frame(f"arm{k}/{f.name}", joint, f.placement, pin.OP_FRAME)
+    big.armature = np.concatenate([np.asarray(m.armature, dtype=float) for m in models])
+    return big
+
+
 class _Chunk(NamedTuple):
     model: pin.Model  # the stacked model of rows start … stop - 1
     data: pin.Data  # shared by the chunks of one structure
@@ -154,8 +196,16 @@ class StackedArms:
         datas: dict[tuple[object, ...], tuple[pin.Data, View, View]] = {}
         self.chunks: list[_Chunk] = []
         wanted = aba or axes is not None  # aba=False: only for the frames (if they apply)
+        built: dict[tuple[object, ...], pin.Model] = {}  # a stacked model per structure
         for start, stop in _chunks(models, per) if wanted else ():
-            big = stack_models(models[start:stop], None if fids is None else fids[start:stop])
+            arms, own = models[start:stop], None if fids is None else fids[start:stop]
+            shape = _arm_structure(arms)
+            if shape is not None and shape in built:  # the same tree: copy it, set the numbers
+                big = _restacked(built[shape], arms, own)
+            else:
+                big = stack_models(arms, own)
+                if shape is not None:
+                    built[shape] = big
             key = _structure(big)
             if key not in datas:
                 data = big.createData()

@@ -171,3 +171,36 @@ def test_lockstep_without_stacked_frames_takes_the_calls_per_run(
     assert [{k: v for k, v in r.items() if k not in drop} for r in per_run] == [
         {k: v for k, v in r.items() if k not in drop} for r in stacked
     ]
+
+
+def test_a_restacked_copy_equals_a_stack_built_joint_by_joint() -> None:
+    """Chunks after the first copy the first chunk's model and set every number."""
+    from taskspace._stacked import _arm_structure, _restacked
+
+    models = _two_link_models(6)
+    frames = [ts.Arm.two_link().ee_id] * 6
+    first, second = models[:3], models[3:]
+    second = [m.copy() for m in second]
+    for m in second:
+        m.gravity.linear = np.array([0.0, 0.0, -1.62])  # not the template's gravity
+    assert _arm_structure(first) == _arm_structure(second) is not None
+    copied = _restacked(stack_models(first, frames[:3]), second, frames[3:])
+    built = stack_models(second, frames[3:])
+    assert np.array_equal(copied.gravity.vector, built.gravity.vector)
+    assert np.array_equal(copied.armature, built.armature)
+    assert list(copied.parents) == list(built.parents)
+    for j in range(1, built.njoints):
+        assert copied.joints[j].shortname() == built.joints[j].shortname()
+        assert np.array_equal(
+            copied.jointPlacements[j].homogeneous, built.jointPlacements[j].homogeneous
+        )
+        assert np.array_equal(copied.inertias[j].matrix(), built.inertias[j].matrix())
+    assert copied.nframes == built.nframes
+    for f in range(1, built.nframes):
+        assert copied.frames[f].parentJoint == built.frames[f].parentJoint
+        assert np.array_equal(
+            copied.frames[f].placement.homogeneous, built.frames[f].placement.homogeneous
+        )
+    unaligned = pin.Model()
+    unaligned.addJoint(0, pin.JointModelRevoluteUnaligned(0.0, 0.6, 0.8), pin.SE3.Identity(), "u")
+    assert _arm_structure([unaligned]) is None  # a joint with parameters: built joint by joint
