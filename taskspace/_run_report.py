@@ -105,11 +105,16 @@ def run_meta(
         }
     elif failure is not None:
         stopped = {"time": float(failure[1]), "reason": "diverged", "message": failure[0][:500]}
-    limits = by_content(arm.model, ("limits", arm.nv), lambda: JointLimits.from_arm(arm).to_meta())
-    layout = by_content(arm.model, "joint_layout", lambda: joint_layout(arm.model))
+    limits, layout = fresh(  # one look-up: the model's binary archive is written once
+        by_content(
+            arm.model,
+            ("limits and layout", arm.nv),
+            lambda: (JointLimits.from_arm(arm).to_meta(), joint_layout(arm.model)),
+        )
+    )
     return {
-        "limits": fresh(limits),
-        "joint_layout": fresh(layout),
+        "limits": limits,
+        "joint_layout": layout,
         "max_voltage": None if ma is None else [float(v) for v in ma.max_voltage],
         "stopped": stopped,
     }
