@@ -14,6 +14,10 @@ bit, and the text (a function of those fields) is equal. A model changed in any 
 (a mass, a placement, a limit, a name, the armature) has other binary bytes: a new key.
 The cache is keyed by content, never by the model object, so mutating a model in place
 is safe. It holds the last :data:`CACHE_SIZE` texts.
+
+:func:`by_content` applies the same key to anything else computed from a model alone (a
+run's ``meta`` entries: the URDF limits, the joint layout, the joint labels), handed out
+as copies (:func:`fresh`) so that a caller changing its ``meta`` changes nothing kept here.
 """
 
 from __future__ import annotations
