@@ -72,6 +72,11 @@ class ArmBase:
         self.source_model = source_model
         self.package_dirs = list(package_dirs)
         self._nq, self._nv = model.nq, model.nv
+        # Pinocchio returns a one-column (nv = 1) frame Jacobian as a (6,) vector; indexing
+        # it with (rows, None) gives the (task_dim, 1) task Jacobian, as rows does for nv > 1
+        self.jacobian_index: slice | np.ndarray | tuple[slice | np.ndarray, None] = (
+            self.rows.index if model.nv != 1 else (self.rows.index, None)
+        )
 
     # --------------------------------------------------------------- properties
     @property

@@ -71,7 +71,8 @@ class ArmKinematics(ArmBase):
     def frame_jacobian(self, q: ArrayLike) -> np.ndarray:
         """The 6×nv frame Jacobian [J_v; J_ω] (eq. 2-3) in LOCAL_WORLD_ALIGNED."""
         q = self.check_q(q)
-        return pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)
+        return J.reshape(6, self._nv)  # Pinocchio gives a one-joint J as (6,)
 
     def jacobian(self, q: ArrayLike) -> np.ndarray:
         """The task Jacobian: task rows of :meth:`frame_jacobian`, shape (task_dim, nv).
@@ -79,13 +80,14 @@ class ArmKinematics(ArmBase):
         ẋ = J q̇ (eq. 8); for the two-link arm it is eq. (7).
         """
         q = self.check_q(q)
-        return pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[self.rows.index]
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)
+        return J[self.jacobian_index]  # (6,) for one joint: (rows, None) makes it m x 1
 
     def task_position_and_jacobian(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """x(q) and J(q) from one kinematic pass (the controllers' fast path)."""
         q = self.check_q(q)
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)[self.rows.index]
-        return self._task_coordinates(self.data.oMf[self.ee_id]), J
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.ee_id, _LWA)
+        return self._task_coordinates(self.data.oMf[self.ee_id]), J[self.jacobian_index]
 
     def manipulability(self, q: ArrayLike) -> float:
         """Yoshikawa's manipulability sqrt(det(J Jᵀ)); |det J| for a square J (eq. 13).
@@ -93,7 +95,7 @@ class ArmKinematics(ArmBase):
         0 for a task with more rows than joints (rank J ≤ nv < m: det(J Jᵀ) = 0 exactly,
         where its LU would give a rounding-sized value).
         """
-        J = self.jacobian(q).reshape(self.task_dim, self.nv)  # Pinocchio gives 1 joint as (6,)
+        J = self.jacobian(q)
         if self.task_dim > self.nv:
             return 0.0
         return math.sqrt(max(float(np.linalg.det(J @ J.T)), 0.0))

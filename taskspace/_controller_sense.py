@@ -36,7 +36,7 @@ class Sensing:
     _x_shape: tuple[int]
     _q_shape: tuple[int]
     _v_shape: tuple[int]
-    _rows: slice | NDArray[np.intp]
+    _rows: slice | NDArray[np.intp] | tuple[slice | NDArray[np.intp], None]
     _saturated: bool
     _ratio: float
     _deficit: NDArray[np.float64] | None

@@ -61,6 +61,7 @@ class BatchController:
         m, nv = arm.task_dim, arm.nv
         self.dt, self.nv = dt, nv
         self.rows = arm.rows.index
+        self.jacobian_rows = arm.jacobian_index  # of Pinocchio's J, (6,) for one joint
         self.kin = [(c.arm.model, c.arm.data, c.arm.ee_id) for c in self.ctrls]
         self.state = np.zeros((n, 3, m))  # per run: the PID's rows [e; ė; ∫e]
         self.E, self.Ed, self.I = self.state[:, 0], self.state[:, 1], self.state[:, 2]
@@ -158,7 +159,7 @@ class BatchController:
 
     def _jacobians(self, live: Sequence[int], Q: np.ndarray, X: np.ndarray) -> None:
         """Model J(q) per run; a camera dropout (NaN in x) uses the model FK for x and J."""
-        J, rows, kin, jac = self.J, self.rows, self.kin, pin.computeFrameJacobian
+        J, rows, kin, jac = self.J, self.jacobian_rows, self.kin, pin.computeFrameJacobian
         for i in live:
             model, data, ee = kin[i]
             J[i] = jac(model, data, Q[i], ee, _LWA)[rows]

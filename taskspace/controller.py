@@ -176,7 +176,7 @@ class TaskSpaceController(Sensing, Drive, Controller):
         self._Jv = np.zeros(arm.task_dim)
         self._x_shape = (arm.task_dim,)
         self._q_shape, self._v_shape = (arm.nq,), (arm.nv,)
-        self._rows = arm.rows.index
+        self._rows = arm.jacobian_index
         self.pid.reset(arm.task_dim)
 
     def _clear(self) -> None:

@@ -80,7 +80,7 @@ def joint_axes(
     n = model.njoints - 1
     pin.computeJointJacobians(model, data, pin.neutral(model))
     pin.updateFramePlacements(model, data)
-    J = pin.getJointJacobian(model, data, n, pin.WORLD)
+    J = pin.getJointJacobian(model, data, n, pin.WORLD).reshape(6, model.nv)  # (6,) if nv = 1
     points, axes = [], []
     for j in range(1, n + 1):
         col = J[:, model.joints[j].idx_v]

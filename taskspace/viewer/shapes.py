@@ -133,7 +133,8 @@ def camera_position(model: pin.Model, ee_id: int, data: pin.Data) -> np.ndarray:
     the sum of link lengths.
     """
     pin.computeJointJacobians(model, data, pin.neutral(model))
-    axes = [a / np.linalg.norm(a) for a in data.J[3:].T if np.linalg.norm(a) > 1e-9]
+    J = data.J.reshape(6, model.nv)  # Pinocchio gives a one-joint J as (6,)
+    axes = [a / np.linalg.norm(a) for a in J[3:].T if np.linalg.norm(a) > 1e-9]
     if axes and all(abs(float(a @ axes[0])) > 1.0 - 1e-6 for a in axes):
         axis = axes[0] if axes[0][2] >= 0 else -axes[0]
         tilt = np.array([0.0, -1.0, 0.0]) if abs(axis[2]) > 0.9 else np.array([0.0, 0.0, 1.0])

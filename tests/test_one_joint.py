@@ -1,0 +1,197 @@
+"""Arms with one joint (nv = 1): a pendulum, end to end, checked against its physics.
+
+Pinocchio hands the one-column frame Jacobian of a one-joint model back as a (6,)
+vector; every consumer must still see ``J`` as (task_dim, 1). The pendulum: a revolute
+joint about y, a 1 kg link whose centre of mass is l_c = 0.25 m below the joint
+(I_yy = 0.01 kg·m² about it) and a tip frame l = 0.5 m below the joint, so
+
+    p_tip(q) = (−l sin q, 0, −l cos q),   g(q) = m g l_c sin q,   M = I_yy + m l_c².
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import taskspace as ts
+from taskspace.viewer.shapes import camera_position
+from tests.test_compiled import (  # noqa: F401  (_current_reference: the autouse fixture)
+    _assert_equal,
+    _close,
+    _current_reference,
+    needs_ext,
+)
+
+L, LC, MASS, IYY, G = 0.5, 0.25, 1.0, 0.01, 9.81
+URDF = f"""<robot name="pendulum">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0 0 -{LC}"/><mass value="{MASS}"/>
+    <inertia ixx="{IYY}" iyy="{IYY}" izz="{IYY}" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="50" velocity="5"/></joint>
+  <joint name="f" type="fixed"><parent link="l1"/><child link="tip"/>
+    <origin xyz="0 0 -{L}"/></joint>
+</robot>
+"""
+MAPPINGS = ("inverse", "pinv", "dls", "transpose", "osc")
+Q_TARGET = 0.4  # rad: the x row's target is x(0.4) = −l sin 0.4
+Q0 = np.array([0.1])
+
+
+@pytest.fixture(scope="module")
+def urdf(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("pendulum") / "pendulum.urdf"
+    path.write_text(URDF)
+    return path
+
+
+def _arm(urdf: Path, task: Any = (0,)) -> ts.Arm:
+    return ts.Arm.from_urdf(str(urdf), ee="tip", task=task if isinstance(task, str) else list(task))
+
+
+def _tip(q: float) -> np.ndarray:
+    return np.array([-L * np.sin(q), 0.0, -L * np.cos(q)])
+
+
+def test_shapes_of_a_one_joint_arm(urdf: Path) -> None:
+    arm = _arm(urdf)
+    q = np.array([0.3])
+    assert (arm.nq, arm.nv, arm.task_dim) == (1, 1, 1)
+    assert arm.frame_jacobian(q).shape == (6, 1)
+    assert arm.jacobian(q).shape == (1, 1)
+    x, J = arm.task_position_and_jacobian(q)
+    assert x.shape == (1,) and J.shape == (1, 1)
+    assert arm.mass_matrix(q).shape == (1, 1) and arm.gravity(q).shape == (1,)
+
+
+@pytest.mark.parametrize("q", [-1.2, 0.0, 0.3, 2.0])
+def test_pendulum_dynamics_and_kinematics(urdf: Path, q: float) -> None:
+    """x(q), g(q) = m g l_c sin q and M = I_yy + m l_c² in closed form."""
+    arm = _arm(urdf, "position")
+    qv = np.array([q])
+    np.testing.assert_allclose(arm.task_position(qv), _tip(q), atol=1e-15)
+    np.testing.assert_allclose(arm.gravity(qv), [MASS * G * LC * np.sin(q)], rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(arm.mass_matrix(qv), [[IYY + MASS * LC**2]], rtol=1e-12)
+    np.testing.assert_allclose(arm.manipulability(qv), 0.0)  # 3 rows, 1 joint
+
+
+@pytest.mark.parametrize("task", [(0,), (0, 2), "position", (0, 1, 2, 3, 4, 5)])
+def test_jacobian_is_the_derivative_of_x(urdf: Path, task: Any) -> None:
+    """J against a central difference of x(q) (the angular row ω_y = 1 for the pose)."""
+    arm = _arm(urdf, task)
+    h = 1e-6
+    for q in (-0.7, 0.2, 1.4):
+        J = arm.jacobian([q])
+        fd = arm.task_difference(arm.task_position([q + h]), arm.task_position([q - h])) / (2 * h)
+        assert J.shape == (arm.task_dim, 1)
+        np.testing.assert_allclose(J[:, 0], fd, atol=1e-9)
+        np.testing.assert_allclose(
+            arm.frame_jacobian([q])[:, 0], [-L * np.cos(q), 0, L * np.sin(q), 0, 1, 0], atol=1e-15
+        )
+
+
+def _run(urdf: Path, mapping: str, loop: str, task: Any = (0,), duration: float = 2.0) -> Any:
+    arm = _arm(urdf, task)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ts.ControlWarning)  # the wide task's warning
+        pid = ts.gains.suggest(arm, mapping, dt=1e-3)
+        ctrl = ts.TaskSpaceController(arm, pid, mapping=mapping)
+    target = arm.task_position([Q_TARGET])
+    res = ts.simulate(ts.Plant(arm), ctrl, target, duration=duration, dt=1e-3, q0=Q0, loop=loop)
+    return res, ctrl
+
+
+@pytest.mark.parametrize("mapping", MAPPINGS)
+def test_position_task_converges_with_every_mapping(urdf: Path, mapping: str) -> None:
+    res, _ = _run(urdf, mapping, "python")
+    assert res.status == "ok"
+    assert abs(res.error[0, 0]) == pytest.approx(L * (np.sin(Q_TARGET) - np.sin(0.1)))
+    assert abs(res.error[-1, 0]) < 2e-3  # from 0.145 m
+    assert abs(res.q[-1, 0] - Q_TARGET) < 5e-3
+
+
+@needs_ext
+@pytest.mark.parametrize("mapping", MAPPINGS)
+def test_compiled_loop_equals_python_loop(urdf: Path, mapping: str) -> None:
+    (fast, cf), (slow, cs) = (
+        _run(urdf, mapping, "compiled", duration=0.5),
+        _run(urdf, mapping, "python", duration=0.5),
+    )
+    _assert_equal(fast, slow)
+    for name in ("error", "error_rate", "integral"):
+        _close(name, getattr(cf.pid, name), getattr(cs.pid, name))
+
+
+@needs_ext
+def test_auto_takes_the_compiled_loop(urdf: Path) -> None:
+    res, _ = _run(urdf, "dls", "auto", duration=0.05)
+    assert res.meta["loop"] == {"kind": "compiled", "reason": "the built-in controller and plant"}
+
+
+def test_inverse_refuses_more_rows_than_joints(urdf: Path) -> None:
+    """x and z of the pendulum: J is 2×1; J⁻¹ says which mappings to use instead."""
+    arm = _arm(urdf, (0, 2))
+    assert arm.jacobian([0.3]).shape == (2, 1)
+    with pytest.raises(ts.MappingError, match=r"2x1.*'pinv', 'dls' or 'transpose'"):
+        ts.TaskSpaceController(arm, ts.PID(kp=10, ki=0, kd=1), mapping="inverse")
+    with pytest.raises(ts.MappingError, match="pinv"):
+        ts.gains.suggest(arm, "inverse", dt=1e-3)
+
+
+@pytest.mark.parametrize("mapping", ["pinv", "dls", "transpose", "osc"])
+@pytest.mark.parametrize("loop", ["python", pytest.param("compiled", marks=needs_ext)])
+def test_more_rows_than_joints_converges(urdf: Path, mapping: str, loop: str) -> None:
+    """A reachable target of x and z: the one controllable direction takes q to it."""
+    res, _ = _run(urdf, mapping, loop, task=(0, 2))
+    assert res.meta["loop"]["kind"] == loop
+    assert abs(res.q[-1, 0] - Q_TARGET) < 1e-2
+    assert np.abs(res.error[-1]).max() < 5e-3
+
+
+def test_lockstep_batch_equals_python_loop(urdf: Path) -> None:
+    """The lock-step batch (with encoders: the model J per run) on the 2×1 "xy" task."""
+    arm = _arm(urdf, "xy")
+    maps = ("dls", "transpose", "pinv")
+    target = arm.task_position([Q_TARGET])
+
+    def make(m: str) -> Any:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ts.ControlWarning)
+            return ts.TaskSpaceController(arm, ts.PID(kp=50, ki=10, kd=5), mapping=m)
+
+    for sensors in (None, lambda: ts.Sensors(encoder_resolution=1e-4)):
+        batch = ts.simulate_batch(
+            [ts.Plant(arm) for _ in maps],
+            [make(m) for m in maps],
+            [target] * len(maps),
+            duration=0.3,
+            q0=[Q0] * len(maps),
+            sensors=None if sensors is None else [sensors() for _ in maps],
+        )
+        for m, res in zip(maps, batch, strict=True):
+            assert res.meta["loop"]["kind"] == "lockstep", res.meta["loop"]
+            one = ts.simulate(
+                ts.Plant(arm),
+                make(m),
+                target,
+                duration=0.3,
+                q0=Q0,
+                loop="python",
+                sensors=None if sensors is None else sensors(),
+            )
+            np.testing.assert_array_equal(res.q, one.q)
+            np.testing.assert_array_equal(res.torque, one.torque)
+
+
+def test_dh_table_and_camera_of_a_pendulum(urdf: Path) -> None:
+    arm = ts.Arm.from_urdf(str(urdf), "tip", "position")
+    copy = ts.DH.from_arm(arm).to_arm()
+    for q in (-0.5, 0.3):
+        np.testing.assert_allclose(copy.task_position([q]), _tip(q), atol=1e-12)
+    eye = camera_position(arm.model, arm.ee_id, arm.model.createData())
+    assert abs(eye[1]) > 3 * abs(eye[0])  # seen along its joint axis, y
