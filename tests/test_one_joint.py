@@ -195,3 +195,99 @@ def test_dh_table_and_camera_of_a_pendulum(urdf: Path) -> None:
         np.testing.assert_allclose(copy.task_position([q]), _tip(q), atol=1e-12)
     eye = camera_position(arm.model, arm.ee_id, arm.model.createData())
     assert abs(eye[1]) > 3 * abs(eye[0])  # seen along its joint axis, y
+
+
+def _variant(urdf: Path, old: str, new: str, name: str) -> ts.Arm:
+    """The pendulum with ``old`` replaced by ``new`` in its URDF."""
+    assert old in URDF
+    path = urdf.with_name(f"pendulum_{name}.urdf")
+    path.write_text(URDF.replace(old, new))
+    return _arm(path)
+
+
+def _case(urdf: Path, case: str) -> tuple[ts.Plant, ts.TaskSpaceController, Any, dict[str, Any]]:
+    """One-joint runs that exercise the plant's stops, the limits, motors and sensors."""
+    kw: dict[str, Any] = {}
+    limits: Any = True
+    motors = None
+    mapping = "dls"
+    if case in ("stop", "limits"):  # the target q = 0.6 lies beyond the stop at 0.3 rad
+        arm = _variant(urdf, 'lower="-3" upper="3"', 'lower="-0.3" upper="0.3"', "tight")
+        limits = case == "limits"
+    elif case == "saturated":  # 1 N·m and 0.5 rad/s
+        arm = _variant(urdf, 'effort="50" velocity="5"', 'effort="1" velocity="0.5"', "weak")
+        mapping = "transpose"
+    elif case == "prismatic":  # x = q: J = [[1]], no gravity along x
+        arm = _variant(
+            urdf,
+            'type="revolute"><parent link="base"/><child link="l1"/>\n    <axis xyz="0 1 0"/>',
+            'type="prismatic"><parent link="base"/><child link="l1"/>\n    <axis xyz="1 0 0"/>',
+            "slider",
+        )
+        mapping = "inverse"
+    else:
+        arm = _arm(urdf)
+    if case == "motors":
+        motors = [ts.DCMotor.paper_default()]
+    if case == "sensors":
+        kw["sensors"] = ts.Sensors(
+            camera_noise=1e-3, camera_dropout=0.2, encoder_resolution=1e-4, seed=3
+        )
+    target = np.array([0.05]) if case == "prismatic" else arm.task_position([0.6])
+    ctrl = ts.TaskSpaceController(
+        arm, ts.PID(kp=200, ki=10, kd=20), mapping=mapping, limits=limits, motors=motors
+    )
+    return ts.Plant(arm, motors=motors), ctrl, target, kw
+
+
+CASES = ("stop", "limits", "saturated", "motors", "sensors", "prismatic")
+
+
+@needs_ext
+@pytest.mark.parametrize("case", CASES)
+def test_compiled_loop_equals_python_loop_on_limits_motors_sensors(urdf: Path, case: str) -> None:
+    runs = []
+    for loop in ("compiled", "python"):
+        plant, ctrl, target, kw = _case(urdf, case)
+        runs.append(ts.simulate(plant, ctrl, target, duration=0.5, q0=[0.0], loop=loop, **kw))
+    fast, slow = runs
+    _assert_equal(fast, slow)
+    if case == "stop":  # held at the stop, at rest (a velocity-level stop: q ends just past it)
+        assert slow.q[-1, 0] == pytest.approx(0.3, abs=1e-4) and slow.v[-1, 0] == 0.0
+    if case == "limits":  # the controller's limits keep q inside [−0.3, 0.3]
+        assert slow.q[:, 0].max() <= 0.3 + 1e-9
+        assert np.any(slow.limit_activity != 0)
+    if case == "saturated":
+        assert np.abs(slow.torque).max() <= 1.0 + 1e-12
+    if case == "prismatic":  # a 1 kg slider under x = q: reaches the target
+        assert slow.q[-1, 0] == pytest.approx(0.05, abs=2e-3)
+
+
+def test_continuous_joint_takes_the_python_loop(urdf: Path) -> None:
+    """nq = 2, nv = 1 (cos q, sin q): J is 1×1; the compiled loop says why it is not used."""
+    arm = _variant(urdf, 'type="revolute"', 'type="continuous"', "continuous")
+    assert (arm.nq, arm.nv) == (2, 1)
+    assert arm.jacobian(np.array([np.cos(0.3), np.sin(0.3)])).shape == (1, 1)
+    pid = ts.gains.suggest(arm, "dls", dt=1e-3)
+    ctrl = ts.TaskSpaceController(arm, pid, mapping="dls")
+    target = np.array([-L * np.sin(Q_TARGET)])
+    res = ts.simulate(ts.Plant(arm), ctrl, target, duration=2.0)
+    assert res.meta["loop"]["kind"] == "python"
+    assert "other than revolute/prismatic" in res.meta["loop"]["reason"]
+    assert abs(np.arctan2(res.q[-1, 1], res.q[-1, 0]) - Q_TARGET) < 5e-3
+
+
+def test_identification_of_a_pendulum(urdf: Path) -> None:
+    """Link parameters from (q, x) samples; the one-link planar chain in closed form."""
+    nominal = _arm(urdf, "position")
+    true = nominal.with_link_errors([1.03], std=(0.005, 0.01), seed=4)
+    q = np.linspace(-1.0, 1.0, 15)[:, None]
+    x = np.array([true.task_position(qi) for qi in q])
+    fit = ts.identify.kinematics(nominal, q, x)
+    np.testing.assert_allclose([fit.arm.task_position(qi) for qi in q], x, atol=1e-12)
+    planar = np.c_[0.7 * np.cos(q[:, 0]), 0.7 * np.sin(q[:, 0])]
+    assert ts.identify.link_lengths(q, planar).parameters == pytest.approx([0.7], rel=1e-12)
+    online = ts.identify.OnlineLinkLengths(forgetting=0.999, n_links=1)
+    for qi, xi in zip(q, planar, strict=True):
+        online.update(qi, xi)
+    assert online.parameters == pytest.approx([0.7], rel=1e-3)
