@@ -58,6 +58,7 @@ import numpy as np
 
 from . import _compiled_sense as sensing
 from ._compiled_config import MAPPINGS, controller_config, plant_config
+from ._controller_setup import same_kinematics
 from ._loop_fingerprint import reference_fingerprint
 from ._reference_sampling import sample_run
 from .controller import TaskSpaceController
@@ -235,11 +236,23 @@ def _run_compiled(
 
 
 def _sample(run: _Run, n_steps: int) -> dict[str, Any]:
-    """The references at ``t_k = k dt``, as ``simulate._References.fill`` samples them."""
+    """The references at ``t_k = k dt`` (as ``simulate._References.fill`` samples them), the
+    task rows, and whether the controller takes the loop's Jacobian pass over the true arm."""
     m, n, dt = run.plant.arm.task_dim, n_steps + 1, run.dt
     x, xd, xdd = sample_run(run.traj, n, dt, m, _BLOCK)
     rows = np.asarray(run.plant.arm.task_rows, dtype=np.int32)
-    return {"n_steps": n_steps, "dt": dt, "x_des": x, "xd_des": xd, "xdd_des": xdd, "rows": rows}
+    ctrl = run.controller
+    assert isinstance(ctrl, TaskSpaceController)  # why_not_compiled checked its exact type
+    return {
+        "n_steps": n_steps,
+        "dt": dt,
+        "x_des": x,
+        "xd_des": xd,
+        "xdd_des": xdd,
+        "rows": rows,
+        # the model arm has the true arm's kinematics: one Jacobian pass per period
+        "shared_kinematics": same_kinematics(ctrl.arm, run.plant.arm),
+    }
 
 
 def _fill_log(run: _Run, out: dict[str, Any], refs: dict[str, Any], n_steps: int) -> None:

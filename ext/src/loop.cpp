@@ -96,6 +96,14 @@ struct Controller {
   Vec deficit, d_tau, tau;
   Mat J;
   Eigen::Matrix<double, 6, Eigen::Dynamic> J6;
+  // The loop's measurement pass over the true arm, when the model arm has its kinematics
+  // (same_kinematics in Python): a step given exactly the true q takes its frame Jacobian
+  // and placement (the same numbers as a second pass) instead of a pass of its own.
+  const Eigen::Matrix<double, 6, Eigen::Dynamic>* shared_J6 = nullptr;
+  const Vec* shared_q = nullptr;
+  const pinocchio::SE3* shared_place = nullptr;
+  // work vectors of a period (sized once: no allocation per period)
+  Vec f, Jv, x_fk, bias, damp, wanted, current;
   Eigen::Matrix<int8_t, Eigen::Dynamic, 1> codes;
 
   void load(const nb::dict& c) {
@@ -154,12 +162,15 @@ struct Controller {
     J6 = Eigen::Matrix<double, 6, Eigen::Dynamic>::Zero(6, nv);
     J = Mat::Zero(m, nv);
     codes = Eigen::Matrix<int8_t, Eigen::Dynamic, 1>::Zero(nv);
+    f = Jv = x_fk = Vec::Zero(m);
+    bias = damp = wanted = current = Vec::Zero(nv);
     osc.load(c, m, nv);
     posture.load(c, m, nv);
   }
 
-  // PID.update: backward-rectangle integral with anti-windup, v = kp e + kd edot + ki I.
-  Vec pid(double dt) {
+  // PID.update: backward-rectangle integral with anti-windup, v = kp e + kd edot + ki I
+  // (into out).
+  void pid(double dt, Vec& out) {
     if (saturated && anti_windup == kConditional) {
       for (int r = 0; r < m; ++r) {
         double step = e[r] * dt;
@@ -180,8 +191,8 @@ struct Controller {
       }
     }
     if (has_ilimit) integral = integral.cwiseMax(-ilimit).cwiseMin(ilimit);
-    return (kp.array() * e.array() + kd.array() * edot.array() + ki.array() * integral.array())
-        .matrix();
+    out = (kp.array() * e.array() + kd.array() * edot.array() + ki.array() * integral.array())
+              .matrix();
   }
 
   // The mapping u = T(J) f (mappings.py); a case the Python mapping would treat otherwise
@@ -328,25 +339,30 @@ struct Controller {
   // TaskSpaceController.step on the true task position x; false: hand over.
   bool step(const Vec& q, const Vec& v, const Vec& x, const Vec& xr, const Vec& xdr, double dt,
             Vec& u, std::string& why) {
-    ops::frame_jacobian(model, data, q, ee, pinocchio::LOCAL_WORLD_ALIGNED, J6);
-    for (int r = 0; r < m; ++r) J.row(r) = J6.row(rows[r]);
-    task.difference(xr, task.measured_or_model(x, data.oMf[ee]), e);  // a camera dropout: FK
-    edot = xdr - J * v;
-    Vec f = pid(dt);
+    const bool shared = shared_J6 != nullptr && &q == shared_q;
+    if (!shared) ops::frame_jacobian(model, data, q, ee, pinocchio::LOCAL_WORLD_ALIGNED, J6);
+    const auto& F = shared ? *shared_J6 : J6;
+    for (int r = 0; r < m; ++r) J.row(r) = F.row(rows[r]);
+    // a camera dropout: FK
+    task.difference(xr, task.measured_or_model(x, shared ? *shared_place : data.oMf[ee], x_fk),
+                    e);
+    Jv.noalias() = J * v;
+    edot = xdr - Jv;
+    pid(dt, f);
     if (osc.on) {
       if (!osc.torque(model, data, ee, rows, q, v, J, f, tau, why)) return false;
     } else if (!map(f, tau, why)) {
       return false;
     }
     if (posture.on && !posture.add(model, data, q, v, J, osc, tau, why)) return false;
-    Vec bias = Vec::Zero(nv);
+    bias.setZero();
     if (gravity) {
       const Vec& g = osc.has_g ? osc.g : ops::gravity(model, data, q);
       tau += g;
       bias = g;
     }
     if (damped) {
-      Vec damp = joint_damping.cwiseProduct(v);
+      damp = joint_damping.cwiseProduct(v);
       if (osc.on) osc.project(damp, J);
       tau -= damp;
       bias -= damp;
@@ -355,7 +371,7 @@ struct Controller {
     effort_ratio = 1.0;
     if (shaper) {
       if (!shape(q, v, tau, dt, why)) return false;
-      Vec wanted = tau;
+      wanted = tau;
       clip(tau, bias);
       if (effort_ratio < 1.0) {
         d_tau = tau - wanted;
@@ -376,7 +392,7 @@ struct Controller {
       return true;
     }
     // _voltage: i* = (tau + N^2 Bm qdot)/(N Km), u = R i* + Kb N qdot, clipped.
-    Vec current = ((tau + rf.cwiseProduct(v)).array() / tg.array()).matrix();
+    current = ((tau + rf.cwiseProduct(v)).array() / tg.array()).matrix();
     double r_lim = 1.0;
     if (current_limited) {
       bool over = false;
@@ -558,6 +574,11 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   bar.load(run_cfg);
   RowMat xms = RowMat::Zero(sens.on ? n : 0, m);
   measured.load(n, get<IVec>(run_cfg, "rows"), nv);
+  if (run_cfg.contains("shared_kinematics") && get<bool>(run_cfg, "shared_kinematics")) {
+    ctrl.shared_J6 = &J6;  // the pass below, over plant.q (an encoder reading is not it)
+    ctrl.shared_q = &plant.q;
+    ctrl.shared_place = &plant.data.oMf[plant.ee];
+  }
   std::string why;
   double t_stop = -1.0;
   int k = 0;

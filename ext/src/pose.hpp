@@ -45,12 +45,14 @@ class TaskRows {
   }
 
   // The measured x if its entries sum to a finite number (the dropout test of
-  // _controller_sense.Sensing._kinematics), else the model's x of the placement M.
-  Eigen::VectorXd measured_or_model(const Eigen::VectorXd& x, const pinocchio::SE3& M) const {
+  // _controller_sense.Sensing._kinematics), else the model's x of the placement M, written
+  // into fk (sized to the rows; no copy of x, no allocation per period).
+  const Eigen::VectorXd& measured_or_model(const Eigen::VectorXd& x, const pinocchio::SE3& M,
+                                           Eigen::VectorXd& fk) const {
     double sum = 0.0;
     for (int r = 0; r < x.size(); ++r) sum += x[r];
     if (std::isfinite(sum)) return x;
-    Eigen::VectorXd fk(rows_.size());
+    fk.resize(rows_.size());
     coordinates(M, fk);
     return fk;
   }
