@@ -291,3 +291,27 @@ def test_identification_of_a_pendulum(urdf: Path) -> None:
     for qi, xi in zip(q, planar, strict=True):
         online.update(qi, xi)
     assert online.parameters == pytest.approx([0.7], rel=1e-3)
+
+
+@pytest.mark.parametrize("loop", ["python", pytest.param("compiled", marks=needs_ext)])
+def test_free_swing_keeps_energy_and_period(urdf: Path, loop: str) -> None:
+    """No torque (zero gains, no gravity compensation): E = ½ M q̇² − m g l_c cos q is
+    constant and the period is T₀ (1 + θ₀²/16 + 11 θ₀⁴/3072), T₀ = 2π √(M / (m g l_c))."""
+    arm = _arm(urdf)
+    ctrl = ts.TaskSpaceController(
+        arm, ts.PID(kp=0, ki=0, kd=0), mapping="transpose", gravity=False, limits=False
+    )
+    theta0 = 0.05
+    res = ts.simulate(
+        ts.Plant(arm), ctrl, np.zeros(1), 2.5, q0=[theta0], loop=loop, integrator="rk4"
+    )
+    assert res.meta["loop"]["kind"] == loop
+    q, v, t = res.q[:, 0], res.v[:, 0], res.t
+    inertia = IYY + MASS * LC**2
+    energy = 0.5 * inertia * v**2 - MASS * G * LC * np.cos(q)
+    assert np.ptp(energy) < 1e-12
+    up = np.flatnonzero((q[:-1] < 0) & (q[1:] >= 0))  # upward zero crossings, interpolated
+    crossing = t[up] - q[up] * (t[up + 1] - t[up]) / (q[up + 1] - q[up])
+    t0 = 2 * np.pi * np.sqrt(inertia / (MASS * G * LC))
+    period = t0 * (1 + theta0**2 / 16 + 11 * theta0**4 / 3072)
+    np.testing.assert_allclose(np.diff(crossing), period, rtol=1e-6)
