@@ -315,3 +315,30 @@ def test_free_swing_keeps_energy_and_period(urdf: Path, loop: str) -> None:
     t0 = 2 * np.pi * np.sqrt(inertia / (MASS * G * LC))
     period = t0 * (1 + theta0**2 / 16 + 11 * theta0**4 / 3072)
     np.testing.assert_allclose(np.diff(crossing), period, rtol=1e-6)
+
+
+def test_own_loop_with_a_threaded_robot_equals_simulate(urdf: Path) -> None:
+    """ctrl.step in a loop of one's own (SimulatedRobot, Recorder), bit for bit simulate."""
+    from taskspace.plants import SimulatedRobot
+
+    arm = _arm(urdf, (0, 2))
+    pid, dt, n = ts.PID(kp=50.0, ki=10.0, kd=5.0), 1e-3, 200
+    target = arm.task_position([Q_TARGET])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ts.ControlWarning)
+        sim_ctrl = ts.TaskSpaceController(arm, pid, mapping="pinv")
+        ctrl = ts.TaskSpaceController(arm, pid, mapping="pinv")
+    sim = ts.simulate(ts.Plant(arm), sim_ctrl, target, n * dt, dt, q0=Q0, loop="python")
+    ctrl.reset(output="torque")
+    rec = ts.Recorder(arm, dt)
+    refs = ts.ReferenceStream(target, dt, n + 1)
+    with SimulatedRobot(ts.Plant(arm), dt, Q0) as robot:
+        for k in range(n + 1):
+            meas = robot.read()
+            u = ctrl.step(meas, refs[k], dt)
+            rec.record(meas, refs[k], u)
+            if k < n:
+                robot.write(u)
+    res = rec.result()
+    for name in ("q", "v", "x", "error", "torque", "manipulability"):
+        np.testing.assert_array_equal(getattr(res, name), getattr(sim, name), err_msg=name)
