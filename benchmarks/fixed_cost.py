@@ -7,14 +7,17 @@ alternate between them one by one (old, new, new, old, ...; ``--runs`` of each),
 see the same machine load; the table gives the median and the minimum wall and CPU time
 per run and the old/new ratios. The old tree is the package as it was at ``--ref``
 (``git archive``), or the ``taskspace/`` in the folder ``--old-tree``; both use the same
-``cases.py`` and the same installed extension. The loop's own cost grows with the
-duration and the rest does not: the 0.02 s run is nearly all fixed cost, and with
-``T₁ < T₂`` the fixed cost per run is also estimated as
-``t(T₁) − T₁ (t(T₂) − t(T₁)) / (T₂ − T₁)``. The old and new results are compared too
-(``same``: every array bit-identical and ``meta`` equal).
+``cases.py`` and the same installed extension, unless ``--old-ext`` / ``--new-ext`` name a
+folder holding another build of ``taskspace_loop`` (``/work/wt/NAME/.ext``, put first on
+that worker's path; the header names the module each worker loaded): then the compiled
+loops of two builds are compared. The loop's own cost grows with the duration and the rest
+does not: the 0.02 s run is nearly all fixed cost, and with ``T₁ < T₂`` the fixed cost per
+run is also estimated as ``t(T₁) − T₁ (t(T₂) − t(T₁)) / (T₂ − T₁)``. The old and new
+results are compared too (``same``: every array bit-identical and ``meta`` equal).
 
     python benchmarks/fixed_cost.py [--ref REV | --old-tree DIR] [--runs 9]
-        [--durations 0.02 1 4]
+        [--durations 0.02 1 4] [--cases panda ...] [--loops compiled]
+        [--old-ext DIR] [--new-ext DIR]
 """
 
 from __future__ import annotations
@@ -51,7 +54,8 @@ for line in sys.stdin:
         if isinstance(v, np.ndarray):
             digest.update(k.encode() + str(v.dtype).encode() + str(v.shape).encode() + v.tobytes())
     digest = digest.hexdigest()
-    print(json.dumps({"wall": w, "cpu": c, "digest": digest}), flush=True)
+    ext = getattr(sys.modules.get("taskspace_loop._loop"), "__file__", None)
+    print(json.dumps({"wall": w, "cpu": c, "digest": digest, "ext": ext}), flush=True)
 """
 CASES = ("two_link", "panda", "ur5_pose", "pmdc", "panda_osc")
 
@@ -69,8 +73,9 @@ def old_tree(ref: str) -> Path:
 class Worker:
     """A process importing ``tree``'s taskspace that runs one case per request."""
 
-    def __init__(self, tree: Path) -> None:
-        path = os.pathsep.join([str(tree), os.environ.get("PYTHONPATH", "")])
+    def __init__(self, tree: Path, ext: str | None = None) -> None:
+        first = [str(tree)] + ([str(Path(ext).resolve())] if ext else [])
+        path = os.pathsep.join([*first, os.environ.get("PYTHONPATH", "")])
         self.proc = subprocess.Popen(
             [sys.executable, "-c", WORKER, str(ROOT / "benchmarks"), str(tree.resolve())],
             env=dict(os.environ, PYTHONPATH=path),
@@ -104,16 +109,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=9)
     parser.add_argument("--durations", type=float, nargs="+", default=[0.02, 1.0, 4.0])
     parser.add_argument("--cases", nargs="+", default=list(CASES))
+    parser.add_argument("--loops", nargs="+", default=["python", "compiled"])
+    parser.add_argument("--old-ext", help="a folder holding the old build of taskspace_loop")
+    parser.add_argument("--new-ext", help="a folder holding the new build of taskspace_loop")
     args = parser.parse_args(argv)
     durations = sorted(args.durations)
     workers = {
-        "old": Worker(Path(args.old_tree) if args.old_tree else old_tree(args.ref)),
-        "new": Worker(ROOT),
+        "old": Worker(Path(args.old_tree) if args.old_tree else old_tree(args.ref), args.old_ext),
+        "new": Worker(ROOT, args.new_ext),
     }
     load = [os.getloadavg()[0]]
     rows = []
     for case in args.cases:
-        for loop in ("python", "compiled"):
+        for loop in args.loops:
             for w in workers.values():
                 w.run(case, loop, 0.1)  # imports, the first run's caches
             for duration in durations:
@@ -136,7 +144,12 @@ def _stat(runs: list[dict[str, float | str]], key: str) -> tuple[float, float]:
 
 def _print(args: argparse.Namespace, rows: list, load: list[float], durations: list[float]) -> None:
     loads = f"{min(load):.2f}-{max(load):.2f}"
-    print(f"old = {args.old_tree or args.ref}, new = working tree; load average (1 min) {loads}")
+    old, new = args.old_tree or args.ref, "working tree"
+    old += f" with {args.old_ext}" if args.old_ext else ""
+    new += f" with {args.new_ext}" if args.new_ext else ""
+    print(f"old = {old}, new = {new}; load average (1 min) {loads}")
+    for label in ("old", "new"):
+        print(f"{label} extension: {rows[-1][3][label][-1].get('ext')}")
     print(f"{args.runs} runs of each, alternating; ms per run: median (min)")
     print(
         f"{'case':10} {'loop':8} {'T [s]':>5} {'old wall':>15} {'new wall':>15} {'ratio':>5}"
@@ -160,7 +173,7 @@ def _print(args: argparse.Namespace, rows: list, load: list[float], durations: l
             f"{a:g} s and {b:g} s"
         )
         for case in args.cases:
-            for loop in ("python", "compiled"):
+            for loop in args.loops:
                 parts = []
                 for label in ("old", "new"):
                     t = {d: med[(label, case, loop, d)] for d in durations}

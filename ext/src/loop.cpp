@@ -33,6 +33,7 @@
 #include "pose.hpp"
 #include "posture.hpp"
 #include "measures.hpp"
+#include "model_cache.hpp"
 
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
@@ -107,7 +108,7 @@ struct Controller {
   Eigen::Matrix<int8_t, Eigen::Dynamic, 1> codes;
 
   void load(const nb::dict& c) {
-    ops::load_model(model, get<std::string>(c, "model"));
+    model_cache::load(model, get<std::string>(c, "model"));  // model_cache.hpp
     data = Data(model);
     ee = get<int>(c, "ee");
     rows = get<IVec>(c, "rows");
@@ -469,7 +470,7 @@ struct Plant {
   extras::PlantExtras extra;  // current limit, RK4 (plant_extras.hpp)
 
   void load(const nb::dict& c) {
-    ops::load_model(model, get<std::string>(c, "model"));
+    model_cache::load(model, get<std::string>(c, "model"));  // model_cache.hpp
     data = Data(model);
     ee = get<int>(c, "ee");
     nq = model.nq;
@@ -662,12 +663,25 @@ std::string roundtrip(const std::string& text) {
   return ops::save_model(model);
 }
 
+// The model cache's counters (model_cache.hpp), emptied afterwards if clear.
+nb::dict cache_stats(bool clear) {
+  const model_cache::Stats s = model_cache::cache().stats();
+  if (clear) model_cache::cache().clear();
+  nb::dict out;
+  out["hits"] = s.hits;
+  out["misses"] = s.misses;
+  out["size"] = s.size;
+  out["capacity"] = model_cache::kCapacity;
+  return out;
+}
+
 }  // namespace
 
 NB_MODULE(_loop, mod) {
   mod.doc() = "taskspace's compiled closed loop (see taskspace.compiled)";
   mod.def("run", &run, nb::arg("plant"), nb::arg("controller"), nb::arg("run"));
   mod.def("roundtrip", &roundtrip, nb::arg("text"));
+  mod.def("model_cache", &cache_stats, nb::arg("clear") = false);
   // 2: the plant config carries "rk4", "limited" and the motor arrays;
   // 3: the controller config carries "dls_rule", "dls_threshold" and "osc*"
   // 4: the plant config carries the friction, stop and RK4 settings
