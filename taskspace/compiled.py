@@ -82,7 +82,7 @@ BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
 _BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
-CHECKED = "1f786191119c7247"
+CHECKED = "654b6d3fd7b1d4ea"
 """Fingerprint (:func:`reference_fingerprint`) of the Python loop the C++ loop was checked
 against. When the Python code of the loop changes, the fingerprint changes and ``"auto"``
 takes the Python loop until ``tests/test_compiled.py`` has confirmed the equality again
@@ -141,10 +141,17 @@ def why_not_compiled(run: _Run, integrator: str) -> str:
 def _plant_reason(plant: Plant, stepper: Any) -> str:
     if type(stepper) is not Stepper or not hasattr(stepper, "_coef"):
         return "the plant's stepper is not the one the compiled loop reproduces"
+    mimics = [
+        str(stepper.model.names[k])
+        for k, j in enumerate(stepper.model.joints)
+        if j.shortname() == "JointModelMimic"
+    ]
+    if mimics:  # checked first: a mimic joint is not revolute/prismatic either
+        return (
+            f"the arm has mimic joints ({', '.join(mimics)}), which the compiled loop does not take"
+        )
     if not is_additive(stepper.model):
         return "the arm has joints other than revolute/prismatic (continuous, spherical, ...)"
-    if any(j.shortname() == "JointModelMimic" for j in stepper.model.joints):
-        return "the arm has mimic joints"
     if plant.physics.has_friction and stepper.integrator != "rk4":
         # the default scheme extrapolates the midpoint velocity with the sliding friction
         # of sign(q̇_n), and a joint the impulses stopped keeps a q̇_n of rounding size:

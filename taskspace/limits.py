@@ -26,7 +26,9 @@ into one that respects them, every control period, in three stages:
    ``POSITION_TIME_PERIODS · dt``: a joint approaches its limit no faster than
    exponentially and is pushed back from beyond it) and its acceleration is kept
    within ``(q̇^{min/max} − q̇) / T_v`` (``T_v = VELOCITY_PERIODS · dt``). The model's
-   forward dynamics gives the acceleration ``q̈₀ = FD(q, q̇, τ)``; where it leaves the
+   forward dynamics gives the acceleration ``q̈₀ = FD(q, q̇, τ)`` (the plant's:
+   :func:`~taskspace.joint_physics.dynamics_functions`, ABA, or ``M⁻¹(τ − C q̇ − g)`` for
+   an arm with mimic joints, which ABA does not take); where it leaves the
    window it is clipped and the torque recomputed by inverse dynamics,
    ``τ = RNEA(q, q̇, clip(q̈₀))`` (exact on the model: only the clipped joints'
    accelerations change). The task command itself is not rescaled: the joints that
@@ -52,6 +54,7 @@ from numpy.typing import NDArray
 
 from ._numerics import symmetric_from_upper
 from .joint_limits import JointLimits, LimitsMeta, dof_limits
+from .joint_physics import dynamics_functions
 
 if TYPE_CHECKING:
     from .arm import Arm
@@ -109,6 +112,7 @@ class LimitShaper:
         self.acted = False
         """True when :attr:`codes` has a bit set this step (a Python bool: no array test)."""
         self._data = arm.model.createData()
+        self._fd = dynamics_functions(arm.model)[0]  # the plant's FD: ABA, or M⁻¹ for mimics
         # the same bounds as Python floats for the per-step test (one float per DOF)
         self._q_list = self._q_all.tolist()
         self._vel_list = self._vel.tolist()
@@ -149,7 +153,7 @@ class LimitShaper:
                     break
         inv_tp = 1.0 / (POSITION_TIME_PERIODS * dt)
         t_v = VELOCITY_PERIODS * dt
-        a = pin.aba(self.arm.model, self._data, q, v, tau).tolist()
+        a = self._fd(self.arm.model, self._data, q, v, tau).tolist()
         vl, vel, lo, hi = v.tolist(), self._vel_list, self._lo_list, self._hi_list
         for i, th in enumerate(theta):
             reach = vl[i] + t_v * a[i]  # the speed the acceleration would reach in T_v

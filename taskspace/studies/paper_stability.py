@@ -33,6 +33,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..controller_base import Controller, Measurement
+from ..joint_physics import dynamics_functions
 from ..trajectories import Reference, two_link_ik
 
 if TYPE_CHECKING:
@@ -77,11 +78,12 @@ def plant_jacobians(
     m = plant.motor_arrays
     assert m is not None, "the paper's plant is voltage-driven"
     nv = plant.nv
+    fd = dynamics_functions(model)[0]  # the plant's: ABA, or M⁻¹(τ − C q̇ − g) for mimics
 
     def f(x: np.ndarray, volts: np.ndarray) -> np.ndarray:
         qq, vv, ii = x[:nv], x[nv : 2 * nv], x[2 * nv :]
         tau = m.torque_gain * ii - m.reflected_friction * vv
-        acc = pin.aba(model, data, qq, vv, tau)
+        acc = fd(model, data, qq, vv, tau)
         di = (volts - m.resistance * ii - m.back_emf_gain * vv) / m.inductance
         return np.concatenate([vv, acc, di])
 
