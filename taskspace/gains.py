@@ -25,7 +25,10 @@ all N·m/rad since ``u = k J⁻¹ e ≈ k δq``) each eigenvalue ``λ_i`` of ``A
 
 :func:`suggest` takes ``λ_hi`` = the largest eigenvalue and
 ``λ_lo = max(λ_min, λ_hi / spread)`` and places the *slowest* (most inert) mode with
-natural frequency ω (``bandwidth``) and damping ratio ζ of its PD part::
+natural frequency ω (``bandwidth``) and damping ratio ζ of its PD part. With more task rows
+than joints (m > nv, e.g. x and z of a pendulum) ``A`` has rank ≤ nv: its m − nv zero
+eigenvalues are directions the arm cannot move, not slow modes, so ``λ_min`` is the
+smallest of the nv largest::
 
     k_p = ω² / λ_lo,      k_d = 2 ζ ω / λ_lo,      k_i = ρ · λ_lo k_d k_p = 2 ρ ζ ω³ / λ_lo
 
@@ -142,12 +145,13 @@ def task_modes(
             continue
         hi, lo = [], []
         for b in blocks:
-            lam = np.linalg.eigvals(A[np.ix_(b, b)]).real
-            lam_hi = float(lam.max())
+            # descending; with more rows than joints only the nv largest are modes: rank A ≤ nv
+            lam = np.sort(np.linalg.eigvals(A[np.ix_(b, b)]).real)[::-1][: arm.nv]
+            lam_hi = float(lam[0])
             if not lam_hi > 0:
                 break
             hi.append(lam_hi)
-            lo.append(max(float(lam.min()), lam_hi / spread))
+            lo.append(max(float(lam[-1]), lam_hi / spread))
         else:
             highs.append(hi)
             lows.append(lo)

@@ -342,3 +342,23 @@ def test_own_loop_with_a_threaded_robot_equals_simulate(urdf: Path) -> None:
     res = rec.result()
     for name in ("q", "v", "x", "error", "torque", "manipulability"):
         np.testing.assert_array_equal(getattr(res, name), getattr(sim, name), err_msg=name)
+
+
+@pytest.mark.parametrize("task", [(0,), (0, 2), "position"])
+def test_suggested_gains_place_the_pendulum_mode(urdf: Path, task: Any) -> None:
+    """One joint, one mode: J⁺ gives u ≈ k δq, so k_p = M ω², k_d = 2 ζ ω M for every task;
+    with Jᵀ on x and z (|J|² = l² at every q) k_p = M ω² / l². A task with more rows than
+    joints has m − 1 zero eigenvalues of A = J M⁻¹ T(J) (directions the pendulum cannot
+    move): they are no slow mode and do not stiffen the gains."""
+    arm, w, zeta, inertia = _arm(urdf, task), 10.0, 0.7, IYY + MASS * LC**2
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ts.ControlWarning)  # the full bandwidth fits dt
+        pid = ts.gains.suggest(arm, "pinv", dt=1e-3)
+        assert pid.kp == pytest.approx(inertia * w * w, rel=1e-12)
+        assert pid.kd == pytest.approx(2 * zeta * w * inertia, rel=1e-12)
+        modes = ts.gains.task_modes(arm, "pinv")
+        assert modes.low == pytest.approx(modes.high, rel=1e-12)  # = 1 / M
+        assert modes.high == pytest.approx([1 / inertia], rel=1e-12)
+        if task != (0,):  # x and z rows: |J|² = l²
+            pid = ts.gains.suggest(arm, "transpose", dt=1e-3)
+            assert pid.kp == pytest.approx(inertia * w * w / L**2, rel=1e-12)
