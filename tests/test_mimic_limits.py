@@ -18,7 +18,7 @@ from test_mimic_and_names import MULTIPLIER, OFFSET, gripper_urdf, needs_mimic
 
 import taskspace as ts
 from taskspace.compiled import extension
-from taskspace.limits import POSITION, LimitShaper
+from taskspace.limits import EFFORT, POSITION, LimitShaper
 from taskspace.studies.paper_stability import plant_jacobians
 
 LEADER = (-0.1, 0.1)  # finger_left's URDF limits [m]
@@ -99,6 +99,19 @@ def test_limits_hold_the_mimic_gripper_when_the_reference_pushes_past_them(
     assert abs(abs(r.q[-1, 1]) - LEADER[1]) < 1e-4  # it rests on the limit it was pushed to
     codes = np.asarray(r.limit_activity).astype(int)
     assert (codes[:, 1] & POSITION).any()
+
+
+@needs_mimic
+def test_with_the_urdf_effort_the_heavy_leader_overshoots_while_effort_saturates() -> None:
+    """The counterpart of the test above at the URDF's 10 N: the brake asks for more than
+    the effort, the saturation (bit 1) wins while the leader runs past its limit, and it
+    is then held at the limit (docs/guide/limits.md)."""
+    r = _run(_arm(), [0.3, -0.25], 0.5, limits=True, stops=False)
+    codes = np.asarray(r.limit_activity).astype(int)[:, 1]
+    past = r.q[:, 1] < LEADER[0] - 1e-3
+    assert 0.01 < LEADER[0] - r.q[:, 1].min() < 0.03
+    assert (codes[past] & EFFORT).any() and (codes[past] & POSITION).any()
+    assert abs(r.q[-1, 1] - LEADER[0]) < 1e-4
 
 
 @needs_mimic
