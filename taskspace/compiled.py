@@ -47,6 +47,12 @@ compute (a near-singular J for J⁻¹, a non-finite acceleration in the limits' 
 diverging state, ...), it hands over: the whole run is redone by the Python loop, which
 also produces the error a diverging run raises.
 ``Result.meta["loop"]`` records which loop produced the result and why.
+
+Parsing a model's text is most of a compiled run's setup (~0.7 ms per model for the
+Panda), so the extension keeps the models parsed from the last 8 distinct texts
+(``ext/src/model_cache.hpp``: the whole text compared, the least recently used evicted);
+each run copies its model from there (~13 µs for the Panda) and builds its own
+``pin.Data``. A run from a cached model is bit for bit the run from a parsed one.
 """
 
 from __future__ import annotations
