@@ -72,9 +72,15 @@ def as_matrix(
     if arr.ndim == 1 and cols is not None and arr.shape[0] == cols:
         arr = arr.reshape(1, cols)
     if arr.ndim != 2:
+        hint = (
+            "; a single column (e.g. the Jacobian of a one-joint arm, which Pinocchio "
+            "returns 1-D) is shape (N, 1): reshape(-1, 1), or take Arm.jacobian(q)"
+            if arr.ndim == 1
+            else ""
+        )
         raise DimensionError(
             f"{name} must be 2-D of shape (N, {cols if cols is not None else 'n'}), "
-            f"got shape {arr.shape}"
+            f"got shape {arr.shape}{hint}"
         )
     if cols is not None and arr.shape[1] != cols:
         raise DimensionError(f"{name} must have {cols} columns, got shape {arr.shape}")

@@ -362,3 +362,19 @@ def test_suggested_gains_place_the_pendulum_mode(urdf: Path, task: Any) -> None:
         if task != (0,):  # x and z rows: |J|² = l²
             pid = ts.gains.suggest(arm, "transpose", dt=1e-3)
             assert pid.kp == pytest.approx(inertia * w * w / L**2, rel=1e-12)
+
+
+def test_a_one_dimensional_jacobian_is_refused_with_the_fix(urdf: Path) -> None:
+    """Pinocchio's (6,) one-joint J handed to a mapping: the error says how to shape it."""
+    import pinocchio as pin
+
+    arm = _arm(urdf, (0, 2))
+    raw = pin.computeFrameJacobian(arm.model, arm.data, Q0, arm.ee_id, pin.LOCAL_WORLD_ALIGNED)
+    assert raw.shape == (6,)  # what every consumer must not rely on
+    for mapping in (ts.PseudoInverse(), ts.Transpose(), ts.DampedLeastSquares(damping=0.01)):
+        with pytest.raises(ts.DimensionError, match=r"shape \(2,\).*reshape\(-1, 1\)"):
+            mapping(raw[[0, 2]], [1.0, 2.0])
+        tau = mapping(raw[[0, 2]].reshape(-1, 1), [1.0, 2.0])
+        np.testing.assert_allclose(
+            tau, mapping.task_to_joint(arm.jacobian(Q0), np.array([1.0, 2.0]))
+        )
