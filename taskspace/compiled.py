@@ -147,15 +147,9 @@ def why_not_compiled(run: _Run, integrator: str) -> str:
 def _plant_reason(plant: Plant, stepper: Any) -> str:
     if type(stepper) is not Stepper or not hasattr(stepper, "_coef"):
         return "the plant's stepper is not the one the compiled loop reproduces"
-    mimics = [
-        str(stepper.model.names[k])
-        for k, j in enumerate(stepper.model.joints)
-        if j.shortname() == "JointModelMimic"
-    ]
+    mimics = _mimic_joints(stepper.model)
     if mimics:  # checked first: a mimic joint is not revolute/prismatic either
-        return (
-            f"the arm has mimic joints ({', '.join(mimics)}), which the compiled loop does not take"
-        )
+        return f"the arm has mimic joints ({mimics}), which the compiled loop does not take"
     if not is_additive(stepper.model):
         return "the arm has joints other than revolute/prismatic (continuous, spherical, ...)"
     if plant.physics.has_friction and stepper.integrator != "rk4":
@@ -166,7 +160,22 @@ def _plant_reason(plant: Plant, stepper: Any) -> str:
     return ""
 
 
+def _mimic_joints(model: Any) -> str:
+    """The names of ``model``'s mimic joints, comma-separated (``""``: none)."""
+    return ", ".join(
+        str(model.names[k])
+        for k, j in enumerate(model.joints)
+        if j.shortname() == "JointModelMimic"
+    )
+
+
 def _controller_reason(ctrl: TaskSpaceController, plant: Plant) -> str:
+    mimics = _mimic_joints(ctrl.arm.model)
+    if mimics:  # a model arm other than the plant's (the plant's is checked before)
+        return (
+            f"the controller's model arm has mimic joints ({mimics}), which the compiled "
+            "loop does not take"
+        )
     mapping = ctrl.mapping
     if type(mapping) not in MAPPINGS:
         return f"mapping {mapping!r} (the compiled loop has J⁻¹, J⁺, DLS, Jᵀ and OSC)"

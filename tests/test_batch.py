@@ -314,8 +314,8 @@ def test_mimic_joints_are_simulated_on_their_own() -> None:
     _check(serial, batch)
     assert batch.lockstep == [False, False]
     assert all("mimic joints" in str(r) for r in batch.reasons)
-    # with the joint limits: whatever one run does (today the shaper's own ABA refuses
-    # mimic joints with a RuntimeError), the batch does the same, and does not crash
+    # with the joint limits (the shaper predicts with the plant's mimic dynamics): the
+    # batch's run is the serial one, and neither raises
     outcomes = []
     for how in ("serial", "batch"):
         runs = make(True)()
@@ -328,10 +328,8 @@ def test_mimic_joints_are_simulated_on_their_own() -> None:
         except Exception as err:  # compared below, whatever it is
             got = f"{type(err).__name__}: {str(err).splitlines()[0]}"
         outcomes.append(got)
-    if isinstance(outcomes[0], str):
-        assert outcomes[1] == outcomes[0]
-    else:
-        _same(outcomes[0], outcomes[1])  # type: ignore[arg-type]
+    assert not isinstance(outcomes[0], str) and not isinstance(outcomes[1], str), outcomes
+    _same(outcomes[0], outcomes[1])  # type: ignore[arg-type]
 
 
 def test_mixed_arms_run_as_separate_batches() -> None:

@@ -223,6 +223,34 @@ def test_the_loop_record_names_the_mimic_joints() -> None:
 
 
 @needs_mimic
+@pytest.mark.parametrize("mimic_in", ["controller", "plant"])
+def test_a_mimic_model_arm_on_a_plain_plant_runs_in_python(mimic_in: str) -> None:
+    """Model and true arm of the same layout, one with the mimic: the compiled loop (which
+    takes no mimic joints, and crashed on a controller's) leaves it to the Python loop,
+    whose result it is, with the reason."""
+    if extension()[0] is None:
+        pytest.skip("the compiled loop is not installed: the reason is its absence")
+    mimic = _arm()
+    plain = ts.Arm.from_urdf(gripper_urdf(""), ee="left", task=[0, 2], lock_joints=["finger_right"])
+    assert plain.joint_names == mimic.joint_names
+    model, true = (mimic, plain) if mimic_in == "controller" else (plain, mimic)
+    ref = ts.trajectories.Fixed(model.task_position(Q0) + 0.01)
+    runs = []
+    for loop in ("auto", "python"):
+        ctrl = ts.TaskSpaceController(model, ts.PID(100.0, 0.0, 10.0), "pinv")
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ts.LimitWarning)
+            runs.append(ts.simulate(ts.Plant(true), ctrl, ref, 0.02, 1e-3, q0=Q0, loop=loop))
+    owner = "the controller's model arm" if mimic_in == "controller" else "the arm"
+    assert runs[0].meta["loop"] == {
+        "kind": "python",
+        "reason": f"{owner} has mimic joints (finger_right), which the compiled loop does not take",
+    }
+    np.testing.assert_array_equal(runs[0].q, runs[1].q)
+    np.testing.assert_array_equal(runs[0].torque, runs[1].torque)
+
+
+@needs_mimic
 def test_the_frozen_pose_linearisation_takes_a_mimic_plant() -> None:
     """``∂q̈/∂i = M⁻¹ diag(N K_m)`` (the plant's mimic dynamics), no Pinocchio error."""
     arm = _arm()
