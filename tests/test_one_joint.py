@@ -303,18 +303,19 @@ def test_free_swing_keeps_energy_and_period(urdf: Path, loop: str) -> None:
     )
     theta0 = 0.05
     res = ts.simulate(
-        ts.Plant(arm), ctrl, np.zeros(1), 2.5, q0=[theta0], loop=loop, integrator="rk4"
+        ts.Plant(arm), ctrl, np.zeros(1), 2.0, 2e-3, q0=[theta0], loop=loop, integrator="rk4"
     )
     assert res.meta["loop"]["kind"] == loop
     q, v, t = res.q[:, 0], res.v[:, 0], res.t
     inertia = IYY + MASS * LC**2
     energy = 0.5 * inertia * v**2 - MASS * G * LC * np.cos(q)
     assert np.ptp(energy) < 1e-12
-    up = np.flatnonzero((q[:-1] < 0) & (q[1:] >= 0))  # upward zero crossings, interpolated
-    crossing = t[up] - q[up] * (t[up + 1] - t[up]) / (q[up + 1] - q[up])
+    k = np.flatnonzero(np.sign(q[:-1]) != np.sign(q[1:]))  # zero crossings, interpolated
+    crossing = t[k] - q[k] * (t[k + 1] - t[k]) / (q[k + 1] - q[k])
+    assert len(crossing) == 4  # at T/4, 3T/4, 5T/4, 7T/4
     t0 = 2 * np.pi * np.sqrt(inertia / (MASS * G * LC))
     period = t0 * (1 + theta0**2 / 16 + 11 * theta0**4 / 3072)
-    np.testing.assert_allclose(np.diff(crossing), period, rtol=1e-6)
+    np.testing.assert_allclose(np.diff(crossing), period / 2, rtol=1e-6)
 
 
 def test_own_loop_with_a_threaded_robot_equals_simulate(urdf: Path) -> None:
