@@ -269,3 +269,16 @@ def test_the_frozen_pose_linearisation_takes_a_mimic_plant() -> None:
     A, _ = plant_jacobians(plant, Q0, np.zeros(2))
     expected = np.linalg.solve(plant.arm.mass_matrix(Q0), np.diag(plant.motor_arrays.torque_gain))
     np.testing.assert_allclose(A[2:4, 4:6], expected, rtol=1e-6)
+
+
+def test_a_follower_whose_own_limits_its_leader_overruns_is_warned_about() -> None:
+    """finger_right's own ±0.15 m against ``−2 × [−0.1, 0.1] + 0.01 = [−0.19, 0.21]``: the
+    loader says that only the leader's limits apply; the URDF's own ±0.3 m holds it."""
+    narrow = gripper_urdf().replace('lower="-0.3" upper="0.3"', 'lower="-0.15" upper="0.15"')
+    with pytest.warns(
+        ts.UrdfWarning, match=r"over \[-0.19, 0.21\], beyond its own \[-0.15, 0.15\]"
+    ):
+        ts.Arm.from_urdf(narrow, ee="right")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ts.UrdfWarning)
+        ts.Arm.from_urdf(gripper_urdf(), ee="right")
