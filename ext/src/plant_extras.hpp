@@ -26,6 +26,11 @@ namespace extras {
 namespace nb = nanobind;
 using Vec = Eigen::VectorXd;
 
+// The physical and midpoint state of a period (Stepper._saved).
+struct Saved {
+  Vec q, v, i, qm, vm, tq, a;
+};
+
 // The plant's extra configuration (taskspace/compiled.py::_plant_config).
 struct PlantExtras {
   bool limited = false;  // Stepper._limited: a finite max_current on some motor
@@ -43,6 +48,7 @@ struct PlantExtras {
     pinocchio::Data data;
   };
   std::map<std::string, std::unique_ptr<Locked>> locked;  // locked_model's cache, by mask
+  Saved before;  // stop_period's state before its fast pass (reused: no allocation per period)
 
   void load(const nb::dict& c, bool motors) {
     limited = nb::cast<bool>(c["limited"]);
@@ -237,13 +243,14 @@ void rk4_period(P& p, const Vec& u) {
   }
 }
 
-// The physical and midpoint state of a period (Stepper._saved).
-struct Saved {
-  Vec q, v, i, qm, vm, tq, a;
-};
 template <class P>
 Saved save(const P& p) {
   return {p.q, p.v, p.i, p.qm, p.vm, p.tq, p.a};
+}
+// save into s (its vectors keep their storage: no allocation once sized)
+template <class P>
+void save_into(const P& p, Saved& s) {
+  s.q = p.q, s.v = p.v, s.i = p.i, s.qm = p.qm, s.vm = p.vm, s.tq = p.tq, s.a = p.a;
 }
 template <class P>
 void restore(P& p, const Saved& s) {
@@ -350,7 +357,8 @@ void stop_period(P& p, const Vec& u) {
     hooked_period(p, u);
     return;
   }
-  const Saved s = save(p);
+  Saved& s = x.before;
+  save_into(p, s);
   fast_period(p, u, p.model, p.data);
   bool crossed = false;
   for (int r = 0; r < p.stop_q.size(); ++r) {
