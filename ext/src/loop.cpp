@@ -580,6 +580,13 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
     ctrl.shared_q = &plant.q;
     ctrl.shared_place = &plant.data.oMf[plant.ee];
   }
+  // The logged error x_des (-) x of a task with orientation rows is the controller's error
+  // of the period when the controller sees the true x on the same rows (no sensors): the
+  // same kernel on the same numbers, kept per period instead of recomputed after the run.
+  const IVec run_rows = get<IVec>(run_cfg, "rows");
+  bool keep_errors = plant_rows.has_angular() && !sens.on && run_rows.size() == ctrl.rows.size() &&
+                     run_rows == ctrl.rows;
+  RowMat errors = RowMat::Zero(keep_errors ? n : 0, m);
   std::string why;
   double t_stop = -1.0;
   int k = 0;
@@ -605,6 +612,12 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
       break;
     }
     codes.row(k) = ctrl.codes.transpose();
+    if (keep_errors) {
+      double sum = 0.0;  // a non-finite x: the controller took its model's FK (recompute)
+      for (int r = 0; r < m; ++r) sum += x[r];
+      if (std::isfinite(sum)) errors.row(k) = ctrl.e.transpose();
+      else keep_errors = false;
+    }
     if (plant.motors) u = u.cwiseMax(-plant.vmax).cwiseMin(plant.vmax);
     us.row(k) = u.transpose();
     if (!std::isfinite(u.squaredNorm())) {
@@ -637,7 +650,7 @@ nb::dict run(const nb::dict& plant_cfg, const nb::dict& ctrl_cfg, const nb::dict
   out["condition"] = measured.condition();
   // the logged error x_des (-) x (a position-only task: x_des - x, computed in Python)
   if (plant_rows.has_angular() && t_stop < 0.0)
-    out["task_error"] = plant_rows.differences(X, xs, n);
+    out["task_error"] = keep_errors ? errors : plant_rows.differences(X, xs, n);
   out["u"] = us;
   out["codes"] = codes;
   out["error"] = ctrl.e;
