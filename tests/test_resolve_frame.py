@@ -42,3 +42,13 @@ def test_every_frame_name_resolves_as_the_scan_does(which: str) -> None:
     if which == "shared":
         assert model.frames[resolve_frame(model, "tip")].type == pin.BODY
         assert resolve_frame(model, "mark") == len(model.frames) - 1  # the last of them
+
+
+@pytest.mark.parametrize("ee", [5, 2.0, b"link2", ["link2"]])
+def test_an_end_effector_that_is_not_a_name_is_a_taskspace_error(ee: object) -> None:
+    """A frame index or bytes for ``ee``: the error says what ``ee`` must be and lists links."""
+    model = ts.Arm.two_link().model
+    with pytest.raises(ts.FrameNotFoundError, match="ee must be a frame name") as info:
+        ts.Arm(model, ee=ee)  # type: ignore[arg-type]
+    links = [f.name for f in model.frames if f.type == pin.BODY]
+    assert type(ee).__name__ in str(info.value) and links[-1] in str(info.value)

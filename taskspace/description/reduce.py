@@ -22,8 +22,16 @@ def resolve_frame(model: pin.Model, name: str | None) -> int:
 
     ``None`` picks the last link of the model (the deepest body frame). A name that is a
     link is looked up by Pinocchio (``getFrameId(name, BODY)``: the first BODY frame of
-    that name, as the scan below finds it); every other case scans the frames.
+    that name, as the scan below finds it); every other case scans the frames. A name that
+    is not a string (a frame index, say) is a :class:`~taskspace.errors.FrameNotFoundError`
+    that lists the links, not Boost's signature mismatch.
     """
+    if name is not None and not isinstance(name, str):
+        links = [f.name for f in model.frames if f.type == pin.BODY]
+        raise FrameNotFoundError(
+            f"ee must be a frame name (a str), not {type(name).__name__} "
+            f"{repr(name)[:40]}{suggest_names('', links, 'links')}"
+        )
     if name is not None and model.existFrame(name, pin.BODY):
         return int(model.getFrameId(name, pin.BODY))
     bodies = [i for i, f in enumerate(model.frames) if f.type == pin.BODY]
