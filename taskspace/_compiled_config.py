@@ -81,15 +81,24 @@ def plant_config(run: _Run) -> dict[str, Any]:
             tau_i=tau_i,
             tau_v=tau_v,
             tau_u=tau_u,
-            torque_gain=m.torque_gain,
-            reflected_friction=m.reflected_friction,
-            max_voltage=m.max_voltage,
-            max_current=m.max_current,
-            resistance=m.resistance,
             inductance=m.inductance,
-            back_emf_gain=m.back_emf_gain,
+            **_motor_numbers(m),
         )
     return cfg
+
+
+def _motor_numbers(motors: Any) -> dict[str, Any]:
+    """The per-joint motor constants both sides pass (the plant's true, the controller's
+    nominal motors): R [Ω], k_t [N·m/A], k_b [V·s/rad], reflected friction [N·m·s/rad],
+    voltage and current limits [V], [A]."""
+    return {
+        "resistance": motors.resistance,
+        "torque_gain": motors.torque_gain,
+        "back_emf_gain": motors.back_emf_gain,
+        "reflected_friction": motors.reflected_friction,
+        "max_voltage": motors.max_voltage,
+        "max_current": motors.max_current,
+    }
 
 
 def _posture_config(ctrl: TaskSpaceController) -> dict[str, Any] | None:
@@ -159,15 +168,7 @@ def controller_config(ctrl: TaskSpaceController) -> dict[str, Any]:
         )
     motors = ctrl._motor_arrays
     if motors is not None:
-        cfg.update(
-            resistance=motors.resistance,
-            torque_gain=motors.torque_gain,
-            back_emf_gain=motors.back_emf_gain,
-            reflected_friction=motors.reflected_friction,
-            max_voltage=motors.max_voltage,
-            max_current=motors.max_current,
-            current_limited=bool(ctrl._current_limited),
-        )
+        cfg.update(current_limited=bool(ctrl._current_limited), **_motor_numbers(motors))
     return cfg
 
 

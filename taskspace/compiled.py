@@ -75,6 +75,7 @@ from .osc import TaskDynamics
 from .pid import PID
 from .plant import Plant
 from .sensors import Sensors
+from .simulate_loop import _References
 from .stepper import Stepper, is_additive
 
 if TYPE_CHECKING:
@@ -85,7 +86,6 @@ LOOPS = ("auto", "python", "compiled")
 ABI = 5
 """The version of the extension's interface this module speaks."""
 BUILD_HINT = "pip install --no-build-isolation ./ext (needs a C++17 compiler)"
-_BLOCK = 256  # references are sampled in blocks of this size, as simulate._References does
 
 
 CHECKED = "654b6d3fd7b1d4ea"
@@ -261,7 +261,7 @@ def _sample(run: _Run, n_steps: int) -> dict[str, Any]:
     """The references at ``t_k = k dt`` (as ``simulate._References.fill`` samples them), the
     task rows, and whether the controller takes the loop's Jacobian pass over the true arm."""
     m, n, dt = run.plant.arm.task_dim, n_steps + 1, run.dt
-    x, xd, xdd = sample_run(run.traj, n, dt, m, _BLOCK)
+    x, xd, xdd = sample_run(run.traj, n, dt, m, _References.BLOCK)
     rows = np.asarray(run.plant.arm.task_rows, dtype=np.int32)
     ctrl = run.controller
     assert isinstance(ctrl, TaskSpaceController)  # why_not_compiled checked its exact type
